@@ -1,0 +1,123 @@
+//! The pieces the convolutional encoders share: an unpadded conv stack with ReLU after every
+//! layer, and the projection head (flatten -> FC -> LayerNorm).
+
+use crate::engine::layers::conv_output_size;
+use crate::engine::{InitRng, Net, conv2d, layer_norm, linear};
+use crate::plugin::{
+    BuildContext, EncodedSpec, EncoderModule, FrameShape, InvalidConfig, ModalitySpec, Projection, ProjectionModule,
+};
+use burn::module::Module;
+use burn::nn::conv::Conv2d;
+use burn::nn::{LayerNorm, Linear};
+use burn::tensor::{Device, Tensor, activation::relu};
+
+/// One conv layer of a stack: output channels, kernel side, stride.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConvLayer {
+    /// Output channels.
+    pub channels: usize,
+    /// Square kernel side.
+    pub kernel: usize,
+    /// Stride.
+    pub stride: usize,
+}
+
+/// The map `[C, h, w]` a stack produces from `modality`, or an error when it vanishes.
+pub fn stack_output(plugin: &str, layers: &[ConvLayer], modality: &ModalitySpec) -> Result<[usize; 3], InvalidConfig> {
+    let FrameShape::Image { height, width, .. } = modality.frame else {
+        return Err(InvalidConfig::new(
+            "",
+            format!("`{plugin}` encodes image modalities; `{}` is a vector (use kind = \"mlp\")", modality.name),
+        ));
+    };
+    let (mut h, mut w) = (height, width);
+    for (i, l) in layers.iter().enumerate() {
+        match (conv_output_size(h, l.kernel, l.stride), conv_output_size(w, l.kernel, l.stride)) {
+            (Some(nh), Some(nw)) => (h, w) = (nh, nw),
+            _ => {
+                return Err(InvalidConfig::new(
+                    "",
+                    format!(
+                        "`{plugin}` cannot encode `{}` at {height}x{width}: the map is {h}x{w} before conv {} \
+                         ({k}x{k}, stride {s}) and vanishes; use a larger resolution",
+                        modality.name,
+                        i + 1,
+                        k = l.kernel,
+                        s = l.stride
+                    ),
+                ));
+            }
+        }
+    }
+    Ok([layers.last().map_or(modality.observation_shape()[0], |l| l.channels), h, w])
+}
+
+/// Flatten -> Linear -> LayerNorm: a feature map to a latent.
+#[derive(Module, Debug)]
+pub struct LatentHead {
+    fc: Linear,
+    norm: LayerNorm,
+}
+
+impl LatentHead {
+    /// A head for maps of `map` size to `latent` values.
+    pub fn new(map: [usize; 3], latent: usize, rng: &mut InitRng, device: &Device) -> Self {
+        Self { fc: linear(map.iter().product(), latent, rng, device), norm: layer_norm(latent, device) }
+    }
+
+    /// `[B, C, h, w]` -> `[B, latent]`.
+    pub fn forward(&self, map: Tensor<4>) -> Tensor<2> {
+        self.norm.forward(self.fc.forward(map.flatten(1, 3)))
+    }
+}
+
+impl ProjectionModule for LatentHead {
+    fn project(&self, map: Tensor<4>) -> Tensor<2> {
+        self.forward(map)
+    }
+}
+
+/// A conv stack plus its critic head.
+#[derive(Module, Debug)]
+pub struct ConvEncoder {
+    convs: Vec<Conv2d>,
+    head: LatentHead,
+    #[module(skip)]
+    spec: EncodedSpec,
+}
+
+impl ConvEncoder {
+    /// Build the stack for `modality` (sizes already checked by [`stack_output`]).
+    pub fn new(layers: &[ConvLayer], spec: EncodedSpec, modality: &ModalitySpec, ctx: &BuildContext) -> Self {
+        let mut rng = ctx.rng.fork("trunk");
+        let mut c_in = modality.observation_shape()[0];
+        let convs = layers
+            .iter()
+            .map(|l| {
+                let conv = conv2d(c_in, l.channels, l.kernel, l.stride, &mut rng, &ctx.device);
+                c_in = l.channels;
+                conv
+            })
+            .collect();
+        let head = LatentHead::new(spec.map, spec.latent, &mut ctx.rng.fork("head"), &ctx.device);
+        Self { convs, head, spec }
+    }
+}
+
+impl EncoderModule for ConvEncoder {
+    fn spec(&self) -> &EncodedSpec {
+        &self.spec
+    }
+    fn features(&self, obs: Tensor<4>) -> Tensor<4> {
+        self.convs.iter().fold(obs, |x, conv| relu(conv.forward(x)))
+    }
+    fn project(&self, map: Tensor<4>) -> Tensor<2> {
+        self.head.forward(map)
+    }
+}
+
+/// A separate head of the same shape (the actor's), built from its own seed fork.
+pub fn projection(spec: &EncodedSpec, ctx: &BuildContext) -> Box<dyn Projection> {
+    let head = LatentHead::new(spec.map, spec.latent, &mut ctx.rng.fork("projection"), &ctx.device);
+    Box::new(Net::new(head, ctx.adam))
+}

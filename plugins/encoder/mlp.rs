@@ -1,0 +1,115 @@
+//! `mlp`: the encoder for vector observations. Trunk: an MLP with ReLU after every layer
+//! (none when `hidden` is empty: the trunk passes the observation through); head:
+//! FC -> latent -> LayerNorm.
+//!
+//! Shapes: `[B, D * stack, 1, 1] -> [B, hidden_last, 1, 1] -> [B, latent]`.
+
+use super::conv_stack::{LatentHead, projection};
+use crate::engine::layers::linear;
+use crate::engine::Net;
+use crate::plugin::error::positive;
+use crate::plugin::{
+    BuildContext, EncodedSpec, Encoder, EncoderConfig, EncoderModule, FrameShape, InvalidConfig, ModalitySpec,
+    PluginInfo, PluginKind, Projection,
+};
+use burn::module::Module;
+use burn::nn::Linear;
+use burn::tensor::{Tensor, activation::relu};
+use serde::{Deserialize, Serialize};
+
+/// Config of the `mlp` encoder.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MlpEncoderConfig {
+    /// Hidden widths of the trunk.
+    #[serde(default = "default_hidden")]
+    pub hidden: Vec<usize>,
+    /// Latent width.
+    #[serde(default = "default_latent")]
+    pub latent: usize,
+}
+
+fn default_hidden() -> Vec<usize> {
+    vec![256]
+}
+fn default_latent() -> usize {
+    50
+}
+
+impl Default for MlpEncoderConfig {
+    fn default() -> Self {
+        Self { hidden: default_hidden(), latent: default_latent() }
+    }
+}
+
+/// The `mlp` encoder's module.
+#[derive(Module, Debug)]
+pub struct MlpEncoder {
+    trunk: Vec<Linear>,
+    head: LatentHead,
+    #[module(skip)]
+    spec: EncodedSpec,
+}
+
+impl EncoderModule for MlpEncoder {
+    fn spec(&self) -> &EncodedSpec {
+        &self.spec
+    }
+    fn features(&self, obs: Tensor<4>) -> Tensor<4> {
+        let [b, _, _, _] = obs.dims();
+        let x = self.trunk.iter().fold(obs.flatten::<2>(1, 3), |x, l| relu(l.forward(x)));
+        let d = x.dims()[1];
+        x.reshape([b, d, 1, 1])
+    }
+    fn project(&self, map: Tensor<4>) -> Tensor<2> {
+        self.head.forward(map)
+    }
+}
+
+#[typetag::serde(name = "mlp")]
+impl EncoderConfig for MlpEncoderConfig {
+    fn encoded(&self, modality: &ModalitySpec) -> Result<EncodedSpec, InvalidConfig> {
+        positive("latent", self.latent)?;
+        for (i, &h) in self.hidden.iter().enumerate() {
+            positive(&format!("hidden[{i}]"), h)?;
+        }
+        if !matches!(modality.frame, FrameShape::Vector { .. }) {
+            return Err(InvalidConfig::new(
+                "",
+                format!("`mlp` encodes vector modalities; `{}` is an image (use kind = \"conv4\" or \"sac-ae\")", modality.name),
+            ));
+        }
+        let d = self.hidden.last().copied().unwrap_or(modality.observation_shape()[0]);
+        Ok(EncodedSpec { name: modality.name.clone(), map: [d, 1, 1], latent: self.latent })
+    }
+
+    fn build(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Encoder>, InvalidConfig> {
+        let spec = self.encoded(modality)?;
+        let mut rng = ctx.rng.fork("trunk");
+        let mut d_in = modality.observation_shape()[0];
+        let trunk = self
+            .hidden
+            .iter()
+            .map(|&h| {
+                let l = linear(d_in, h, &mut rng, &ctx.device);
+                d_in = h;
+                l
+            })
+            .collect();
+        let head = LatentHead::new(spec.map, spec.latent, &mut ctx.rng.fork("head"), &ctx.device);
+        Ok(Box::new(Net::new(MlpEncoder { trunk, head, spec }, ctx.adam)))
+    }
+
+    fn build_projection(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Projection>, InvalidConfig> {
+        Ok(projection(&self.encoded(modality)?, ctx))
+    }
+}
+
+inventory::submit! {
+    PluginInfo {
+        kind: PluginKind::Encoder,
+        name: "mlp",
+        summary: "vector-observation encoder: MLP trunk (ReLU) + FC latent + LayerNorm",
+        example: "kind = \"mlp\"\nhidden = [256]\nlatent = 50\n",
+    }
+}

@@ -1,0 +1,92 @@
+//! `sac-ae`: the DBC / SAC-AE pixel encoder. Four unpadded 3x3 convs of 32 filters with ReLU,
+//! the first with stride 2, the rest stride 1; then flatten -> FC -> 50 -> LayerNorm.
+//!
+//! Shapes: `[B, C * stack, H, W] -> [B, 32, (H - 3) / 2 - 5, ..] -> [B, latent]` (84 -> 35).
+
+use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output};
+use crate::engine::Net;
+use crate::plugin::error::positive;
+use crate::plugin::{
+    BuildContext, EncodedSpec, Encoder, EncoderConfig, InvalidConfig, ModalitySpec, PluginInfo, PluginKind, Projection,
+};
+use serde::{Deserialize, Serialize};
+
+/// Config of the `sac-ae` encoder.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SacAeConfig {
+    /// Filters per conv (32 in SAC-AE).
+    #[serde(default = "default_filters")]
+    pub filters: usize,
+    /// Latent width (50).
+    #[serde(default = "default_latent")]
+    pub latent: usize,
+}
+
+fn default_filters() -> usize {
+    32
+}
+fn default_latent() -> usize {
+    50
+}
+
+impl SacAeConfig {
+    fn layers(&self) -> [ConvLayer; 4] {
+        let c = self.filters;
+        [
+            ConvLayer { channels: c, kernel: 3, stride: 2 },
+            ConvLayer { channels: c, kernel: 3, stride: 1 },
+            ConvLayer { channels: c, kernel: 3, stride: 1 },
+            ConvLayer { channels: c, kernel: 3, stride: 1 },
+        ]
+    }
+}
+
+#[typetag::serde(name = "sac-ae")]
+impl EncoderConfig for SacAeConfig {
+    fn encoded(&self, modality: &ModalitySpec) -> Result<EncodedSpec, InvalidConfig> {
+        positive("filters", self.filters)?;
+        positive("latent", self.latent)?;
+        let map = stack_output("sac-ae", &self.layers(), modality)?;
+        Ok(EncodedSpec { name: modality.name.clone(), map, latent: self.latent })
+    }
+
+    fn build(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Encoder>, InvalidConfig> {
+        let spec = self.encoded(modality)?;
+        Ok(Box::new(Net::new(ConvEncoder::new(&self.layers(), spec, modality, ctx), ctx.adam)))
+    }
+
+    fn build_projection(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Projection>, InvalidConfig> {
+        Ok(projection(&self.encoded(modality)?, ctx))
+    }
+}
+
+inventory::submit! {
+    PluginInfo {
+        kind: PluginKind::Encoder,
+        name: "sac-ae",
+        summary: "DBC/SAC-AE pixel encoder: 4 convs of 32 3x3 filters (first stride 2) + FC 50 + LayerNorm",
+        example: "kind = \"sac-ae\"\nfilters = 32\nlatent = 50\n",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plugin::{FrameShape, FrameStorage};
+
+    #[test]
+    fn dmc_resolution_gives_35x35() {
+        let m = ModalitySpec {
+            name: "rgb".into(),
+            kind: "rgb".into(),
+            frame: FrameShape::Image { channels: 3, height: 84, width: 84 },
+            stack: 3,
+            storage: FrameStorage::U8,
+        };
+        let cfg = SacAeConfig { filters: 32, latent: 50 };
+        assert_eq!(cfg.encoded(&m).unwrap().map, [32, 35, 35]);
+        let zero = SacAeConfig { filters: 0, latent: 50 };
+        assert_eq!(zero.encoded(&m).unwrap_err().field, "filters");
+    }
+}

@@ -1,0 +1,3 @@
+//! Feature-level fusion plugins.
+
+pub mod concat;

@@ -1,0 +1,76 @@
+//! `state`: a low-dimensional state vector (e.g. pendulum's [cos, sin, velocity]), passed
+//! through unchanged. Its length comes from the env unless `dim` pins it.
+//!
+//! Shapes: `[B, dim * stack, 1, 1] -> [B, dim * stack, 1, 1]`.
+
+use crate::plugin::error::positive;
+use crate::plugin::{
+    FrameShape, FrameStorage, InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind,
+};
+use burn::tensor::Tensor;
+use serde::{Deserialize, Serialize};
+
+/// Config of the `state` modality.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateConfig {
+    /// Name in configs and metrics (default `state`).
+    #[serde(default = "default_name")]
+    pub name: String,
+    /// Vector length; omitted, the env decides. Given, the env must agree.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dim: Option<usize>,
+    /// Vectors stacked per observation.
+    #[serde(default = "default_stack")]
+    pub stack: usize,
+}
+
+fn default_name() -> String {
+    "state".into()
+}
+fn default_stack() -> usize {
+    1
+}
+
+/// The runtime `state` modality.
+pub struct State(ModalitySpec);
+
+impl Modality for State {
+    fn spec(&self) -> &ModalitySpec {
+        &self.0
+    }
+    fn preprocess(&self, batch: Tensor<4>) -> Tensor<4> {
+        batch
+    }
+}
+
+#[typetag::serde(name = "state")]
+impl ModalityConfig for StateConfig {
+    fn validate(&self) -> Result<(), InvalidConfig> {
+        if let Some(d) = self.dim {
+            positive("dim", d)?;
+        }
+        positive("stack", self.stack)
+    }
+    fn spec(&self) -> ModalitySpec {
+        ModalitySpec {
+            name: self.name.clone(),
+            kind: "state".into(),
+            frame: FrameShape::Vector { dim: self.dim.unwrap_or(0) },
+            stack: self.stack,
+            storage: FrameStorage::F32,
+        }
+    }
+    fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
+        Box::new(State(spec.clone()))
+    }
+}
+
+inventory::submit! {
+    PluginInfo {
+        kind: PluginKind::Modality,
+        name: "state",
+        summary: "low-dimensional state vector from the env, unchanged",
+        example: "kind = \"state\"\nname = \"state\"\nstack = 1\n",
+    }
+}

@@ -1,0 +1,4 @@
+//! Value-level plugins.
+
+pub mod gve;
+pub mod twin_q;

@@ -1,0 +1,23 @@
+//! The study file: one TOML document that assembles any comparison or ablation.
+//!
+//! Pipeline (parse raw first, then validate into runtime objects):
+//! 1. [`schema`]: the text is parsed into [`StudyFile`] (syntax and type errors carry line and
+//!    column; unknown fields and plugin kinds list the allowed names).
+//! 2. [`variant`]: each `[[variant]]` overrides whole sections by name (tables merge key by key
+//!    unless the override names another `kind`, which replaces the table).
+//! 3. [`resolve`]: every variant is validated against the env's specs into a [`ResolvedVariant`],
+//!    and the matrix variant x condition x seed is expanded into [`RunSpec`]s.
+//!
+//! Errors name the file and the TOML path (`variant[1] "LVE": value.hidden[0]: ...`).
+
+pub mod error;
+pub mod names;
+pub mod resolve;
+pub mod sac;
+pub mod schema;
+pub mod variant;
+
+pub use error::ConfigError;
+pub use resolve::{ResolvedVariant, RunSpec, Study, load_study, parse_study};
+pub use sac::{AuxConfig, CriticTarget, SacConfig};
+pub use schema::{StudyFile, StudySettings};

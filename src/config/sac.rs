@@ -1,0 +1,209 @@
+//! The `[sac]` section: the shared Soft Actor-Critic loop's settings. Defaults are the paper's
+//! (supplement Table A4; `../shared/reference/have-method.md`).
+
+use crate::engine::AdamSettings;
+use serde::{Deserialize, Serialize};
+
+/// How the critic's TD target is formed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CriticTarget {
+    /// y = r + gamma * not_terminated * (min twin Q'(s', a') - alpha log pi).
+    #[default]
+    Standard,
+    /// The released code's: a TD target per branch, mixed through the target mixers.
+    MixedTargets,
+}
+
+/// Which auxiliary (DeepMDP-style) losses run, and their model width.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AuxConfig {
+    /// Transition model on the global latent.
+    pub transition_global: bool,
+    /// One transition model per modality.
+    pub transition_local: bool,
+    /// Reward model on (f^g, a).
+    pub reward: bool,
+    /// Hidden width of each aux model (512).
+    pub hidden: usize,
+}
+
+impl Default for AuxConfig {
+    fn default() -> Self {
+        Self { transition_global: true, transition_local: true, reward: true, hidden: 512 }
+    }
+}
+
+/// SAC settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SacConfig {
+    /// Transitions per update batch (128).
+    pub batch_size: usize,
+    /// Discount gamma (0.99).
+    pub discount: f64,
+    /// Random-action steps before learning starts (1000).
+    pub init_steps: usize,
+    /// Replay capacity in transitions (100,000).
+    pub replay_capacity: usize,
+    /// Gradient updates per env step after `init_steps` (1).
+    pub updates_per_step: usize,
+    /// Critic learning rate (1e-3).
+    pub critic_lr: f64,
+    /// Actor learning rate (1e-3).
+    pub actor_lr: f64,
+    /// Encoder learning rate, for the auxiliary losses (1e-3).
+    pub encoder_lr: f64,
+    /// Temperature learning rate (1e-3).
+    pub alpha_lr: f64,
+    /// Auxiliary-model learning rate (1e-3).
+    pub aux_lr: f64,
+    /// Adam moments and epsilon (PyTorch's defaults).
+    pub adam: AdamSettings,
+    /// Actor (and temperature) update period in updates (1 in Table A4; the code used 2).
+    pub actor_update_every: usize,
+    /// Target-network update period in updates (2).
+    pub target_update_every: usize,
+    /// Soft-update rate of the target Q heads (0.005).
+    pub critic_tau: f64,
+    /// Soft-update rate of the target encoder (0.005).
+    pub encoder_tau: f64,
+    /// Soft-update rate of the target mixers / fusion (0.005).
+    pub mixer_tau: f64,
+    /// Initial temperature alpha (0.01).
+    pub init_temperature: f64,
+    /// Actor log-std range lower end (-10).
+    pub log_std_min: f64,
+    /// Actor log-std range upper end (2).
+    pub log_std_max: f64,
+    /// Actor trunk widths (256-256).
+    pub actor_hidden: Vec<usize>,
+    /// TD-target mode.
+    pub critic_target: CriticTarget,
+    /// Auxiliary losses.
+    pub aux: AuxConfig,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        Self {
+            batch_size: 128,
+            discount: 0.99,
+            init_steps: 1000,
+            replay_capacity: 100_000,
+            updates_per_step: 1,
+            critic_lr: 1e-3,
+            actor_lr: 1e-3,
+            encoder_lr: 1e-3,
+            alpha_lr: 1e-3,
+            aux_lr: 1e-3,
+            adam: AdamSettings::default(),
+            actor_update_every: 1,
+            target_update_every: 2,
+            critic_tau: 0.005,
+            encoder_tau: 0.005,
+            mixer_tau: 0.005,
+            init_temperature: 0.01,
+            log_std_min: -10.0,
+            log_std_max: 2.0,
+            actor_hidden: vec![256, 256],
+            critic_target: CriticTarget::Standard,
+            aux: AuxConfig::default(),
+        }
+    }
+}
+
+impl SacConfig {
+    /// Check every value; the error names the field (relative to `[sac]`) and the allowed range.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let err = |f: &str, m: String| Err((f.to_string(), m));
+        for (f, v) in [
+            ("batch_size", self.batch_size),
+            ("replay_capacity", self.replay_capacity),
+            ("updates_per_step", self.updates_per_step),
+            ("actor_update_every", self.actor_update_every),
+            ("target_update_every", self.target_update_every),
+            ("aux.hidden", self.aux.hidden),
+        ] {
+            if v == 0 {
+                return err(f, "must be at least 1".into());
+            }
+        }
+        if self.replay_capacity < self.batch_size {
+            return err(
+                "replay_capacity",
+                format!("must hold at least one batch ({}), got {}", self.batch_size, self.replay_capacity),
+            );
+        }
+        if !(0.0..1.0).contains(&self.discount) {
+            return err("discount", format!("must be in [0, 1), got {}", self.discount));
+        }
+        for (f, v) in [
+            ("critic_lr", self.critic_lr),
+            ("actor_lr", self.actor_lr),
+            ("encoder_lr", self.encoder_lr),
+            ("alpha_lr", self.alpha_lr),
+            ("aux_lr", self.aux_lr),
+            ("init_temperature", self.init_temperature),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return err(f, format!("must be a positive number, got {v}"));
+            }
+        }
+        for (f, v) in [("critic_tau", self.critic_tau), ("encoder_tau", self.encoder_tau), ("mixer_tau", self.mixer_tau)] {
+            if !(v > 0.0 && v <= 1.0) {
+                return err(f, format!("must be in (0, 1], got {v}"));
+            }
+        }
+        for (f, v) in [("adam.beta1", self.adam.beta1), ("adam.beta2", self.adam.beta2)] {
+            if !(0.0..1.0).contains(&v) {
+                return err(f, format!("must be in [0, 1), got {v}"));
+            }
+        }
+        if !(self.adam.epsilon > 0.0) {
+            return err("adam.epsilon", format!("must be positive, got {}", self.adam.epsilon));
+        }
+        if !(self.log_std_min < self.log_std_max) {
+            return err(
+                "log_std_min",
+                format!("must be below log_std_max ({}), got {}", self.log_std_max, self.log_std_min),
+            );
+        }
+        for (i, &h) in self.actor_hidden.iter().enumerate() {
+            if h == 0 {
+                return err(&format!("actor_hidden[{i}]"), "must be at least 1".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_table_a4_and_valid() {
+        let s = SacConfig::default();
+        assert_eq!((s.batch_size, s.init_steps, s.replay_capacity), (128, 1000, 100_000));
+        assert_eq!((s.discount, s.critic_tau, s.init_temperature), (0.99, 0.005, 0.01));
+        assert_eq!(s.target_update_every, 2);
+        assert!(s.validate().is_ok());
+    }
+
+    #[test]
+    fn out_of_range_values_name_their_field() {
+        let bad = |f: fn(&mut SacConfig)| {
+            let mut s = SacConfig::default();
+            f(&mut s);
+            s.validate().unwrap_err().0
+        };
+        assert_eq!(bad(|s| s.batch_size = 0), "batch_size");
+        assert_eq!(bad(|s| s.critic_tau = 0.0), "critic_tau");
+        assert_eq!(bad(|s| s.encoder_tau = 1.5), "encoder_tau");
+        assert_eq!(bad(|s| s.discount = 1.0), "discount");
+        assert_eq!(bad(|s| s.actor_lr = f64::NAN), "actor_lr");
+        assert_eq!(bad(|s| s.log_std_min = 3.0), "log_std_min");
+    }
+}

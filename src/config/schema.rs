@@ -1,0 +1,105 @@
+//! The raw shape of a study file, as serde reads it.
+
+use super::sac::SacConfig;
+use crate::plugin::{EncoderConfig, EnvConfig, FusionConfig, ModalityConfig, ValueConfig};
+use crate::plugins::fusion::concat::ConcatConfig;
+use crate::plugins::value::gve::GveConfig;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The sections a study file may have, in order (for error messages).
+pub const SECTIONS: [&str; 9] =
+    ["study", "env", "modality", "encoder", "encoders", "fusion", "value", "sac", "variant"];
+
+/// The sections a `[[variant]]` may override.
+pub const OVERRIDABLE: [&str; 7] = ["env", "modality", "encoder", "encoders", "fusion", "value", "sac"];
+
+/// `[study]`: what to run and where results go.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudySettings {
+    /// The study's name (its directory under `output`).
+    pub name: String,
+    /// How many seeds per (variant, condition); seeds are `first_seed ..`.
+    #[serde(default = "default_seeds")]
+    pub seeds: usize,
+    /// The first seed.
+    #[serde(default)]
+    pub first_seed: u64,
+    /// Environment steps per run (120,000 in the paper).
+    #[serde(default = "default_steps")]
+    pub steps: usize,
+    /// Conditions to run (weathers, ...); empty: the env's default condition.
+    #[serde(default)]
+    pub conditions: Vec<String>,
+    /// Evaluate every this many env steps (and at the end).
+    #[serde(default = "default_eval_every")]
+    pub eval_every: usize,
+    /// Episodes per periodic evaluation (10).
+    #[serde(default = "default_eval_episodes")]
+    pub eval_episodes: usize,
+    /// Episodes of the final evaluation (20).
+    #[serde(default = "default_final_episodes")]
+    pub final_eval_episodes: usize,
+    /// Root directory of run outputs.
+    #[serde(default = "default_output")]
+    pub output: String,
+}
+
+fn default_seeds() -> usize {
+    5
+}
+fn default_steps() -> usize {
+    120_000
+}
+fn default_eval_every() -> usize {
+    50_000
+}
+fn default_eval_episodes() -> usize {
+    10
+}
+fn default_final_episodes() -> usize {
+    20
+}
+fn default_output() -> String {
+    "runs".into()
+}
+
+/// A whole study file. The sections after `study` describe one run; each `[[variant]]` table
+/// has a `name` and overrides some of them.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyFile {
+    /// `[study]`.
+    pub study: StudySettings,
+    /// `[env]`.
+    pub env: Box<dyn EnvConfig>,
+    /// `[[modality]]`, in order.
+    pub modality: Vec<Box<dyn ModalityConfig>>,
+    /// `[encoder]`: the encoder of every modality (default: `conv4` for images, `mlp` for vectors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoder: Option<Box<dyn EncoderConfig>>,
+    /// `[encoders.NAME]`: per-modality encoder overrides.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub encoders: BTreeMap<String, Box<dyn EncoderConfig>>,
+    /// `[fusion]` (default `concat`).
+    #[serde(default = "default_fusion")]
+    pub fusion: Box<dyn FusionConfig>,
+    /// `[value]` (default `gve`).
+    #[serde(default = "default_value")]
+    pub value: Box<dyn ValueConfig>,
+    /// `[sac]`.
+    #[serde(default)]
+    pub sac: SacConfig,
+    /// `[[variant]]`: raw override tables, merged in [`super::variant`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub variant: Vec<toml::Table>,
+}
+
+fn default_fusion() -> Box<dyn FusionConfig> {
+    Box::new(ConcatConfig {})
+}
+
+fn default_value() -> Box<dyn ValueConfig> {
+    Box::new(GveConfig::default())
+}

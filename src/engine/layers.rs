@@ -1,0 +1,192 @@
+//! Layer constructors with the paper's initialisation, activations and an MLP builder.
+
+use super::init::{InitRng, RELU_GAIN, delta_orthogonal, orthogonal};
+use burn::module::{Module, Param, ParamId};
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::tensor::{Device, Tensor, TensorData, activation};
+use serde::{Deserialize, Serialize};
+
+/// A float parameter from row-major values.
+fn param<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) -> Param<Tensor<D>> {
+    Param::initialized(
+        ParamId::new(),
+        Tensor::<D>::from_data(TensorData::new(values, shape), device).require_grad(),
+    )
+}
+
+/// `Linear(d_in -> d_out)` with an orthogonal weight (gain 1) and zero bias.
+///
+/// Forward: `[.., d_in] -> [.., d_out]`.
+pub fn linear(d_in: usize, d_out: usize, rng: &mut InitRng, device: &Device) -> Linear {
+    let w = orthogonal(d_out, d_in, 1.0, rng); // PyTorch layout [out, in]
+    let mut t = vec![0f32; d_in * d_out]; // burn's row layout [in, out]
+    for o in 0..d_out {
+        for i in 0..d_in {
+            t[i * d_out + o] = w[o * d_in + i];
+        }
+    }
+    let mut layer = LinearConfig::new(d_in, d_out).init(device);
+    layer.weight = param(t, [d_in, d_out], device);
+    layer.bias = Some(param(vec![0.0; d_out], [d_out], device));
+    layer
+}
+
+/// `Conv2d(c_in -> c_out, k x k, stride, no padding)` with a delta-orthogonal kernel (ReLU gain)
+/// and zero bias.
+///
+/// Forward: `[B, c_in, H, W] -> [B, c_out, (H - k) / stride + 1, (W - k) / stride + 1]`.
+pub fn conv2d(
+    c_in: usize,
+    c_out: usize,
+    kernel: usize,
+    stride: usize,
+    rng: &mut InitRng,
+    device: &Device,
+) -> Conv2d {
+    let w = delta_orthogonal(c_out, c_in, [kernel, kernel], RELU_GAIN, rng);
+    let mut layer = Conv2dConfig::new([c_in, c_out], [kernel, kernel])
+        .with_stride([stride, stride])
+        .init(device);
+    layer.weight = param(w, [c_out, c_in, kernel, kernel], device);
+    layer.bias = Some(param(vec![0.0; c_out], [c_out], device));
+    layer
+}
+
+/// The output side of an unpadded convolution, or `None` when the map vanishes.
+pub fn conv_output_size(input: usize, kernel: usize, stride: usize) -> Option<usize> {
+    (input >= kernel).then(|| (input - kernel) / stride + 1)
+}
+
+/// `LayerNorm(d)` with unit scale and zero shift (PyTorch's defaults, epsilon 1e-5).
+///
+/// Forward: `[.., d] -> [.., d]`.
+pub fn layer_norm(d: usize, device: &Device) -> LayerNorm {
+    LayerNormConfig::new(d).init(device)
+}
+
+/// A parameter-free activation, named in TOML as `relu`, `elu` or `gelu`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// max(x, 0).
+    #[default]
+    Relu,
+    /// x for x > 0, exp(x) - 1 otherwise (alpha 1).
+    Elu,
+    /// The exact (erf) GELU.
+    Gelu,
+}
+
+impl Activation {
+    /// Apply element-wise; any shape.
+    pub fn apply<const D: usize>(self, x: Tensor<D>) -> Tensor<D> {
+        match self {
+            Self::Relu => activation::relu(x),
+            Self::Elu => activation::elu(x, 1.0),
+            Self::Gelu => activation::gelu(x),
+        }
+    }
+}
+
+/// Sizes of an [`Mlp`]: `input -> hidden[0] -> ... -> output`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MlpConfig {
+    /// Input width.
+    pub input: usize,
+    /// Hidden widths, each followed by the activation.
+    pub hidden: Vec<usize>,
+    /// Output width (no activation after it).
+    pub output: usize,
+    /// Activation between layers.
+    pub activation: Activation,
+}
+
+impl MlpConfig {
+    /// `input -> hidden.. -> output` with ReLU.
+    pub fn new(input: usize, hidden: &[usize], output: usize) -> Self {
+        Self { input, hidden: hidden.to_vec(), output, activation: Activation::Relu }
+    }
+
+    /// The same sizes with another activation.
+    pub fn with_activation(mut self, activation: Activation) -> Self {
+        self.activation = activation;
+        self
+    }
+
+    /// Build with orthogonal weights drawn from `rng`.
+    pub fn init(&self, rng: &mut InitRng, device: &Device) -> Mlp {
+        let mut dims = vec![self.input];
+        dims.extend(&self.hidden);
+        dims.push(self.output);
+        let layers = dims.windows(2).map(|w| linear(w[0], w[1], rng, device)).collect();
+        Mlp { layers, activation: self.activation }
+    }
+}
+
+/// A multi-layer perceptron: linear layers with an activation between them (not after the last).
+#[derive(Module, Debug)]
+pub struct Mlp {
+    /// The linear layers, in order.
+    pub layers: Vec<Linear>,
+    /// The activation between layers.
+    #[module(skip)]
+    pub activation: Activation,
+}
+
+impl Mlp {
+    /// Forward: `[B, input] -> [B, output]`.
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len() - 1;
+        self.layers.iter().enumerate().fold(x, |h, (i, layer)| {
+            let h = layer.forward(h);
+            if i < last { self.activation.apply(h) } else { h }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::device::cpu;
+
+    #[test]
+    fn linear_weight_is_orthogonal_in_torch_layout() {
+        let device = cpu();
+        let layer = linear(20, 8, &mut InitRng::new(0), &device);
+        // burn stores [in, out]; W_torch = weight^T, so W_torch W_torch^T = weight^T weight.
+        let w = layer.weight.val();
+        let g = w.clone().transpose().matmul(w).into_data().try_to_vec::<f32>().unwrap();
+        for i in 0..8 {
+            for j in 0..8 {
+                let expect = if i == j { 1.0 } else { 0.0 };
+                assert!((g[i * 8 + j] - expect).abs() < 1e-5);
+            }
+        }
+        let bias = layer.bias.unwrap().val().into_data().try_to_vec::<f32>().unwrap();
+        assert!(bias.iter().all(|&b| b == 0.0));
+    }
+
+    #[test]
+    fn conv_output_sizes_match_the_paper_stack() {
+        // 128 -> 62 -> 30 -> 14 -> 6 (5x5 s2, then three 3x3 s2).
+        let s = conv_output_size(128, 5, 2).unwrap();
+        assert_eq!(s, 62);
+        let s = conv_output_size(s, 3, 2).unwrap();
+        let s = conv_output_size(s, 3, 2).unwrap();
+        assert_eq!(conv_output_size(s, 3, 2), Some(6));
+        assert_eq!(conv_output_size(2, 3, 2), None);
+    }
+
+    #[test]
+    fn mlp_shapes_and_activation_placement() {
+        let device = cpu();
+        let mlp = MlpConfig::new(5, &[16, 16], 3).init(&mut InitRng::new(2), &device);
+        let y = mlp.forward(Tensor::ones([4, 5], &device));
+        assert_eq!(y.dims(), [4, 3]);
+        // No activation after the output: with random weights some outputs are negative.
+        let mlp = MlpConfig::new(5, &[], 64).init(&mut InitRng::new(3), &device);
+        let y = mlp.forward(Tensor::ones([1, 5], &device)).into_data().try_to_vec::<f32>().unwrap();
+        assert!(y.iter().any(|&v| v < 0.0));
+    }
+}

@@ -1,0 +1,20 @@
+//! The engine layer: everything plugins need from burn, in one place.
+//!
+//! - [`device`]: run-time device choice (`cpu`, `cuda`) with clear errors.
+//! - [`init`]: seeded initialisers (orthogonal, delta-orthogonal) so runs are reproducible.
+//! - [`layers`]: Linear / Conv2d / LayerNorm constructors with the paper's init, activations, MLP.
+//! - [`net`]: [`Net`], the one wrapper that makes any burn module trainable behind `Box<dyn ...>`
+//!   (own Adam, soft update toward an online twin, named parameters).
+//! - [`checkpoint`]: named parameters to and from safetensors files, atomically.
+
+pub mod checkpoint;
+pub mod device;
+pub mod init;
+pub mod layers;
+pub mod net;
+
+pub use checkpoint::{CheckpointError, NamedTensor, load_safetensors, save_safetensors};
+pub use device::{DeviceChoice, DeviceError};
+pub use init::InitRng;
+pub use layers::{Activation, Mlp, MlpConfig, conv2d, layer_norm, linear};
+pub use net::{AdamSettings, Net, Trainable};

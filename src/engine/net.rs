@@ -1,0 +1,367 @@
+//! [`Net`]: the one design that lets every plugin be a `Box<dyn ...>` and still be trained,
+//! soft-updated and saved.
+//!
+//! burn's `Module` trait has generic methods, so `dyn Module` does not exist. Each plugin's
+//! network is an ordinary `#[derive(Module)]` struct; [`Net<M>`] owns it together with its own
+//! Adam state and implements the object-safe [`Trainable`] trait for any `M`. Each plugin kind
+//! then has a small "module" trait (e.g. `ValueModule`) with the forward pass, and a blanket
+//! `impl<M: ValueModule> ValueEstimator for Net<M>` turns it into the runtime trait object.
+//! Out-of-tree plugins use the same route: implement the module trait for their own struct and
+//! return `Box::new(Net::new(module, adam))` from `build`.
+
+use super::checkpoint::{CheckpointError, NamedTensor};
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Gradients, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+use std::any::Any;
+use std::collections::HashMap;
+
+/// Adam hyper-parameters (PyTorch's defaults, which the paper's code uses).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdamSettings {
+    /// First-moment decay.
+    pub beta1: f32,
+    /// Second-moment decay.
+    pub beta2: f32,
+    /// Denominator epsilon.
+    pub epsilon: f32,
+}
+
+impl Default for AdamSettings {
+    fn default() -> Self {
+        Self { beta1: 0.9, beta2: 0.999, epsilon: 1e-8 }
+    }
+}
+
+impl AdamSettings {
+    fn optimizer(&self) -> ModuleOptimizer {
+        AdamConfig::new()
+            .with_beta_1(self.beta1)
+            .with_beta_2(self.beta2)
+            .with_epsilon(self.epsilon)
+            .init()
+    }
+}
+
+/// The object-safe face of a trainable network: what the training loop, the target-network
+/// bookkeeping and checkpoints need, whatever the plugin.
+pub trait Trainable: Send {
+    /// Upcast for [`Trainable::soft_update_toward`]'s same-type check.
+    fn as_any(&self) -> &dyn Any;
+
+    /// Host copies of every float parameter, named `prefix` + the module path
+    /// (`q1.layers.0.weight`), in a stable order.
+    fn named_params(&self, prefix: &str) -> Vec<NamedTensor>;
+
+    /// Replace every parameter by the one named `prefix` + its path in `store`; returns how many
+    /// were loaded. A missing name or a shape mismatch is an error and leaves `self` unchanged.
+    fn load_params(
+        &mut self,
+        prefix: &str,
+        store: &HashMap<String, NamedTensor>,
+    ) -> Result<usize, CheckpointError>;
+
+    /// One Adam step with learning rate `lr` on the gradients of this network's parameters,
+    /// which are removed from `grads`. Parameters without a gradient are left alone.
+    fn step(&mut self, grads: &mut Gradients, lr: f64);
+
+    /// Move every parameter `tau` of the way toward the same parameter of `online`:
+    /// `p <- (1 - tau) p + tau p_online`. Panics if `online` is a different network type.
+    fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64);
+
+    /// Number of scalar parameters.
+    fn num_params(&self) -> usize;
+
+    /// Names (with `prefix`) of the parameters that have no gradient in `grads`: after a loss's
+    /// backward, every trainable parameter the loss depends on must be absent from this list.
+    fn params_without_grad(&self, prefix: &str, grads: &Gradients) -> Vec<String>;
+}
+
+/// A burn module with its own Adam state. See the module docs.
+#[derive(Debug)]
+pub struct Net<M: Module> {
+    module: Option<M>,
+    optimizer: Option<OptimState>,
+}
+
+struct OptimState(ModuleOptimizer);
+
+impl std::fmt::Debug for OptimState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Adam")
+    }
+}
+
+impl<M: Module> Net<M> {
+    /// Wrap a freshly built module with a new Adam.
+    pub fn new(module: M, adam: AdamSettings) -> Self {
+        Self { module: Some(module), optimizer: Some(OptimState(adam.optimizer())) }
+    }
+
+    /// The wrapped module, for forward passes.
+    pub fn module(&self) -> &M {
+        self.module.as_ref().expect("Net always holds its module between calls")
+    }
+
+    /// A target copy: same parameter values, no gradient tracking, no optimiser.
+    pub fn target_copy(&self) -> Self {
+        Self { module: Some(self.module().clone().no_grad()), optimizer: None }
+    }
+}
+
+impl<M: Module + 'static> Trainable for Net<M> {
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+
+    fn named_params(&self, prefix: &str) -> Vec<NamedTensor> {
+        let mut v = CollectNamed { path: Vec::new(), prefix, out: Vec::new() };
+        self.module().visit(&mut v);
+        v.out
+    }
+
+    fn load_params(
+        &mut self,
+        prefix: &str,
+        store: &HashMap<String, NamedTensor>,
+    ) -> Result<usize, CheckpointError> {
+        // Check every name and shape first so that a failure changes nothing.
+        for p in self.named_params(prefix) {
+            match store.get(&p.name) {
+                None => return Err(CheckpointError::Missing(p.name)),
+                Some(t) if t.shape != p.shape => {
+                    return Err(CheckpointError::ShapeMismatch {
+                        name: p.name,
+                        expected: p.shape,
+                        found: t.shape.clone(),
+                    });
+                }
+                Some(_) => {}
+            }
+        }
+        let module = self.module.take().expect("module present");
+        let mut mapper = LoadNamed { path: Vec::new(), prefix, store, loaded: 0 };
+        let module = module.map(&mut mapper);
+        let loaded = mapper.loaded;
+        self.module = Some(module);
+        Ok(loaded)
+    }
+
+    fn step(&mut self, grads: &mut Gradients, lr: f64) {
+        let Some(OptimState(optim)) = self.optimizer.as_mut() else {
+            panic!("step() on a target network, which has no optimiser");
+        };
+        let module = self.module.take().expect("module present");
+        let params = GradientsParams::from_module(grads, &module);
+        self.module = Some(optim.step(lr, module, params));
+    }
+
+    fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64) {
+        let online = online
+            .as_any()
+            .downcast_ref::<Net<M>>()
+            .expect("soft update toward a network of a different type");
+        let mut collect = CollectFlat(Vec::new());
+        online.module().visit(&mut collect);
+        let module = self.module.take().expect("module present");
+        let mut mapper = SoftUpdate { online: collect.0.into_iter(), tau };
+        self.module = Some(module.map(&mut mapper));
+    }
+
+    fn num_params(&self) -> usize {
+        self.module().num_params()
+    }
+
+    fn params_without_grad(&self, prefix: &str, grads: &Gradients) -> Vec<String> {
+        let mut v = MissingGrads { path: Vec::new(), prefix, grads, out: Vec::new() };
+        self.module().visit(&mut v);
+        v.out
+    }
+}
+
+struct MissingGrads<'a> {
+    path: Vec<String>,
+    prefix: &'a str,
+    grads: &'a Gradients,
+    out: Vec<String>,
+}
+
+impl ModuleVisitor for MissingGrads<'_> {
+    fn enter_module(&mut self, name: &str, _container: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _name: &str, _container: &str) {
+        self.path.pop();
+    }
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if param.val().grad(self.grads).is_none() {
+            self.out.push(join(self.prefix, &self.path));
+        }
+    }
+}
+
+fn flat<const D: usize>(t: Tensor<D>) -> Tensor<1> {
+    let n = t.shape().num_elements();
+    t.reshape([n])
+}
+
+struct CollectNamed<'a> {
+    path: Vec<String>,
+    prefix: &'a str,
+    out: Vec<NamedTensor>,
+}
+
+impl ModuleVisitor for CollectNamed<'_> {
+    fn enter_module(&mut self, name: &str, _container: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _name: &str, _container: &str) {
+        self.path.pop();
+    }
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let t = param.val();
+        let shape = t.dims().to_vec();
+        let values = flat(t).into_data().try_to_vec::<f32>().expect("float parameters are f32");
+        self.out.push(NamedTensor { name: join(self.prefix, &self.path), shape, values });
+    }
+}
+
+fn join(prefix: &str, path: &[String]) -> String {
+    let tail = path.join(".");
+    if prefix.is_empty() { tail } else { format!("{prefix}.{tail}") }
+}
+
+struct LoadNamed<'a> {
+    path: Vec<String>,
+    prefix: &'a str,
+    store: &'a HashMap<String, NamedTensor>,
+    loaded: usize,
+}
+
+impl ModuleMapper for LoadNamed<'_> {
+    fn enter_module(&mut self, name: &str, _container: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _name: &str, _container: &str) {
+        self.path.pop();
+    }
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let name = join(self.prefix, &self.path);
+        let src = &self.store[&name]; // presence and shape checked before mapping
+        self.loaded += 1;
+        param.map(|t| {
+            let tracked = t.is_require_grad();
+            let device = t.device();
+            let shape = t.shape();
+            let new = Tensor::<1>::from_data(TensorData::new(src.values.clone(), [src.values.len()]), &device)
+                .reshape(shape);
+            if tracked { new.require_grad() } else { new }
+        })
+    }
+}
+
+struct CollectFlat(Vec<Tensor<1>>);
+
+impl ModuleVisitor for CollectFlat {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        self.0.push(flat(param.val().detach()));
+    }
+}
+
+struct SoftUpdate<I: Iterator<Item = Tensor<1>>> {
+    online: I,
+    tau: f64,
+}
+
+impl<I: Iterator<Item = Tensor<1>>> ModuleMapper for SoftUpdate<I> {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let online = self.online.next().expect("online and target have the same parameters");
+        let tau = self.tau;
+        param.map(|t| {
+            let tracked = t.is_require_grad();
+            let shape = t.shape();
+            let new = t.detach().mul_scalar(1.0 - tau) + online.reshape(shape).mul_scalar(tau);
+            if tracked { new.require_grad() } else { new }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::device::cpu;
+    use crate::engine::init::InitRng;
+    use crate::engine::layers::{Mlp, MlpConfig};
+
+    fn mlp(seed: u64) -> Net<Mlp> {
+        Net::new(MlpConfig::new(3, &[8], 2).init(&mut InitRng::new(seed), &cpu()), AdamSettings::default())
+    }
+
+    #[test]
+    fn named_params_follow_the_module_path() {
+        let names: Vec<String> = mlp(0).named_params("critic").into_iter().map(|p| p.name).collect();
+        assert_eq!(
+            names,
+            ["critic.layers.0.weight", "critic.layers.0.bias", "critic.layers.1.weight", "critic.layers.1.bias"]
+        );
+    }
+
+    #[test]
+    fn soft_update_moves_each_parameter_exactly_tau_of_the_way() {
+        let online = mlp(1);
+        let mut target = mlp(2);
+        let before = target.named_params("");
+        let goal = online.named_params("");
+        let tau = 0.25;
+        target.soft_update_toward(&online, tau);
+        let after = target.named_params("");
+        for ((b, g), a) in before.iter().zip(&goal).zip(&after) {
+            for ((&b, &g), &a) in b.values.iter().zip(&g.values).zip(&a.values) {
+                let expect = (1.0 - tau) * f64::from(b) + tau * f64::from(g);
+                assert!((f64::from(a) - expect).abs() < 1e-6, "{}: {a} vs {expect}", b);
+            }
+        }
+        // tau = 1 copies.
+        target.soft_update_toward(&online, 1.0);
+        assert_eq!(target.named_params(""), goal);
+    }
+
+    #[test]
+    fn step_changes_parameters_that_received_gradients() {
+        let device = cpu();
+        let mut net = mlp(3);
+        let before = net.named_params("");
+        let x = Tensor::<2>::ones([4, 3], &device);
+        let loss = net.module().forward(x).powi_scalar(2).mean();
+        let mut grads = loss.backward();
+        net.step(&mut grads, 1e-2);
+        for (b, a) in before.iter().zip(net.named_params("")) {
+            assert_ne!(b.values, a.values, "{} did not move", b.name);
+        }
+    }
+
+    #[test]
+    fn target_copy_has_the_same_values_and_tracks_no_gradient() {
+        let net = mlp(4);
+        let target = net.target_copy();
+        assert_eq!(net.named_params(""), target.named_params(""));
+        let y = target.module().forward(Tensor::ones([1, 3], &cpu()));
+        assert!(!y.is_require_grad());
+    }
+
+    #[test]
+    fn load_rejects_missing_and_misshapen_parameters_without_change() {
+        let mut net = mlp(5);
+        let before = net.named_params("");
+        let mut store: HashMap<String, NamedTensor> =
+            mlp(6).named_params("").into_iter().map(|p| (p.name.clone(), p)).collect();
+        store.get_mut("layers.1.bias").unwrap().shape = vec![3];
+        let err = net.load_params("", &store).unwrap_err();
+        assert!(err.to_string().contains("layers.1.bias"), "{err}");
+        store.remove("layers.1.bias");
+        assert!(matches!(net.load_params("", &store), Err(CheckpointError::Missing(_))));
+        assert_eq!(net.named_params(""), before);
+    }
+}

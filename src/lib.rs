@@ -1,0 +1,18 @@
+//! # mmrl: multi-modal visual reinforcement learning
+//!
+//! A framework for HAVE (Hierarchical Adaptive Value Estimation, NeurIPS 2023) and the
+//! baselines it is compared with, as plugins assembled from one TOML file.
+//!
+//! Module map:
+//! - [`engine`]: burn glue — device choice, seeded init, layers, [`engine::Net`] (trainable
+//!   modules behind `Box<dyn ...>`), checkpoints.
+//! - [`plugin`]: the four core traits (Modality, Encoder, Fusion, ValueEstimator), Env, specs,
+//!   the registry and the compliance suite.
+//! - [`config`]: the study file: raw TOML -> variants merged -> validated, built-ready runs.
+//! - [`plugins`]: the built-in plugins (source in `plugins/`), registered through `inventory`.
+
+pub mod config;
+pub mod engine;
+pub mod plugin;
+#[path = "../plugins/mod.rs"]
+pub mod plugins;

@@ -1,0 +1,52 @@
+//! Env: reset(seed) -> observation; step(action) -> observation, reward, terminated, truncated, info.
+
+use super::{EnvSpec, InvalidConfig, ModalitySpec};
+use std::collections::BTreeMap;
+use std::fmt::Debug;
+
+/// An environment's TOML table (`[env]` with `kind = "pendulum"`, ...).
+#[typetag::serde(tag = "kind")]
+pub trait EnvConfig: Debug + Send + Sync {
+    /// Reject settings it cannot honour, including modalities it cannot render.
+    fn validate(&self, modalities: &[ModalitySpec]) -> Result<(), InvalidConfig>;
+    /// Every condition name it accepts (weathers, ...), in a stable order.
+    fn conditions(&self) -> Vec<String>;
+    /// The condition used when a study names none.
+    fn default_condition(&self) -> String;
+    /// The spec for these modalities.
+    fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec;
+    /// An env rendering `modalities` under `condition` (one of [`EnvConfig::conditions`]).
+    fn build(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Box<dyn Env>, InvalidConfig>;
+}
+
+/// One frame per modality, in spec order, each row-major with raw values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Observation {
+    /// `frames[i]` has `spec.modalities[i].frame_len()` values.
+    pub frames: Vec<Vec<f32>>,
+}
+
+/// What one step returns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Transition {
+    /// The next observation.
+    pub observation: Observation,
+    /// The reward for the step.
+    pub reward: f32,
+    /// True termination: no bootstrap.
+    pub terminated: bool,
+    /// Time-limit end: bootstrap.
+    pub truncated: bool,
+    /// Named diagnostics (distance, collision impulse, ...).
+    pub info: BTreeMap<String, f64>,
+}
+
+/// An environment at run time.
+pub trait Env: Send {
+    /// What it produces and accepts.
+    fn spec(&self) -> &EnvSpec;
+    /// Start an episode; the same seed gives the same episode.
+    fn reset(&mut self, seed: u64) -> Observation;
+    /// Apply `action` (length |A|, within the spec's bounds; clipped otherwise).
+    fn step(&mut self, action: &[f32]) -> Transition;
+}

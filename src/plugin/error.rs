@@ -1,0 +1,34 @@
+//! The error a plugin's `validate` or `build` returns.
+
+/// A config value a plugin cannot accept: which field (relative to the plugin's table) and why.
+/// The config layer prefixes the TOML path, e.g. `variant[1].value.hidden`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct InvalidConfig {
+    /// Field path inside the plugin's table (`hidden`, `layers[0]`); empty for the whole table.
+    pub field: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+impl InvalidConfig {
+    /// A problem with one field.
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self { field: field.into(), message: message.into() }
+    }
+
+    /// The same problem, seen from an enclosing table.
+    pub fn within(self, prefix: &str) -> Self {
+        let field = match (prefix.is_empty(), self.field.is_empty()) {
+            (true, _) => self.field,
+            (false, true) => prefix.to_string(),
+            (false, false) => format!("{prefix}.{}", self.field),
+        };
+        Self { field, message: self.message }
+    }
+}
+
+/// `Ok` if `value > 0`, else an error naming `field`.
+pub fn positive(field: &str, value: usize) -> Result<(), InvalidConfig> {
+    if value == 0 { Err(InvalidConfig::new(field, "must be at least 1")) } else { Ok(()) }
+}

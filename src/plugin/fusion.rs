@@ -1,0 +1,40 @@
+//! Fusion (feature level): per-modality maps and latents -> the global state f^g.
+
+use super::{BuildContext, EncodedSpec, InvalidConfig};
+use crate::engine::{Net, Trainable};
+use burn::module::Module;
+use burn::tensor::Tensor;
+use std::fmt::Debug;
+
+/// A fusion's TOML table (`[fusion]` with `kind = "concat"`, ...).
+#[typetag::serde(tag = "kind")]
+pub trait FusionConfig: Debug + Send + Sync {
+    /// Check the settings against the encoders' outputs and return the width of f^g.
+    fn output_dim(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig>;
+    /// The runtime fusion.
+    fn build(&self, inputs: &[EncodedSpec], ctx: &BuildContext) -> Result<Box<dyn Fusion>, InvalidConfig>;
+}
+
+/// A fusion at run time.
+pub trait Fusion: Trainable {
+    /// `maps[i]`: `[B, C_i, h_i, w_i]`, `latents[i]`: `[B, L_i]`, in modality order
+    /// -> f^g `[B, G]`.
+    fn fuse(&self, maps: &[Tensor<4>], latents: &[Tensor<2>]) -> Tensor<2>;
+    /// A target copy.
+    fn boxed_target(&self) -> Box<dyn Fusion>;
+}
+
+/// The forward pass of a fusion's burn module; [`Net`] makes it a [`Fusion`].
+pub trait FusionModule: Module + 'static {
+    /// See [`Fusion::fuse`].
+    fn fuse(&self, maps: &[Tensor<4>], latents: &[Tensor<2>]) -> Tensor<2>;
+}
+
+impl<M: FusionModule> Fusion for Net<M> {
+    fn fuse(&self, maps: &[Tensor<4>], latents: &[Tensor<2>]) -> Tensor<2> {
+        self.module().fuse(maps, latents)
+    }
+    fn boxed_target(&self) -> Box<dyn Fusion> {
+        Box::new(self.target_copy())
+    }
+}

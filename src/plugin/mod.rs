@@ -1,0 +1,31 @@
+//! The plugin API: the four core traits (Modality, Encoder, Fusion, ValueEstimator), Env, the
+//! specs that flow between them, and the registry.
+//!
+//! Every plugin kind has the same three parts:
+//! - a config struct (`#[serde(deny_unknown_fields)]`, paper defaults) implementing the kind's
+//!   `#[typetag::serde(tag = "kind")]` config trait, with `validate` and `build`;
+//! - for tensor plugins, a burn module implementing the kind's module trait (`EncoderModule`,
+//!   `FusionModule`, `ValueModule`), which [`crate::engine::Net`] turns into the runtime trait
+//!   object (`Box<dyn Encoder>`, ...), trainable, soft-updatable and saveable;
+//! - a [`PluginInfo`] submitted to the registry with `inventory::submit!`.
+
+pub mod compliance;
+pub mod context;
+pub mod encoder;
+pub mod env;
+pub mod error;
+pub mod fusion;
+pub mod modality;
+pub mod registry;
+pub mod spec;
+pub mod value;
+
+pub use context::BuildContext;
+pub use encoder::{Encoder, EncoderConfig, EncoderModule, Projection, ProjectionModule};
+pub use env::{Env, EnvConfig, Observation, Transition};
+pub use error::InvalidConfig;
+pub use fusion::{Fusion, FusionConfig, FusionModule};
+pub use modality::{Modality, ModalityConfig};
+pub use registry::{PluginInfo, PluginKind, plugins, plugins_of};
+pub use spec::{ActionSpec, EncodedSpec, EnvSpec, FrameShape, FrameStorage, ModalitySpec, ValueSpec};
+pub use value::{BranchValue, ValueConfig, ValueEstimator, ValueInput, ValueModule, ValueOutput};

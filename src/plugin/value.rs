@@ -1,0 +1,75 @@
+//! ValueEstimator (value level): (f^g, {f^{M_i}}, a) -> twin Q values, plus the branch values and
+//! weights it used.
+
+use super::{BuildContext, InvalidConfig, ValueSpec};
+use crate::engine::{Net, Trainable};
+use burn::module::Module;
+use burn::tensor::Tensor;
+use std::fmt::Debug;
+
+/// A value estimator's TOML table (`[value]` with `kind = "gve"`, ...).
+#[typetag::serde(tag = "kind")]
+pub trait ValueConfig: Debug + Send + Sync {
+    /// Reject impossible settings for these inputs.
+    fn validate(&self, spec: &ValueSpec) -> Result<(), InvalidConfig>;
+    /// The runtime estimator.
+    fn build(&self, spec: &ValueSpec, ctx: &BuildContext) -> Result<Box<dyn ValueEstimator>, InvalidConfig>;
+}
+
+/// The inputs of one evaluation.
+#[derive(Clone, Debug)]
+pub struct ValueInput {
+    /// f^g `[B, G]`.
+    pub global: Tensor<2>,
+    /// f^{M_i} `[B, L_i]`, in modality order.
+    pub locals: Vec<Tensor<2>>,
+    /// Actions `[B, |A|]`.
+    pub action: Tensor<2>,
+}
+
+/// One named branch's twin values (`global`, or a modality's name).
+#[derive(Clone, Debug)]
+pub struct BranchValue {
+    /// Branch name.
+    pub name: String,
+    /// First twin `[B, 1]`.
+    pub q1: Tensor<2>,
+    /// Second twin `[B, 1]`.
+    pub q2: Tensor<2>,
+}
+
+/// What an estimator returns.
+#[derive(Clone, Debug)]
+pub struct ValueOutput {
+    /// Final first-twin value `[B, 1]`.
+    pub q1: Tensor<2>,
+    /// Final second-twin value `[B, 1]`.
+    pub q2: Tensor<2>,
+    /// The branch values that were combined (for logging and tests).
+    pub branches: Vec<BranchValue>,
+    /// Named mixing weights `[B, 1]` each (e.g. one per modality); empty when there are none.
+    pub weights: Vec<(String, Tensor<2>)>,
+}
+
+/// A value estimator at run time.
+pub trait ValueEstimator: Trainable {
+    /// Evaluate; see [`ValueInput`] and [`ValueOutput`] for shapes.
+    fn estimate(&self, input: &ValueInput) -> ValueOutput;
+    /// A target copy.
+    fn boxed_target(&self) -> Box<dyn ValueEstimator>;
+}
+
+/// The forward pass of a value estimator's burn module; [`Net`] makes it a [`ValueEstimator`].
+pub trait ValueModule: Module + 'static {
+    /// See [`ValueEstimator::estimate`].
+    fn estimate(&self, input: &ValueInput) -> ValueOutput;
+}
+
+impl<M: ValueModule> ValueEstimator for Net<M> {
+    fn estimate(&self, input: &ValueInput) -> ValueOutput {
+        self.module().estimate(input)
+    }
+    fn boxed_target(&self) -> Box<dyn ValueEstimator> {
+        Box::new(self.target_copy())
+    }
+}
