@@ -152,4 +152,3 @@ fn describe(study: &Study) -> String {
     }
     out
 }
-

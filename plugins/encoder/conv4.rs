@@ -53,7 +53,11 @@ impl EncoderConfig for Conv4Config {
         Ok(Box::new(Net::new(ConvEncoder::new(&LAYERS, spec, modality, ctx), ctx.adam)))
     }
 
-    fn build_projection(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Projection>, InvalidConfig> {
+    fn build_projection(
+        &self,
+        modality: &ModalitySpec,
+        ctx: &BuildContext,
+    ) -> Result<Box<dyn Projection>, InvalidConfig> {
         Ok(projection(&self.encoded(modality)?, ctx))
     }
 }

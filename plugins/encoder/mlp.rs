@@ -5,8 +5,8 @@
 //! Shapes: `[B, D * stack, 1, 1] -> [B, hidden_last, 1, 1] -> [B, latent]`.
 
 use super::conv_stack::{LatentHead, projection};
-use crate::engine::layers::linear;
 use crate::engine::Net;
+use crate::engine::layers::linear;
 use crate::plugin::error::positive;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, EncoderModule, FrameShape, InvalidConfig, ModalitySpec,
@@ -76,7 +76,10 @@ impl EncoderConfig for MlpEncoderConfig {
         if !matches!(modality.frame, FrameShape::Vector { .. }) {
             return Err(InvalidConfig::new(
                 "",
-                format!("`mlp` encodes vector modalities; `{}` is an image (use kind = \"conv4\" or \"sac-ae\")", modality.name),
+                format!(
+                    "`mlp` encodes vector modalities; `{}` is an image (use kind = \"conv4\" or \"sac-ae\")",
+                    modality.name
+                ),
             ));
         }
         let d = self.hidden.last().copied().unwrap_or(modality.observation_shape()[0]);
@@ -100,7 +103,11 @@ impl EncoderConfig for MlpEncoderConfig {
         Ok(Box::new(Net::new(MlpEncoder { trunk, head, spec }, ctx.adam)))
     }
 
-    fn build_projection(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Projection>, InvalidConfig> {
+    fn build_projection(
+        &self,
+        modality: &ModalitySpec,
+        ctx: &BuildContext,
+    ) -> Result<Box<dyn Projection>, InvalidConfig> {
         Ok(projection(&self.encoded(modality)?, ctx))
     }
 }

@@ -56,7 +56,11 @@ impl EncoderConfig for SacAeConfig {
         Ok(Box::new(Net::new(ConvEncoder::new(&self.layers(), spec, modality, ctx), ctx.adam)))
     }
 
-    fn build_projection(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Projection>, InvalidConfig> {
+    fn build_projection(
+        &self,
+        modality: &ModalitySpec,
+        ctx: &BuildContext,
+    ) -> Result<Box<dyn Projection>, InvalidConfig> {
         Ok(projection(&self.encoded(modality)?, ctx))
     }
 }

@@ -96,10 +96,7 @@ impl Env for Pendulum {
 }
 
 fn resolve(modalities: &[ModalitySpec]) -> Vec<ModalitySpec> {
-    modalities
-        .iter()
-        .map(|m| ModalitySpec { frame: FrameShape::Vector { dim: 3 }, ..m.clone() })
-        .collect()
+    modalities.iter().map(|m| ModalitySpec { frame: FrameShape::Vector { dim: 3 }, ..m.clone() }).collect()
 }
 
 #[typetag::serde(name = "pendulum")]
@@ -147,7 +144,10 @@ impl EnvConfig for PendulumConfig {
     fn build(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Box<dyn Env>, InvalidConfig> {
         self.validate(modalities)?;
         if condition != "default" {
-            return Err(InvalidConfig::new("conditions", format!("pendulum has no condition `{condition}`; expected `default`")));
+            return Err(InvalidConfig::new(
+                "conditions",
+                format!("pendulum has no condition `{condition}`; expected `default`"),
+            ));
         }
         Ok(Box::new(Pendulum { spec: self.spec(modalities), theta: 0.0, theta_dot: 0.0, steps: 0 }))
     }

@@ -137,7 +137,10 @@ impl EnvConfig for SyntheticConfig {
     fn build(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Box<dyn Env>, InvalidConfig> {
         self.validate(modalities)?;
         if condition != "default" {
-            return Err(InvalidConfig::new("conditions", format!("synthetic has no condition `{condition}`; expected `default`")));
+            return Err(InvalidConfig::new(
+                "conditions",
+                format!("synthetic has no condition `{condition}`; expected `default`"),
+            ));
         }
         Ok(Box::new(Synthetic {
             spec: self.spec(modalities),

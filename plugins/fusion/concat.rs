@@ -4,7 +4,9 @@
 //! Shapes: latents `[B, L_i]` -> `[B, sum_i L_i]`; maps are not read.
 
 use crate::engine::Net;
-use crate::plugin::{BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind};
+use crate::plugin::{
+    BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
+};
 use burn::module::Module;
 use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};

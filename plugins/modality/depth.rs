@@ -54,7 +54,10 @@ impl Modality for Depth {
 impl ModalityConfig for DepthConfig {
     fn validate(&self) -> Result<(), InvalidConfig> {
         if !(self.max_range.is_finite() && self.max_range > 0.0) {
-            return Err(InvalidConfig::new("max_range", format!("must be a positive number of metres, got {}", self.max_range)));
+            return Err(InvalidConfig::new(
+                "max_range",
+                format!("must be a positive number of metres, got {}", self.max_range),
+            ));
         }
         image::validate(self.height, self.width, self.stack)
     }

@@ -98,14 +98,14 @@ impl Study {
 
 /// Read and validate a study file.
 pub fn load_study(path: &Path) -> Result<Study, ConfigError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
     parse_study(path, &text)
 }
 
 /// Validate study-file text; `path` is used in messages.
 pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
-    let parse_err = |message: String| ConfigError::Parse { path: path.to_path_buf(), message };
+    let parse_err =
+        |message: String| ConfigError::Parse { path: path.to_path_buf(), message: message.trim_end().to_string() };
     let invalid = |place: String, message: String| ConfigError::Invalid { path: path.to_path_buf(), place, message };
     let raw: toml::Table = text.parse().map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
     let file: StudyFile = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
@@ -120,7 +120,8 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
         for (i, over) in overrides.iter().enumerate() {
             let place = format!("variant[{i}] \"{}\"", over.name);
             let merged = merged_file(&raw, over).map_err(|m| invalid(place.clone(), m))?;
-            let v = resolve_variant(&over.name, merged).map_err(|e| invalid(format!("{place}: {}", e.field), e.message))?;
+            let v =
+                resolve_variant(&over.name, merged).map_err(|e| invalid(format!("{place}: {}", e.field), e.message))?;
             variants.push(v);
         }
     }
@@ -219,8 +220,11 @@ fn resolve_variant(name: &str, config: StudyFile) -> Result<ResolvedVariant, Inv
     config.sac.validate().map_err(|(f, m)| InvalidConfig::new(format!("sac.{f}"), m))?;
 
     let valid = config.env.conditions();
-    let conditions =
-        if config.study.conditions.is_empty() { vec![config.env.default_condition()] } else { config.study.conditions.clone() };
+    let conditions = if config.study.conditions.is_empty() {
+        vec![config.env.default_condition()]
+    } else {
+        config.study.conditions.clone()
+    };
     for (i, c) in conditions.iter().enumerate() {
         if !valid.contains(c) {
             return Err(InvalidConfig::new(

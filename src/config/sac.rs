@@ -151,7 +151,9 @@ impl SacConfig {
                 return err(f, format!("must be a positive number, got {v}"));
             }
         }
-        for (f, v) in [("critic_tau", self.critic_tau), ("encoder_tau", self.encoder_tau), ("mixer_tau", self.mixer_tau)] {
+        for (f, v) in
+            [("critic_tau", self.critic_tau), ("encoder_tau", self.encoder_tau), ("mixer_tau", self.mixer_tau)]
+        {
             if !(v > 0.0 && v <= 1.0) {
                 return err(f, format!("must be in (0, 1], got {v}"));
             }

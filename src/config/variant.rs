@@ -21,7 +21,9 @@ pub fn check_variants(raw: &[Table]) -> Result<Vec<VariantOverride>, (String, St
         let place = format!("variant[{i}]");
         let name = match table.get("name") {
             Some(Value::String(s)) => s.clone(),
-            Some(other) => return Err((format!("{place}.name"), format!("must be a string, got {}", other.type_str()))),
+            Some(other) => {
+                return Err((format!("{place}.name"), format!("must be a string, got {}", other.type_str())));
+            }
             None => return Err((place, "has no `name`".into())),
         };
         check_safe_name(&name).map_err(|m| (format!("{place}.name"), m))?;
@@ -34,7 +36,8 @@ pub fn check_variants(raw: &[Table]) -> Result<Vec<VariantOverride>, (String, St
                 continue;
             }
             if !OVERRIDABLE.contains(&key.as_str()) {
-                let hint = if key == "study" { " (a variant cannot change the study's seeds, steps or output)" } else { "" };
+                let hint =
+                    if key == "study" { " (a variant cannot change the study's seeds, steps or output)" } else { "" };
                 return Err((
                     format!("{place} \"{name}\""),
                     format!(
@@ -100,8 +103,8 @@ mod tests {
     #[test]
     fn same_kind_merges_other_kind_replaces() {
         let base = table("[sac]\nbatch_size = 128\ndiscount = 0.99\n[value]\nkind = \"gve\"\nhidden = [64]\n");
-        let v = check_variants(&[table("name = \"a\"\nsac = { batch_size = 32 }\nvalue = { kind = \"lve\" }\n")])
-            .unwrap();
+        let v =
+            check_variants(&[table("name = \"a\"\nsac = { batch_size = 32 }\nvalue = { kind = \"lve\" }\n")]).unwrap();
         let doc = apply(&base, &v[0]);
         assert_eq!(doc["sac"]["batch_size"].as_integer(), Some(32));
         assert_eq!(doc["sac"]["discount"].as_float(), Some(0.99));

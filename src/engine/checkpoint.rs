@@ -87,10 +87,8 @@ pub fn save_safetensors(path: &Path, tensors: &[NamedTensor]) -> Result<(), Chec
             (*name, view)
         })
         .collect();
-    let data = safetensors::serialize(views, &None).map_err(|e| CheckpointError::Corrupt {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    let data = safetensors::serialize(views, &None)
+        .map_err(|e| CheckpointError::Corrupt { path: path.to_path_buf(), reason: e.to_string() })?;
     write_atomically(path, &data).map_err(io)
 }
 
@@ -114,12 +112,9 @@ pub fn write_atomically(path: &Path, data: &[u8]) -> std::io::Result<()> {
 
 /// Read every tensor of a safetensors file (f32 only), sorted by name.
 pub fn load_safetensors(path: &Path) -> Result<Vec<NamedTensor>, CheckpointError> {
-    let data =
-        std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.to_path_buf(), source })?;
-    let st = SafeTensors::deserialize(&data).map_err(|e| CheckpointError::Corrupt {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    let data = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.to_path_buf(), source })?;
+    let st = SafeTensors::deserialize(&data)
+        .map_err(|e| CheckpointError::Corrupt { path: path.to_path_buf(), reason: e.to_string() })?;
     let mut out: Vec<NamedTensor> = st
         .tensors()
         .into_iter()
@@ -127,11 +122,7 @@ pub fn load_safetensors(path: &Path) -> Result<Vec<NamedTensor>, CheckpointError
             if view.dtype() != Dtype::F32 {
                 return Err(CheckpointError::Dtype { name, dtype: format!("{:?}", view.dtype()) });
             }
-            let values = view
-                .data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect();
+            let values = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
             Ok(NamedTensor { name, shape: view.shape().to_vec(), values })
         })
         .collect::<Result<_, _>>()?;
@@ -166,7 +157,8 @@ mod tests {
             assert_eq!(bits(&a.values), bits(&b.values));
         }
         // And into a differently initialised network of the same shape.
-        let mut other = Net::new(MlpConfig::new(7, &[32, 32], 3).init(&mut InitRng::new(10), &cpu()), AdamSettings::default());
+        let mut other =
+            Net::new(MlpConfig::new(7, &[32, 32], 3).init(&mut InitRng::new(10), &cpu()), AdamSettings::default());
         let store: HashMap<_, _> = loaded.into_iter().map(|t| (t.name.clone(), t)).collect();
         assert_eq!(other.load_params("critic", &store).unwrap(), 6);
         assert_eq!(other.named_params("critic"), params);

@@ -108,9 +108,7 @@ mod tests {
         let mut g = vec![0f64; rows * rows];
         for i in 0..rows {
             for j in 0..rows {
-                g[i * rows + j] = (0..cols)
-                    .map(|c| f64::from(m[i * cols + c]) * f64::from(m[j * cols + c]))
-                    .sum();
+                g[i * rows + j] = (0..cols).map(|c| f64::from(m[i * cols + c]) * f64::from(m[j * cols + c])).sum();
             }
         }
         g
@@ -163,8 +161,9 @@ mod tests {
                 }
             }
         }
-        let centre: f64 = (0..3).map(|i| f64::from(w[(i * 3 + 1) * 3 + 1]).powi(2)).sum();
-        assert!((centre - 2.0).abs() < 1e-5, "tall 4x3: columns have norm^2 = gain^2");
+        // Tall 4x3 centre: each column (input channel) has squared norm gain^2 = 2.
+        let column: f64 = (0..4).map(|o| f64::from(w[((o * 3) * 3 + 1) * 3 + 1]).powi(2)).sum();
+        assert!((column - 2.0).abs() < 1e-5, "{column}");
     }
 
     #[test]

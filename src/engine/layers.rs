@@ -9,10 +9,7 @@ use serde::{Deserialize, Serialize};
 
 /// A float parameter from row-major values.
 fn param<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) -> Param<Tensor<D>> {
-    Param::initialized(
-        ParamId::new(),
-        Tensor::<D>::from_data(TensorData::new(values, shape), device).require_grad(),
-    )
+    Param::initialized(ParamId::new(), Tensor::<D>::from_data(TensorData::new(values, shape), device).require_grad())
 }
 
 /// `Linear(d_in -> d_out)` with an orthogonal weight (gain 1) and zero bias.
@@ -36,18 +33,9 @@ pub fn linear(d_in: usize, d_out: usize, rng: &mut InitRng, device: &Device) -> 
 /// and zero bias.
 ///
 /// Forward: `[B, c_in, H, W] -> [B, c_out, (H - k) / stride + 1, (W - k) / stride + 1]`.
-pub fn conv2d(
-    c_in: usize,
-    c_out: usize,
-    kernel: usize,
-    stride: usize,
-    rng: &mut InitRng,
-    device: &Device,
-) -> Conv2d {
+pub fn conv2d(c_in: usize, c_out: usize, kernel: usize, stride: usize, rng: &mut InitRng, device: &Device) -> Conv2d {
     let w = delta_orthogonal(c_out, c_in, [kernel, kernel], RELU_GAIN, rng);
-    let mut layer = Conv2dConfig::new([c_in, c_out], [kernel, kernel])
-        .with_stride([stride, stride])
-        .init(device);
+    let mut layer = Conv2dConfig::new([c_in, c_out], [kernel, kernel]).with_stride([stride, stride]).init(device);
     layer.weight = param(w, [c_out, c_in, kernel, kernel], device);
     layer.bias = Some(param(vec![0.0; c_out], [c_out], device));
     layer

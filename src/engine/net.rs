@@ -37,11 +37,7 @@ impl Default for AdamSettings {
 
 impl AdamSettings {
     fn optimizer(&self) -> ModuleOptimizer {
-        AdamConfig::new()
-            .with_beta_1(self.beta1)
-            .with_beta_2(self.beta2)
-            .with_epsilon(self.epsilon)
-            .init()
+        AdamConfig::new().with_beta_1(self.beta1).with_beta_2(self.beta2).with_epsilon(self.epsilon).init()
     }
 }
 
@@ -57,11 +53,7 @@ pub trait Trainable: Send {
 
     /// Replace every parameter by the one named `prefix` + its path in `store`; returns how many
     /// were loaded. A missing name or a shape mismatch is an error and leaves `self` unchanged.
-    fn load_params(
-        &mut self,
-        prefix: &str,
-        store: &HashMap<String, NamedTensor>,
-    ) -> Result<usize, CheckpointError>;
+    fn load_params(&mut self, prefix: &str, store: &HashMap<String, NamedTensor>) -> Result<usize, CheckpointError>;
 
     /// One Adam step with learning rate `lr` on the gradients of this network's parameters,
     /// which are removed from `grads`. Parameters without a gradient are left alone.
@@ -122,11 +114,7 @@ impl<M: Module + 'static> Trainable for Net<M> {
         v.out
     }
 
-    fn load_params(
-        &mut self,
-        prefix: &str,
-        store: &HashMap<String, NamedTensor>,
-    ) -> Result<usize, CheckpointError> {
+    fn load_params(&mut self, prefix: &str, store: &HashMap<String, NamedTensor>) -> Result<usize, CheckpointError> {
         // Check every name and shape first so that a failure changes nothing.
         for p in self.named_params(prefix) {
             match store.get(&p.name) {
@@ -159,10 +147,8 @@ impl<M: Module + 'static> Trainable for Net<M> {
     }
 
     fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64) {
-        let online = online
-            .as_any()
-            .downcast_ref::<Net<M>>()
-            .expect("soft update toward a network of a different type");
+        let online =
+            online.as_any().downcast_ref::<Net<M>>().expect("soft update toward a network of a different type");
         let mut collect = CollectFlat(Vec::new());
         online.module().visit(&mut collect);
         let module = self.module.take().expect("module present");
@@ -255,8 +241,8 @@ impl ModuleMapper for LoadNamed<'_> {
             let tracked = t.is_require_grad();
             let device = t.device();
             let shape = t.shape();
-            let new = Tensor::<1>::from_data(TensorData::new(src.values.clone(), [src.values.len()]), &device)
-                .reshape(shape);
+            let new =
+                Tensor::<1>::from_data(TensorData::new(src.values.clone(), [src.values.len()]), &device).reshape(shape);
             if tracked { new.require_grad() } else { new }
         })
     }
@@ -282,7 +268,9 @@ impl<I: Iterator<Item = Tensor<1>>> ModuleMapper for SoftUpdate<I> {
         param.map(|t| {
             let tracked = t.is_require_grad();
             let shape = t.shape();
-            let new = t.detach().mul_scalar(1.0 - tau) + online.reshape(shape).mul_scalar(tau);
+            // On the inner backend, so the result is a fresh leaf outside any autodiff graph.
+            let mixed = t.inner().mul_scalar(1.0 - tau) + online.inner().reshape(shape).mul_scalar(tau);
+            let new = Tensor::from_inner(mixed);
             if tracked { new.require_grad() } else { new }
         })
     }

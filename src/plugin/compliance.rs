@@ -33,9 +33,7 @@ pub fn test_modalities() -> Vec<ModalitySpec> {
 
 /// Encoded inputs for fusion checks: `count` modalities with distinct names and map sizes.
 pub fn test_encoded(count: usize) -> Vec<EncodedSpec> {
-    (0..count)
-        .map(|i| EncodedSpec { name: format!("m{i}"), map: [16 + 8 * i, 6, 6], latent: 50 })
-        .collect()
+    (0..count).map(|i| EncodedSpec { name: format!("m{i}"), map: [16 + 8 * i, 6, 6], latent: 50 }).collect()
 }
 
 fn finite(t: &Tensor<2>) -> bool {
@@ -99,19 +97,20 @@ pub fn check(info: &PluginInfo) -> Result<(), String> {
             };
             let mods = vec![first.clone()];
             let spec = cfg.spec(&mods);
+            let frame_len = spec.modalities[0].frame_len();
             if !spec.conditions.contains(&cfg.default_condition()) {
                 return Err("default condition is not among its conditions".into());
             }
             for condition in cfg.conditions() {
                 let mut env = cfg.build(&mods, &condition).map_err(|e| e.to_string())?;
                 let obs = env.reset(1);
-                if obs.frames.len() != 1 || obs.frames[0].len() != first.frame_len() {
+                if obs.frames.len() != 1 || obs.frames[0].len() != frame_len {
                     return Err(format!("reset frame has the wrong size under {condition}"));
                 }
                 let zero = vec![0.0; spec.action.dim()];
                 for _ in 0..3 {
                     let t = env.step(&zero);
-                    if !t.reward.is_finite() || t.observation.frames[0].len() != first.frame_len() {
+                    if !t.reward.is_finite() || t.observation.frames[0].len() != frame_len {
                         return Err(format!("step gave a bad reward or frame under {condition}"));
                     }
                 }

@@ -1,0 +1,58 @@
+//! The command line: list, example, validate on the shipped examples, device errors.
+
+use mmrl::plugin::registry::plugins;
+use std::process::Command;
+
+fn mmrl(args: &[&str]) -> (bool, String, String) {
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_mmrl")).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+#[test]
+fn list_shows_every_plugin_with_its_summary_grouped_by_kind() {
+    let (ok, out, _) = mmrl(&["list"]);
+    assert!(ok);
+    for p in plugins() {
+        let line = out.lines().find(|l| l.trim_start().starts_with(&format!("{} ", p.name)) && l.contains(p.summary));
+        assert!(line.is_some(), "{} missing from:\n{out}", p.name);
+    }
+    let headers: Vec<&str> = out.lines().filter(|l| !l.starts_with(' ')).collect();
+    assert_eq!(headers, ["env", "modality", "encoder", "fusion", "value"]);
+}
+
+#[test]
+fn example_prints_a_plugins_toml_and_unknown_names_list_the_registered_ones() {
+    let (ok, out, _) = mmrl(&["example", "gve"]);
+    assert!(ok);
+    assert!(out.contains("kind = \"gve\""));
+    let (ok, _, err) = mmrl(&["example", "nope"]);
+    assert!(!ok);
+    assert!(err.contains("no plugin named `nope`") && err.contains("conv4 (encoder)"), "{err}");
+}
+
+#[test]
+fn shipped_examples_validate() {
+    for file in ["examples/pendulum.toml", "examples/synthetic.toml"] {
+        let (ok, out, err) = mmrl(&["validate", file]);
+        assert!(ok, "{file}: {err}");
+        assert!(out.contains("runs (variant / condition / seed):"), "{out}");
+    }
+}
+
+#[test]
+fn the_matrix_lists_variant_condition_seed() {
+    let (_, out, _) = mmrl(&["validate", "examples/synthetic.toml"]);
+    assert!(out.contains("3 variant(s), 2 seed(s) from 0"), "{out}");
+    assert!(out.contains("#5   GVE-rgb-only / default / 1"), "{out}");
+}
+
+#[cfg(not(feature = "cuda"))]
+#[test]
+fn cuda_without_the_feature_is_a_clear_error() {
+    let (ok, _, err) = mmrl(&["validate", "examples/pendulum.toml", "--device", "cuda"]);
+    assert!(!ok);
+    assert!(err.contains("built without CUDA support") && err.contains("--features cuda"), "{err}");
+    let (ok, _, err) = mmrl(&["validate", "examples/pendulum.toml", "--device", "tpu"]);
+    assert!(!ok && err.contains("expected one of `cpu`, `cuda`"), "{err}");
+}
