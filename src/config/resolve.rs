@@ -158,6 +158,7 @@ fn check_settings(s: &StudySettings) -> Result<(), (String, String)> {
 }
 
 /// A deep copy of a boxed plugin config, through its TOML form.
+#[allow(clippy::borrowed_box)] // the Box is what typetag serialises
 pub fn clone_config<T: ?Sized>(config: &Box<T>) -> Box<T>
 where
     Box<T>: Serialize + DeserializeOwned,

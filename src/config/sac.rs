@@ -163,10 +163,10 @@ impl SacConfig {
                 return err(f, format!("must be in [0, 1), got {v}"));
             }
         }
-        if !(self.adam.epsilon > 0.0) {
+        if self.adam.epsilon.is_nan() || self.adam.epsilon <= 0.0 {
             return err("adam.epsilon", format!("must be positive, got {}", self.adam.epsilon));
         }
-        if !(self.log_std_min < self.log_std_max) {
+        if self.log_std_min.is_nan() || self.log_std_max.is_nan() || self.log_std_min >= self.log_std_max {
             return err(
                 "log_std_min",
                 format!("must be below log_std_max ({}), got {}", self.log_std_max, self.log_std_min),

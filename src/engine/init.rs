@@ -57,9 +57,11 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut InitRng) -> Vec
     for j in 0..k {
         for _pass in 0..2 {
             for i in 0..j {
-                let dot: f64 = (0..n).map(|t| a[i][t] * a[j][t]).sum();
-                for t in 0..n {
-                    a[j][t] -= dot * a[i][t];
+                let (done, rest) = a.split_at_mut(j);
+                let (qi, aj) = (&done[i], &mut rest[0]);
+                let dot: f64 = qi.iter().zip(aj.iter()).map(|(x, y)| x * y).sum();
+                for (y, x) in aj.iter_mut().zip(qi) {
+                    *y -= dot * x;
                 }
             }
         }
