@@ -1,9 +1,12 @@
-//! A twin pair of Q heads, each `Linear(feat + |A| -> 256) -> ReLU -> Linear(256 -> 256) -> ReLU
-//! -> Linear(256 -> 1)` (the paper's head), used by every value plugin.
+//! Twin Q heads: each `Linear(feat + |A| -> 256) -> ReLU -> Linear(256 -> 256) -> ReLU ->
+//! Linear(256 -> 1)` (the paper's head), a pair per critic; and one pair per modality.
 
 use crate::engine::{InitRng, Mlp, MlpConfig};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
+
+/// One twin pair's values: `(q1 [B, 1], q2 [B, 1])`.
+pub type Twin = (Tensor<2>, Tensor<2>);
 
 /// Two independent Q heads on the same input.
 #[derive(Module, Debug)]
@@ -20,8 +23,32 @@ impl TwinQ {
     }
 
     /// `features [B, F]`, `action [B, |A|]` -> `(q1 [B, 1], q2 [B, 1])`.
-    pub fn forward(&self, features: Tensor<2>, action: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+    pub fn forward(&self, features: Tensor<2>, action: Tensor<2>) -> Twin {
         let x = Tensor::cat(vec![features, action], 1);
         (self.q1.forward(x.clone()), self.q2.forward(x))
+    }
+}
+
+/// One twin pair per modality, on (f^{M_i}, a).
+#[derive(Module, Debug)]
+pub struct LocalHeads {
+    heads: Vec<TwinQ>,
+}
+
+impl LocalHeads {
+    /// Heads for latents of the given widths.
+    pub fn new(latents: &[usize], action: usize, hidden: &[usize], rng: &InitRng, device: &Device) -> Self {
+        let heads = latents
+            .iter()
+            .enumerate()
+            .map(|(i, &l)| TwinQ::new(l, action, hidden, &mut rng.fork(&format!("local{i}")), device))
+            .collect();
+        Self { heads }
+    }
+
+    /// `latents[i] [B, L_i]`, `action [B, |A|]` -> one twin per modality.
+    pub fn forward(&self, latents: &[Tensor<2>], action: &Tensor<2>) -> Vec<Twin> {
+        assert_eq!(latents.len(), self.heads.len(), "one latent per modality");
+        self.heads.iter().zip(latents).map(|(h, z)| h.forward(z.clone(), action.clone())).collect()
     }
 }

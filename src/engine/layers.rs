@@ -77,6 +77,14 @@ impl Activation {
     }
 }
 
+/// Softmax along `DIM` that subtracts the (detached) maximum first, so logits of any magnitude
+/// give finite weights. Any shape; the result sums to 1 along `DIM`.
+pub fn stable_softmax<const D: usize>(x: Tensor<D>, dim: usize) -> Tensor<D> {
+    let shifted = x.clone() - x.max_dim(dim).detach();
+    let e = shifted.exp();
+    e.clone() / e.sum_dim(dim)
+}
+
 /// Sizes of an [`Mlp`]: `input -> hidden[0] -> ... -> output`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MlpConfig {
@@ -164,6 +172,17 @@ mod tests {
         let s = conv_output_size(s, 3, 2).unwrap();
         assert_eq!(conv_output_size(s, 3, 2), Some(6));
         assert_eq!(conv_output_size(2, 3, 2), None);
+    }
+
+    #[test]
+    fn stable_softmax_survives_huge_logits() {
+        let device = cpu();
+        let x = Tensor::<2>::from_data(TensorData::new(vec![1e4f32, -1e4, 0.0, 1e4], [2, 2]), &device);
+        let y = stable_softmax(x, 1).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(y[0], 1.0);
+        assert_eq!(y[1], 0.0);
+        assert!(y.iter().all(|v| v.is_finite()));
+        assert!((y[2] + y[3] - 1.0).abs() < 1e-6);
     }
 
     #[test]

@@ -31,9 +31,9 @@ pub fn test_modalities() -> Vec<ModalitySpec> {
     ]
 }
 
-/// Encoded inputs for fusion checks: `count` modalities with distinct names and map sizes.
+/// Encoded inputs for fusion checks: `count` modalities with distinct names, 32 x 6 x 6 maps.
 pub fn test_encoded(count: usize) -> Vec<EncodedSpec> {
-    (0..count).map(|i| EncodedSpec { name: format!("m{i}"), map: [16 + 8 * i, 6, 6], latent: 50 }).collect()
+    (0..count).map(|i| EncodedSpec { name: format!("m{i}"), map: [32, 6, 6], latent: 50 }).collect()
 }
 
 fn finite(t: &Tensor<2>) -> bool {

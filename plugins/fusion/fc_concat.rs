@@ -1,0 +1,82 @@
+//! `fc-concat`: the supplement's wording of the global state — the per-modality feature maps
+//! concatenated along channels, flattened, then FC -> `latent` -> LayerNorm.
+//!
+//! Shapes: maps `[B, C_i, h, w]` (same h, w) -> `[B, sum C_i, h, w]` -> `[B, latent]`.
+
+use crate::engine::Net;
+use crate::plugin::error::positive;
+use crate::plugin::{
+    BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
+};
+use crate::plugins::encoder::conv_stack::LatentHead;
+use burn::module::Module;
+use burn::tensor::Tensor;
+use serde::{Deserialize, Serialize};
+
+/// Config of the `fc-concat` fusion.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FcConcatConfig {
+    /// Width of f^g.
+    #[serde(default = "default_latent")]
+    pub latent: usize,
+}
+
+fn default_latent() -> usize {
+    50
+}
+
+/// The `fc-concat` module.
+#[derive(Module, Debug)]
+pub struct FcConcat {
+    head: LatentHead,
+}
+
+impl FusionModule for FcConcat {
+    fn fuse(&self, maps: &[Tensor<4>], _latents: &[Tensor<2>]) -> Tensor<2> {
+        self.head.forward(Tensor::cat(maps.to_vec(), 1))
+    }
+}
+
+/// All maps must share one spatial size; returns it.
+pub fn common_spatial(plugin: &str, inputs: &[EncodedSpec]) -> Result<[usize; 2], InvalidConfig> {
+    let Some(first) = inputs.first() else { return Err(InvalidConfig::new("", "needs at least one modality")) };
+    let hw = [first.map[1], first.map[2]];
+    if let Some(other) = inputs.iter().find(|s| [s.map[1], s.map[2]] != hw) {
+        return Err(InvalidConfig::new(
+            "",
+            format!(
+                "`{plugin}` needs feature maps of one spatial size; `{}` is {}x{} but `{}` is {}x{} \
+                 (use the same resolution and encoder for every modality)",
+                first.name, hw[0], hw[1], other.name, other.map[1], other.map[2]
+            ),
+        ));
+    }
+    Ok(hw)
+}
+
+#[typetag::serde(name = "fc-concat")]
+impl FusionConfig for FcConcatConfig {
+    fn output_dim(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig> {
+        positive("latent", self.latent)?;
+        common_spatial("fc-concat", inputs)?;
+        Ok(self.latent)
+    }
+
+    fn build(&self, inputs: &[EncodedSpec], ctx: &BuildContext) -> Result<Box<dyn Fusion>, InvalidConfig> {
+        self.output_dim(inputs)?;
+        let [h, w] = common_spatial("fc-concat", inputs)?;
+        let channels = inputs.iter().map(|s| s.map[0]).sum();
+        let head = LatentHead::new([channels, h, w], self.latent, &mut ctx.rng.fork("fc"), &ctx.device);
+        Ok(Box::new(Net::new(FcConcat { head }, ctx.adam)))
+    }
+}
+
+inventory::submit! {
+    PluginInfo {
+        kind: PluginKind::Fusion,
+        name: "fc-concat",
+        summary: "FC + LayerNorm over the channel-concatenated feature maps (the supplement's global state)",
+        example: "kind = \"fc-concat\"\nlatent = 50\n",
+    }
+}

@@ -1,0 +1,167 @@
+//! `transfuser`: Transfuser-like feature fusion by self-attention (small-scale, fused once at
+//! the last conv scale).
+//!
+//! Each branch's map `[B, C, h, w]` is average-pooled to a `grid x grid` token grid; the d
+//! grids are concatenated into `d * grid^2` tokens of width C, a learnable positional embedding
+//! is added, `layers` pre-LayerNorm transformer blocks (`heads` heads, MLP expansion
+//! `expansion`, no dropout) and a final LayerNorm run over them; the tokens are split, resized
+//! back to `h x w` (adaptive average pooling) and added to their branch as a residual; each
+//! branch then goes through its own FC -> `latent` -> LayerNorm, and the latents are concatenated.
+//!
+//! Shapes: maps `[B, C, h, w]` (one C for all branches) -> f^g `[B, d * latent]`.
+
+use super::tokens::{TransformerBlock, from_tokens, to_tokens};
+use crate::engine::Net;
+use crate::engine::layer_norm;
+use crate::plugin::error::positive;
+use crate::plugin::{
+    BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
+};
+use crate::plugins::encoder::conv_stack::LatentHead;
+use burn::module::{Module, Param, ParamId};
+use burn::nn::LayerNorm;
+use burn::tensor::module::adaptive_avg_pool2d;
+use burn::tensor::{Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+/// Config of the `transfuser` fusion.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransfuserConfig {
+    /// Transformer blocks (2).
+    #[serde(default = "default_layers")]
+    pub layers: usize,
+    /// Attention heads (2).
+    #[serde(default = "default_heads")]
+    pub heads: usize,
+    /// MLP expansion (2).
+    #[serde(default = "default_expansion")]
+    pub expansion: usize,
+    /// Side of each branch's pooled token grid (8).
+    #[serde(default = "default_grid")]
+    pub grid: usize,
+    /// Latent width per branch (50).
+    #[serde(default = "default_latent")]
+    pub latent: usize,
+}
+
+fn default_layers() -> usize {
+    2
+}
+fn default_heads() -> usize {
+    2
+}
+fn default_expansion() -> usize {
+    2
+}
+fn default_grid() -> usize {
+    8
+}
+fn default_latent() -> usize {
+    50
+}
+
+impl Default for TransfuserConfig {
+    fn default() -> Self {
+        Self { layers: 2, heads: 2, expansion: 2, grid: 8, latent: 50 }
+    }
+}
+
+/// The `transfuser` module.
+#[derive(Module, Debug)]
+pub struct Transfuser {
+    position: Param<Tensor<2>>,
+    blocks: Vec<TransformerBlock>,
+    norm: LayerNorm,
+    heads: Vec<LatentHead>,
+    #[module(skip)]
+    grid: usize,
+}
+
+impl FusionModule for Transfuser {
+    fn fuse(&self, maps: &[Tensor<4>], _latents: &[Tensor<2>]) -> Tensor<2> {
+        let g = self.grid;
+        let tokens: Vec<Tensor<3>> = maps.iter().map(|m| to_tokens(adaptive_avg_pool2d(m.clone(), [g, g]))).collect();
+        let x = Tensor::cat(tokens, 1) + self.position.val().unsqueeze::<3>();
+        let x = self.norm.forward(self.blocks.iter().fold(x, |x, block| block.forward(x)));
+        let [b, _, c] = x.dims();
+        let latents = maps
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let [_, _, h, w] = m.dims();
+                let part = x.clone().slice([0..b, i * g * g..(i + 1) * g * g, 0..c]);
+                let residual = adaptive_avg_pool2d(from_tokens(part, g, g), [h, w]);
+                self.heads[i].forward(m.clone() + residual)
+            })
+            .collect();
+        Tensor::cat(latents, 1)
+    }
+}
+
+impl TransfuserConfig {
+    fn check(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig> {
+        for (f, v) in [
+            ("layers", self.layers),
+            ("heads", self.heads),
+            ("expansion", self.expansion),
+            ("grid", self.grid),
+            ("latent", self.latent),
+        ] {
+            positive(f, v)?;
+        }
+        let Some(first) = inputs.first() else { return Err(InvalidConfig::new("", "needs at least one modality")) };
+        let c = first.map[0];
+        if let Some(other) = inputs.iter().find(|s| s.map[0] != c) {
+            return Err(InvalidConfig::new(
+                "",
+                format!(
+                    "tokens of all branches share one width: `{}` has {c} channels, `{}` has {}",
+                    first.name, other.name, other.map[0]
+                ),
+            ));
+        }
+        if c % self.heads != 0 {
+            return Err(InvalidConfig::new("heads", format!("must divide the token width {c}, got {}", self.heads)));
+        }
+        Ok(c)
+    }
+}
+
+#[typetag::serde(name = "transfuser")]
+impl FusionConfig for TransfuserConfig {
+    fn output_dim(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig> {
+        self.check(inputs)?;
+        Ok(self.latent * inputs.len())
+    }
+
+    fn build(&self, inputs: &[EncodedSpec], ctx: &BuildContext) -> Result<Box<dyn Fusion>, InvalidConfig> {
+        let c = self.check(inputs)?;
+        let device = &ctx.device;
+        let n = inputs.len() * self.grid * self.grid;
+        let mut rng = ctx.rng.fork("position");
+        let pos: Vec<f32> = (0..n * c).map(|_| (0.02 * rng.normal()) as f32).collect();
+        let position = Param::initialized(
+            ParamId::new(),
+            Tensor::<2>::from_data(TensorData::new(pos, [n, c]), device).require_grad(),
+        );
+        let mut rng = ctx.rng.fork("blocks");
+        let blocks =
+            (0..self.layers).map(|_| TransformerBlock::new(c, self.heads, self.expansion, &mut rng, device)).collect();
+        let heads = inputs
+            .iter()
+            .map(|s| LatentHead::new(s.map, self.latent, &mut ctx.rng.fork(&format!("head.{}", s.name)), device))
+            .collect();
+        let module = Transfuser { position, blocks, norm: layer_norm(c, device), heads, grid: self.grid };
+        Ok(Box::new(Net::new(module, ctx.adam)))
+    }
+}
+
+inventory::submit! {
+    PluginInfo {
+        kind: PluginKind::Fusion,
+        name: "transfuser",
+        summary: "Transfuser-like: self-attention over pooled tokens of all branches, residual back, per-branch FC",
+        example: "kind = \"transfuser\"\nlayers = 2\nheads = 2\nexpansion = 2\ngrid = 8\nlatent = 50\n",
+    }
+}

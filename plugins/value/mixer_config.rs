@@ -1,0 +1,53 @@
+//! Config pieces the mixing value plugins share.
+
+use super::lve_mixer::MixerSizes;
+use crate::plugin::error::positive;
+use crate::plugin::{InvalidConfig, ValueSpec};
+use serde::{Deserialize, Serialize};
+
+/// `mixer = { embed = 32, hidden = 64 }`: attention (or hypernetwork) widths.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MixerConfig {
+    /// Query / key width (attention) or mixing width (hypernetwork); also the state-bias hidden width.
+    pub embed: usize,
+    /// Hidden width of the query / hyper-weight MLPs.
+    pub hidden: usize,
+}
+
+impl Default for MixerConfig {
+    fn default() -> Self {
+        Self { embed: 32, hidden: 64 }
+    }
+}
+
+impl MixerConfig {
+    /// Check both widths; `field` is the table's name (`mixer`, `hyper`).
+    pub fn validate(&self, field: &str) -> Result<(), InvalidConfig> {
+        positive(&format!("{field}.embed"), self.embed)?;
+        positive(&format!("{field}.hidden"), self.hidden)
+    }
+
+    /// The attention mixer's sizes.
+    pub fn attention(&self) -> MixerSizes {
+        MixerSizes { embed: self.embed, query_hidden: self.hidden, bias_hidden: self.embed }
+    }
+}
+
+/// Local critics share one key projection, so every latent must have the same width.
+pub fn shared_latent_width(spec: &ValueSpec) -> Result<usize, InvalidConfig> {
+    let Some((_, first)) = spec.locals.first() else {
+        return Err(InvalidConfig::new("", "needs at least one modality"));
+    };
+    if let Some((name, w)) = spec.locals.iter().find(|(_, w)| w != first) {
+        return Err(InvalidConfig::new(
+            "",
+            format!(
+                "local critics share one key projection, so every latent needs the same width; \
+                 `{}` has {first} and `{name}` has {w}",
+                spec.locals[0].0
+            ),
+        ));
+    }
+    Ok(*first)
+}
