@@ -16,3 +16,4 @@ pub mod engine;
 pub mod plugin;
 #[path = "../plugins/mod.rs"]
 pub mod plugins;
+pub mod replay;

@@ -69,7 +69,7 @@ impl ModalityConfig for EventsConfig {
         image::validate(self.height, self.width, self.stack)
     }
     fn spec(&self) -> ModalitySpec {
-        image::spec(&self.name, "events", self.bins, (self.height, self.width, self.stack), FrameStorage::F32)
+        image::spec(&self.name, "events", self.bins, (self.height, self.width, self.stack), FrameStorage::Sparse)
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
         Box::new(Events(spec.clone()))

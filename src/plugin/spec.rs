@@ -26,21 +26,26 @@ pub enum FrameShape {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FrameStorage {
-    /// One byte per value (RGB, quantised depth).
+    /// One byte per value, values rounded and clamped to 0..=255 (RGB).
     U8,
-    /// Two bytes per value (fine depth, quantised events).
+    /// Two bytes per value: round(v * 256) clamped to 0..=65535, so 1/256 resolution up to 256
+    /// (depth in metres).
     U16,
-    /// Four bytes per value (state vectors, raw events).
+    /// Four bytes per value, exact (state vectors).
     F32,
+    /// Only the non-zero values, as (u32 index, f32 value) pairs: 8 bytes per non-zero, exact
+    /// (event voxel grids, which are mostly zero).
+    Sparse,
 }
 
 impl FrameStorage {
-    /// Bytes per stored value.
+    /// Bytes per stored value for dense storage; per non-zero value for `Sparse`.
     pub fn bytes(self) -> usize {
         match self {
             Self::U8 => 1,
             Self::U16 => 2,
             Self::F32 => 4,
+            Self::Sparse => 8,
         }
     }
 }
