@@ -13,7 +13,9 @@
 
 pub mod config;
 pub mod engine;
+pub mod experiment;
 pub mod plugin;
 #[path = "../plugins/mod.rs"]
 pub mod plugins;
 pub mod replay;
+pub mod sac;

@@ -1,9 +1,10 @@
 //! The `mmrl` command line: a thin layer over the library.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use mmrl::config::{Study, load_study};
 use mmrl::engine::DeviceChoice;
+use mmrl::experiment::{TrainOptions, train};
 use mmrl::plugin::registry::{self, PluginKind};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -35,6 +36,43 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: String,
     },
+    /// Train one run of a study into its run directory.
+    Train {
+        /// The study file.
+        file: PathBuf,
+        /// Variant name (needed when the study has several).
+        #[arg(long)]
+        variant: Option<String>,
+        /// Condition (default: the study's first).
+        #[arg(long)]
+        condition: Option<String>,
+        /// Seed (default: the study's first seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Environment steps (default: the study's `steps`).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Root of run directories (default: the study's `output`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// `cpu`, or `cuda` in a CUDA build.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+    },
+    /// Evaluate a finished run's checkpoint with the deterministic mean action.
+    Eval {
+        /// The run directory (holding config.toml and checkpoint/).
+        run_dir: PathBuf,
+        /// Episodes to run.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Condition (default: the run's own).
+        #[arg(long)]
+        condition: Option<String>,
+        /// `cpu`, or `cuda` in a CUDA build.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+    },
 }
 
 fn main() -> ExitCode {
@@ -58,7 +96,87 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", describe(&study));
             Ok(())
         }
+        Command::Train { file, variant, condition, seed, steps, out, device } => {
+            let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
+            let study = load_study(&file)?;
+            let v = pick_variant(&study, variant.as_deref())?;
+            let condition = match condition {
+                Some(c) if v.conditions.contains(&c) => c,
+                Some(c) => {
+                    bail!("variant `{}` has no condition `{c}`; its conditions are {}", v.name, v.conditions.join(", "))
+                }
+                None => v.conditions[0].clone(),
+            };
+            let seed = seed.unwrap_or(study.settings.first_seed);
+            let out_root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+            let opts = TrainOptions { steps, out_root, device, progress: true };
+            let summary = train(&study, v, &condition, seed, &opts)?;
+            println!(
+                "{}: final eval return {:.2} +- {:.2} over {} episodes ({} steps, {:.0} s)",
+                summary.dir.display(),
+                summary.final_eval.mean_return,
+                summary.final_eval.std_return,
+                summary.final_eval.returns.len(),
+                summary.steps,
+                summary.seconds
+            );
+            Ok(())
+        }
+        Command::Eval { run_dir, episodes, condition, device } => {
+            let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
+            let r = evaluate_run(&run_dir, episodes, condition.as_deref(), &device)?;
+            println!(
+                "{}: eval return {:.2} +- {:.2} over {} episodes",
+                run_dir.display(),
+                r.mean_return,
+                r.std_return,
+                r.returns.len()
+            );
+            Ok(())
+        }
     }
+}
+
+fn pick_variant<'a>(study: &'a Study, name: Option<&str>) -> Result<&'a mmrl::config::ResolvedVariant> {
+    let names: Vec<&str> = study.variants.iter().map(|v| v.name.as_str()).collect();
+    match name {
+        Some(n) => {
+            study.variant(n).ok_or_else(|| anyhow::anyhow!("no variant `{n}`; variants are {}", names.join(", ")))
+        }
+        None if study.variants.len() == 1 => Ok(&study.variants[0]),
+        None => bail!("the study has several variants; pick one with --variant ({})", names.join(", ")),
+    }
+}
+
+fn evaluate_run(
+    dir: &std::path::Path,
+    episodes: usize,
+    condition: Option<&str>,
+    device: &burn::tensor::Device,
+) -> Result<mmrl::experiment::EvalResult> {
+    let config = dir.join("config.toml");
+    let study = load_study(&config).context("the run directory's config.toml")?;
+    let v = &study.variants[0];
+    let seed: u64 = dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .and_then(|n| n.strip_prefix("seed-"))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(study.settings.first_seed);
+    let condition = match condition {
+        Some(c) => c.to_string(),
+        None => dir.parent().and_then(|p| p.file_name()).and_then(|n| n.to_str()).unwrap_or("default").to_string(),
+    };
+    let valid = v.config.env.conditions();
+    if !valid.contains(&condition) {
+        bail!("condition `{condition}` is not one of {}", valid.join(", "));
+    }
+    let mut agent = mmrl::sac::Agent::new(v, seed, device)?;
+    let params = mmrl::engine::load_safetensors(&dir.join("checkpoint").join("params.safetensors"))?;
+    agent.load_params(params)?;
+    let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
+    let mut env = v.config.env.build(&specs, &condition)?;
+    Ok(mmrl::experiment::evaluate(&mut agent, env.as_mut(), episodes, seed, 0))
 }
 
 fn list() -> Result<()> {

@@ -175,6 +175,10 @@ impl EfnetConfig {
 
 #[typetag::serde(name = "efnet")]
 impl FusionConfig for EfnetConfig {
+    fn reads_latents(&self) -> bool {
+        false
+    }
+
     fn output_dim(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig> {
         self.check(inputs)?;
         Ok(self.latent)

@@ -57,6 +57,10 @@ pub fn common_spatial(plugin: &str, inputs: &[EncodedSpec]) -> Result<[usize; 2]
 
 #[typetag::serde(name = "fc-concat")]
 impl FusionConfig for FcConcatConfig {
+    fn reads_latents(&self) -> bool {
+        false
+    }
+
     fn output_dim(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig> {
         positive("latent", self.latent)?;
         common_spatial("fc-concat", inputs)?;

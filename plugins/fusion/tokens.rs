@@ -102,8 +102,9 @@ impl TransformerBlock {
     }
 }
 
-/// L2-normalise along `dim` (with a small floor on the norm).
+/// L2-normalise along `dim`: `x / sqrt(sum x^2 + 1e-12)` (the epsilon inside the root keeps
+/// the gradient finite at x = 0).
 pub fn l2_normalise<const D: usize>(x: Tensor<D>, dim: usize) -> Tensor<D> {
-    let norm = x.clone().powi_scalar(2).sum_dim(dim).sqrt().clamp_min(1e-6);
+    let norm = x.clone().powi_scalar(2).sum_dim(dim).add_scalar(1e-12).sqrt();
     x / norm
 }

@@ -130,6 +130,10 @@ impl TransfuserConfig {
 
 #[typetag::serde(name = "transfuser")]
 impl FusionConfig for TransfuserConfig {
+    fn reads_latents(&self) -> bool {
+        false
+    }
+
     fn output_dim(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig> {
         self.check(inputs)?;
         Ok(self.latent * inputs.len())

@@ -89,7 +89,9 @@ impl std::fmt::Debug for OptimState {
 impl<M: Module> Net<M> {
     /// Wrap a freshly built module with a new Adam.
     pub fn new(module: M, adam: AdamSettings) -> Self {
-        Self { module: Some(module), optimizer: Some(OptimState(adam.optimizer())) }
+        // Lazily initialised parameters (burn's own layer constructors make some) share state
+        // between clones; materialise them so a target copy can never touch the online net.
+        Self { module: Some(module.materialize()), optimizer: Some(OptimState(adam.optimizer())) }
     }
 
     /// The wrapped module, for forward passes.
@@ -97,9 +99,10 @@ impl<M: Module> Net<M> {
         self.module.as_ref().expect("Net always holds its module between calls")
     }
 
-    /// A target copy: same parameter values, no gradient tracking, no optimiser.
+    /// A target copy: same parameter values in fresh, untracked tensors (so nothing done to it
+    /// reaches the online net's autodiff state), no optimiser.
     pub fn target_copy(&self) -> Self {
-        Self { module: Some(self.module().clone().no_grad()), optimizer: None }
+        Self { module: Some(self.module().clone().map(&mut FreshUntracked)), optimizer: None }
     }
 }
 
@@ -248,6 +251,15 @@ impl ModuleMapper for LoadNamed<'_> {
     }
 }
 
+/// Replaces every float parameter by a new leaf tensor with the same values and no tracking.
+struct FreshUntracked;
+
+impl ModuleMapper for FreshUntracked {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        param.map(|t| Tensor::from_inner(t.inner()))
+    }
+}
+
 struct CollectFlat(Vec<Tensor<1>>);
 
 impl ModuleVisitor for CollectFlat {
@@ -328,6 +340,18 @@ mod tests {
         for (b, a) in before.iter().zip(net.named_params("")) {
             assert_ne!(b.values, a.values, "{} did not move", b.name);
         }
+    }
+
+    #[test]
+    fn a_target_copy_leaves_the_online_net_trainable() {
+        let device = cpu();
+        let ln = crate::engine::layers::layer_norm(4, &device);
+        let net = Net::new(ln, AdamSettings::default());
+        let _target = net.target_copy();
+        let x = Tensor::<2>::ones([2, 4], &device).mul_scalar(3.0)
+            + Tensor::<2>::from_data(TensorData::new(vec![0.0f32, 1.0, 2.0, 3.0, 1.0, 0.0, 2.0, 5.0], [2, 4]), &device);
+        let grads = (net.module().forward(x).mul_scalar(2.0)).powi_scalar(3).sum().backward();
+        assert!(net.params_without_grad("", &grads).is_empty());
     }
 
     #[test]

@@ -13,6 +13,11 @@ pub trait FusionConfig: Debug + Send + Sync {
     fn output_dim(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig>;
     /// The runtime fusion.
     fn build(&self, inputs: &[EncodedSpec], ctx: &BuildContext) -> Result<Box<dyn Fusion>, InvalidConfig>;
+    /// Whether `fuse` reads the per-modality latents (true) or only the feature maps (false).
+    /// The agent gives the actor its own projection heads only when the latents are read.
+    fn reads_latents(&self) -> bool {
+        true
+    }
 }
 
 /// A fusion at run time.

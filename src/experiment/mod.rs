@@ -1,0 +1,14 @@
+//! Running experiments: one training run into its run directory, evaluation, metrics files.
+//!
+//! A run directory (`<output>/<study>/<variant>/<condition>/seed-<n>/`) holds `config.toml` (the
+//! fully resolved variant), `metrics.csv` (training metrics, long format `step,metric,value`),
+//! `eval.csv`, `summary.json` and `checkpoint/params.safetensors`; every file is written
+//! atomically (temporary file + rename).
+
+pub mod evaluate;
+pub mod metrics;
+pub mod train;
+
+pub use evaluate::{EvalResult, evaluate};
+pub use metrics::MetricsLog;
+pub use train::{RunSummary, TrainOptions, run_dir, train};

@@ -1,0 +1,240 @@
+//! One training run: env + agent + replay, the SAC schedule, periodic evaluation, metrics and a
+//! final checkpoint, all in the run's directory.
+
+use super::evaluate::{EvalResult, evaluate};
+use super::metrics::MetricsLog;
+use crate::config::{ResolvedVariant, Study};
+use crate::engine::checkpoint::write_atomically;
+use crate::engine::save_safetensors;
+use crate::replay::{FrameStacker, ReplayBuffer};
+use crate::sac::Agent;
+use burn::tensor::Device;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How to run.
+#[derive(Clone, Debug)]
+pub struct TrainOptions {
+    /// Override of the study's step budget.
+    pub steps: Option<usize>,
+    /// Root of run directories (the study's `output` unless overridden).
+    pub out_root: PathBuf,
+    /// Device for the networks.
+    pub device: Device,
+    /// Print progress to stderr.
+    pub progress: bool,
+}
+
+/// What a finished run reports (also written to `summary.json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Variant, condition, seed.
+    pub variant: String,
+    /// Condition.
+    pub condition: String,
+    /// Seed.
+    pub seed: u64,
+    /// Environment steps taken.
+    pub steps: usize,
+    /// Gradient updates done.
+    pub updates: u64,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+    /// The final evaluation.
+    pub final_eval: EvalResult,
+}
+
+/// Why a run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// Building the env or the networks failed.
+    #[error("cannot build the run: {0}")]
+    Build(String),
+    /// A loss became NaN or infinite.
+    #[error("loss `{loss}` is {value} at step {step}; the run is stopped (the last checkpoint, if any, is intact)")]
+    NonFinite {
+        /// Metric name.
+        loss: String,
+        /// Its value.
+        value: f64,
+        /// Env step.
+        step: usize,
+    },
+    /// Writing results failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+/// `<root>/<study>/<variant>/<condition>/seed-<n>`.
+pub fn run_dir(root: &Path, study: &str, variant: &str, condition: &str, seed: u64) -> PathBuf {
+    root.join(study).join(variant).join(condition).join(format!("seed-{seed}"))
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
+    move |source| TrainError::Io { path: path.to_path_buf(), source }
+}
+
+/// Train `variant` under `condition` with `seed`; see the module docs for what it writes.
+pub fn train(
+    study: &Study,
+    variant: &ResolvedVariant,
+    condition: &str,
+    seed: u64,
+    opts: &TrainOptions,
+) -> Result<RunSummary, TrainError> {
+    let settings = &study.settings;
+    let steps = opts.steps.unwrap_or(settings.steps);
+    let sac = &variant.config.sac;
+    let dir = run_dir(&opts.out_root, &settings.name, &variant.name, condition, seed);
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let config_path = dir.join("config.toml");
+    let header = format!("# run: variant {} / condition {condition} / seed {seed} / {steps} steps\n", variant.name);
+    write_atomically(&config_path, (header + &variant.to_toml()).as_bytes()).map_err(io(&config_path))?;
+
+    let build = |e: crate::plugin::InvalidConfig| TrainError::Build(e.to_string());
+    let specs = variant.config.modality.iter().map(|m| m.spec()).collect::<Vec<_>>();
+    let mut env = variant.config.env.build(&specs, condition).map_err(build)?;
+    let mut eval_env = variant.config.env.build(&specs, condition).map_err(build)?;
+    let mut agent = Agent::new(variant, seed, &opts.device).map_err(build)?;
+    let env_spec = env.spec().clone();
+    let mut replay = ReplayBuffer::new(&env_spec.modalities, env_spec.action.dim(), sac.replay_capacity);
+    let mut stacker = FrameStacker::new(&env_spec.modalities);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x7261_6e64);
+
+    let mut metrics = MetricsLog::new(&dir.join("metrics.csv"));
+    let mut eval_csv = String::from("step,mean_return,std_return,mean_distance,mean_collisions,episodes\n");
+    let mut episode = 0u64;
+    let obs = env.reset(seed.wrapping_mul(1_000_003) + episode);
+    replay.start_episode(&obs);
+    stacker.reset(&obs);
+    let (mut ep_return, mut ep_len, mut ep_distance) = (0.0f64, 0usize, 0.0f64);
+    let mut last_return = f64::NAN;
+    let start = Instant::now();
+    let mut update_seconds = 0.0;
+    let terminal = std::io::stderr().is_terminal();
+    let mut last_eval = None;
+
+    for step in 1..=steps {
+        let unit: Vec<f32> = if step <= sac.init_steps {
+            (0..env_spec.action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect()
+        } else {
+            agent.act(&stacker, false)
+        };
+        let t = env.step(&env_spec.action.scale(&unit));
+        replay.push(&unit, t.reward, &t.observation, t.terminated, t.truncated);
+        stacker.push(&t.observation);
+        ep_return += f64::from(t.reward);
+        ep_len += 1;
+        ep_distance += t.info.get("distance").copied().unwrap_or(0.0);
+        if t.terminated || t.truncated {
+            metrics.record(step, "charts/episodic_return", ep_return);
+            metrics.record(step, "charts/episodic_length", ep_len as f64);
+            metrics.record(step, "charts/distance", ep_distance);
+            last_return = ep_return;
+            episode += 1;
+            let obs = env.reset(seed.wrapping_mul(1_000_003) + episode);
+            replay.start_episode(&obs);
+            stacker.reset(&obs);
+            (ep_return, ep_len, ep_distance) = (0.0, 0, 0.0);
+        }
+
+        if step > sac.init_steps {
+            for _ in 0..sac.updates_per_step {
+                let batch = replay.sample(sac.batch_size, &mut rng);
+                let t0 = Instant::now();
+                let m = agent.update(&batch);
+                let dt = t0.elapsed().as_secs_f64();
+                update_seconds += dt;
+                for (name, &v) in &m {
+                    if name.starts_with("losses/") && !v.is_finite() {
+                        let _ = metrics.flush();
+                        return Err(TrainError::NonFinite { loss: name.clone(), value: v, step });
+                    }
+                }
+                if step % 100 == 0 {
+                    for (name, v) in &m {
+                        metrics.record(step, name, *v);
+                    }
+                    metrics.record(step, "perf/update_ms", dt * 1e3);
+                }
+            }
+        }
+        if step % 100 == 0 {
+            metrics.record(step, "perf/sps", step as f64 / start.elapsed().as_secs_f64());
+        }
+
+        let final_step = step == steps;
+        if step % settings.eval_every == 0 || final_step {
+            let episodes = if final_step { settings.final_eval_episodes } else { settings.eval_episodes };
+            let r = evaluate(&mut agent, eval_env.as_mut(), episodes, seed, step);
+            let (md, _) = super::metrics::mean_std(&r.distances);
+            let (mc, _) = super::metrics::mean_std(&r.collisions);
+            let _ = writeln!(eval_csv, "{step},{},{},{md},{mc},{episodes}", r.mean_return, r.std_return);
+            metrics.record(step, "eval/mean_return", r.mean_return);
+            let eval_path = dir.join("eval.csv");
+            write_atomically(&eval_path, eval_csv.as_bytes()).map_err(io(&eval_path))?;
+            metrics.flush().map_err(io(&dir))?;
+            if opts.progress {
+                eprintln!(
+                    "[{}/{condition}/seed-{seed}] step {step}/{steps}: eval return {:.1} +- {:.1} over {episodes} episodes",
+                    variant.name, r.mean_return, r.std_return
+                );
+            }
+            last_eval = Some(r);
+        }
+        if opts.progress && (step % 1000 == 0 || final_step) {
+            let elapsed = start.elapsed().as_secs_f64();
+            let sps = step as f64 / elapsed;
+            let eta = (steps - step) as f64 / sps;
+            let line = format!(
+                "[{}/{condition}/seed-{seed}] step {step}/{steps}  {sps:.0} steps/s  last return {last_return:.1}  \
+                 update {:.1} ms  eta {}",
+                variant.name,
+                if agent.updates() > 0 { update_seconds * 1e3 / agent.updates() as f64 } else { 0.0 },
+                format_eta(eta)
+            );
+            if terminal {
+                eprint!("\r{line}\x1b[K");
+                if final_step {
+                    eprintln!();
+                }
+            } else {
+                eprintln!("{line}");
+            }
+        }
+    }
+
+    let ckpt = dir.join("checkpoint").join("params.safetensors");
+    save_safetensors(&ckpt, &agent.named_params()).map_err(|e| TrainError::Build(e.to_string()))?;
+    let summary = RunSummary {
+        dir: dir.clone(),
+        variant: variant.name.clone(),
+        condition: condition.to_string(),
+        seed,
+        steps,
+        updates: agent.updates(),
+        seconds: start.elapsed().as_secs_f64(),
+        final_eval: last_eval.expect("the final step evaluates"),
+    };
+    let path = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
+    write_atomically(&path, json.as_bytes()).map_err(io(&path))?;
+    Ok(summary)
+}
+
+fn format_eta(seconds: f64) -> String {
+    let s = seconds.max(0.0) as u64;
+    if s >= 3600 { format!("{}h{:02}m", s / 3600, (s % 3600) / 60) } else { format!("{}m{:02}s", s / 60, s % 60) }
+}

@@ -1,0 +1,389 @@
+//! The agent: per-modality encoders (conv trunks shared by actor and critic, each with its own
+//! projection head), feature fusion, value estimator, policy, temperature, auxiliary models, and
+//! the target copies; [`Agent::update`] is one SAC update in the order of the algorithm.
+
+use super::actor::{LogAlpha, PolicyHead};
+use super::aux::AuxModel;
+use crate::config::{ResolvedVariant, SacConfig};
+use crate::engine::{CheckpointError, InitRng, NamedTensor, Net, Trainable};
+use crate::plugin::{
+    ActionSpec, BuildContext, Encoder, Fusion, InvalidConfig, Modality, ModalitySpec, Projection, ValueEstimator,
+    ValueInput,
+};
+use crate::replay::{Batch, FrameStacker};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use std::collections::{BTreeMap, HashMap};
+
+/// What one update measured (means over the batch), by CleanRL-style metric name.
+pub type UpdateMetrics = BTreeMap<String, f64>;
+
+/// The SAC agent of one run.
+pub struct Agent {
+    cfg: SacConfig,
+    action: ActionSpec,
+    device: Device,
+    specs: Vec<ModalitySpec>,
+    modalities: Vec<Box<dyn Modality>>,
+    encoders: Vec<Box<dyn Encoder>>,
+    target_encoders: Vec<Box<dyn Encoder>>,
+    fusion: Box<dyn Fusion>,
+    target_fusion: Box<dyn Fusion>,
+    value: Box<dyn ValueEstimator>,
+    target_value: Box<dyn ValueEstimator>,
+    actor_heads: Vec<Box<dyn Projection>>,
+    actor_fusion: Box<dyn Fusion>,
+    policy: Net<PolicyHead>,
+    log_alpha: Net<LogAlpha>,
+    aux_local: Vec<Net<AuxModel>>,
+    aux_global: Option<Net<AuxModel>>,
+    aux_reward: Option<Net<AuxModel>>,
+    noise: ChaCha8Rng,
+    updates: u64,
+}
+
+fn scalar<const D: usize>(t: Tensor<D>) -> f64 {
+    f64::from(t.into_data().try_to_vec::<f32>().expect("f32")[0])
+}
+
+fn mse(a: Tensor<2>, b: Tensor<2>) -> Tensor<1> {
+    (a - b).powi_scalar(2).mean()
+}
+
+impl Agent {
+    /// Build every network of `variant` from `seed` on `device`.
+    pub fn new(variant: &ResolvedVariant, seed: u64, device: &Device) -> Result<Self, InvalidConfig> {
+        let cfg = variant.config.sac.clone();
+        let root = BuildContext { device: device.clone(), rng: InitRng::new(seed), adam: cfg.adam };
+        let specs = variant.env.modalities.clone();
+        let modalities = variant.config.modality.iter().zip(&specs).map(|(m, s)| m.build(s)).collect();
+        let mut encoders = Vec::new();
+        let mut actor_heads = Vec::new();
+        for (i, (m, e)) in specs.iter().zip(&variant.encoders).enumerate() {
+            encoders.push(e.build(m, &root.fork(&format!("encoder.{i}")))?);
+            if variant.config.fusion.reads_latents() {
+                actor_heads.push(e.build_projection(m, &root.fork(&format!("actor.head.{i}")))?);
+            }
+        }
+        let fusion = variant.config.fusion.build(&variant.encoded, &root.fork("fusion"))?;
+        let actor_fusion = variant.config.fusion.build(&variant.encoded, &root.fork("actor.fusion"))?;
+        let value = variant.config.value.build(&variant.value, &root.fork("value"))?;
+        let action = variant.env.action.clone();
+        let a = action.dim();
+        let g = variant.global_dim;
+        let policy = PolicyHead::new(
+            g,
+            &cfg.actor_hidden,
+            a,
+            (cfg.log_std_min, cfg.log_std_max),
+            &mut root.rng.fork("actor.policy"),
+            device,
+        );
+        let h = cfg.aux.hidden;
+        let aux = |label: &str, input: usize, output: usize| {
+            Net::new(AuxModel::new(input, h, output, &mut root.rng.fork(label), device), cfg.adam)
+        };
+        let aux_local = if cfg.aux.transition_local {
+            variant
+                .encoded
+                .iter()
+                .enumerate()
+                .map(|(i, e)| aux(&format!("aux.local.{i}"), e.latent + a, e.latent))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let aux_global = cfg.aux.transition_global.then(|| aux("aux.global", g + a, g));
+        let aux_reward = cfg.aux.reward.then(|| aux("aux.reward", g + a, 1));
+        Ok(Self {
+            target_encoders: encoders.iter().map(|e| e.boxed_target()).collect(),
+            target_fusion: fusion.boxed_target(),
+            target_value: value.boxed_target(),
+            policy: Net::new(policy, cfg.adam),
+            log_alpha: Net::new(LogAlpha::new(cfg.init_temperature, device), cfg.adam),
+            noise: ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65),
+            cfg,
+            action,
+            device: device.clone(),
+            specs,
+            modalities,
+            encoders,
+            fusion,
+            value,
+            actor_heads,
+            actor_fusion,
+            aux_local,
+            aux_global,
+            aux_reward,
+            updates: 0,
+        })
+    }
+
+    /// The env's action bounds.
+    pub fn action_spec(&self) -> &ActionSpec {
+        &self.action
+    }
+
+    /// Updates done so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    fn normal(&mut self, dims: [usize; 2]) -> Tensor<2> {
+        let v: Vec<f32> = (0..dims[0] * dims[1]).map(|_| StandardNormal.sample(&mut self.noise)).collect();
+        Tensor::from_data(TensorData::new(v, dims), &self.device)
+    }
+
+    /// Raw stacks `per modality [B * C * k * H * W]` -> preprocessed `[B, C * k, H, W]` tensors.
+    fn observations(&self, raw: &[Vec<f32>], batch: usize) -> Vec<Tensor<4>> {
+        self.specs
+            .iter()
+            .zip(raw)
+            .zip(&self.modalities)
+            .map(|((s, v), m)| {
+                let [c, h, w] = s.observation_shape();
+                m.preprocess(Tensor::from_data(TensorData::new(v.clone(), [batch, c, h, w]), &self.device))
+            })
+            .collect()
+    }
+
+    /// The actor's f^g from (detached) feature maps, through its own projection heads when the
+    /// fusion reads latents.
+    fn actor_state(&self, maps: &[Tensor<4>]) -> Tensor<2> {
+        let maps: Vec<Tensor<4>> = maps.iter().map(|m| m.clone().detach()).collect();
+        let latents: Vec<Tensor<2>> = self.actor_heads.iter().zip(&maps).map(|(h, m)| h.project(m.clone())).collect();
+        self.actor_fusion.fuse(&maps, &latents)
+    }
+
+    /// An action in `[-1, 1]^|A|` for the current stacks: the mean when `deterministic`, else a
+    /// sample. Scale it with the env's [`ActionSpec::scale`].
+    pub fn act(&mut self, stacker: &FrameStacker, deterministic: bool) -> Vec<f32> {
+        let raw: Vec<Vec<f32>> = (0..self.specs.len()).map(|i| stacker.stacked(i)).collect();
+        let obs = self.observations(&raw, 1);
+        let maps: Vec<Tensor<4>> = self.encoders.iter().zip(obs).map(|(e, o)| e.features(o)).collect();
+        let state = self.actor_state(&maps);
+        let noise = self.normal([1, self.action.dim()]);
+        let s = self.policy.module().sample(state, noise);
+        let a = if deterministic { s.mean_action } else { s.action };
+        a.into_data().try_to_vec::<f32>().expect("f32")
+    }
+
+    fn alpha(&self) -> Tensor<1> {
+        self.log_alpha.module().value().exp().detach()
+    }
+
+    /// One SAC update on `batch`: critic + auxiliary losses (one backward, encoders included),
+    /// then every `actor_update_every` the actor and temperature, then every
+    /// `target_update_every` the soft target updates.
+    pub fn update(&mut self, batch: &Batch) -> UpdateMetrics {
+        let b = batch.size;
+        let cfg = self.cfg.clone();
+        let mut metrics = UpdateMetrics::new();
+        let dev = self.device.clone();
+        let col = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [b, 1]), &dev);
+        let action = Tensor::<2>::from_data(TensorData::new(batch.actions.clone(), [b, self.action.dim()]), &dev);
+        let reward = col(&batch.rewards);
+        let not_terminated = col(&batch.not_terminated);
+        let obs = self.observations(&batch.obs, b);
+        let next_obs = self.observations(&batch.next_obs, b);
+
+        // TD target (no gradient): a' ~ pi(s') from the online encoders, Q' from the targets.
+        let next_maps: Vec<Tensor<4>> =
+            self.encoders.iter().zip(&next_obs).map(|(e, o)| e.features(o.clone()).detach()).collect();
+        let noise = self.normal([b, self.action.dim()]);
+        let next_pi = self.policy.module().sample(self.actor_state(&next_maps), noise);
+        let target_maps: Vec<Tensor<4>> =
+            self.target_encoders.iter().zip(&next_obs).map(|(e, o)| e.features(o.clone())).collect();
+        let target_latents: Vec<Tensor<2>> =
+            self.target_encoders.iter().zip(&target_maps).map(|(e, m)| e.project(m.clone())).collect();
+        let target_global = self.target_fusion.fuse(&target_maps, &target_latents);
+        let next_q = self.target_value.estimate(&ValueInput {
+            global: target_global,
+            locals: target_latents,
+            action: next_pi.action.detach(),
+        });
+        let alpha = self.alpha();
+        let soft_next = next_q.q1.min_pair(next_q.q2) - next_pi.log_prob.detach() * alpha.clone().unsqueeze();
+        let y = (reward.clone() + not_terminated * soft_next.mul_scalar(cfg.discount)).detach();
+
+        // Critic.
+        let maps: Vec<Tensor<4>> = self.encoders.iter().zip(&obs).map(|(e, o)| e.features(o.clone())).collect();
+        let latents: Vec<Tensor<2>> = self.encoders.iter().zip(&maps).map(|(e, m)| e.project(m.clone())).collect();
+        let global = self.fusion.fuse(&maps, &latents);
+        let out = self.value.estimate(&ValueInput {
+            global: global.clone(),
+            locals: latents.clone(),
+            action: action.clone(),
+        });
+        let qf_loss = mse(out.q1.clone(), y.clone()) + mse(out.q2.clone(), y.clone());
+        metrics.insert("losses/qf_loss".into(), scalar(qf_loss.clone()));
+        for br in &out.branches {
+            metrics.insert(format!("values/q_{}", br.name), scalar(br.q1.clone().mean()));
+        }
+        for (name, w) in &out.weights {
+            metrics.insert(format!("fusion/weight_{name}"), scalar(w.clone().mean()));
+        }
+
+        // Auxiliary losses on the critic's latents; targets are the next latents, detached.
+        let mut loss = qf_loss;
+        let next_latents: Vec<Tensor<2>> =
+            self.encoders.iter().zip(&next_maps).map(|(e, m)| e.project(m.clone()).detach()).collect();
+        for ((model, z), (z_next, spec)) in
+            self.aux_local.iter().zip(&latents).zip(next_latents.iter().zip(&self.specs))
+        {
+            let l = (model.module().forward(z.clone(), action.clone()) - z_next.clone())
+                .powi_scalar(2)
+                .mean()
+                .mul_scalar(0.5);
+            metrics.insert(format!("losses/aux_transition_{}", spec.name), scalar(l.clone()));
+            loss = loss + l;
+        }
+        if let Some(model) = &self.aux_global {
+            let g_next = self.fusion.fuse(&next_maps, &next_latents).detach();
+            let l =
+                (model.module().forward(global.clone(), action.clone()) - g_next).powi_scalar(2).mean().mul_scalar(0.5);
+            metrics.insert("losses/aux_transition_global".into(), scalar(l.clone()));
+            loss = loss + l;
+        }
+        if let Some(model) = &self.aux_reward {
+            let l = mse(model.module().forward(global.clone(), action.clone()), reward);
+            metrics.insert("losses/aux_reward".into(), scalar(l.clone()));
+            loss = loss + l;
+        }
+        let mut grads = loss.backward();
+        for e in &mut self.encoders {
+            e.step(&mut grads, cfg.encoder_lr);
+        }
+        self.fusion.step(&mut grads, cfg.critic_lr);
+        self.value.step(&mut grads, cfg.critic_lr);
+        for m in self.aux_local.iter_mut().chain(self.aux_global.as_mut()).chain(self.aux_reward.as_mut()) {
+            m.step(&mut grads, cfg.aux_lr);
+        }
+
+        // Actor and temperature.
+        if self.updates % cfg.actor_update_every as u64 == 0 {
+            let state = self.actor_state(&maps);
+            let noise = self.normal([b, self.action.dim()]);
+            let pi = self.policy.module().sample(state, noise);
+            let q = self.value.estimate(&ValueInput {
+                global: global.detach(),
+                locals: latents.iter().map(|z| z.clone().detach()).collect(),
+                action: pi.action.clone(),
+            });
+            let actor_loss = (pi.log_prob.clone() * alpha.clone().unsqueeze() - q.q1.min_pair(q.q2)).mean();
+            metrics.insert("losses/actor_loss".into(), scalar(actor_loss.clone()));
+            let mut grads = actor_loss.backward();
+            for h in &mut self.actor_heads {
+                h.step(&mut grads, cfg.actor_lr);
+            }
+            self.actor_fusion.step(&mut grads, cfg.actor_lr);
+            self.policy.step(&mut grads, cfg.actor_lr);
+
+            let target_entropy = -(self.action.dim() as f64);
+            let entropy_gap = pi.log_prob.detach().add_scalar(target_entropy);
+            let alpha_loss = (self.log_alpha.module().value().exp().unsqueeze::<2>() * entropy_gap).mean().neg();
+            metrics.insert("losses/alpha_loss".into(), scalar(alpha_loss.clone()));
+            let mut grads = alpha_loss.backward();
+            self.log_alpha.step(&mut grads, cfg.alpha_lr);
+        }
+        metrics.insert("losses/alpha".into(), scalar(self.alpha()));
+
+        // Targets.
+        if self.updates % cfg.target_update_every as u64 == 0 {
+            self.soft_update_targets();
+        }
+        self.updates += 1;
+        metrics
+    }
+
+    /// Move every target network toward its online twin (encoders by `encoder_tau`, fusion by
+    /// `mixer_tau`, the value estimator — heads and mixers — by `critic_tau`).
+    pub fn soft_update_targets(&mut self) {
+        for (t, o) in self.target_encoders.iter_mut().zip(&self.encoders) {
+            t.soft_update_toward(o.as_ref(), self.cfg.encoder_tau);
+        }
+        self.target_fusion.soft_update_toward(self.fusion.as_ref(), self.cfg.mixer_tau);
+        self.target_value.soft_update_toward(self.value.as_ref(), self.cfg.critic_tau);
+    }
+
+    /// Every network with its checkpoint prefix.
+    pub fn networks(&self) -> Vec<(String, &dyn Trainable)> {
+        let mut out: Vec<(String, &dyn Trainable)> = Vec::new();
+        for (i, s) in self.specs.iter().enumerate() {
+            out.push((format!("critic.encoder.{}", s.name), self.encoders[i].as_ref()));
+            out.push((format!("target.encoder.{}", s.name), self.target_encoders[i].as_ref()));
+        }
+        for (s, h) in self.specs.iter().zip(&self.actor_heads) {
+            out.push((format!("actor.head.{}", s.name), h.as_ref()));
+        }
+        out.push(("critic.fusion".into(), self.fusion.as_ref()));
+        out.push(("target.fusion".into(), self.target_fusion.as_ref()));
+        out.push(("critic.value".into(), self.value.as_ref()));
+        out.push(("target.value".into(), self.target_value.as_ref()));
+        out.push(("actor.fusion".into(), self.actor_fusion.as_ref()));
+        out.push(("actor.policy".into(), &self.policy));
+        out.push(("alpha".into(), &self.log_alpha));
+        for (i, s) in self.specs.iter().enumerate().take(self.aux_local.len()) {
+            out.push((format!("aux.transition.{}", s.name), &self.aux_local[i]));
+        }
+        if let Some(m) = &self.aux_global {
+            out.push(("aux.transition.global".into(), m));
+        }
+        if let Some(m) = &self.aux_reward {
+            out.push(("aux.reward".into(), m));
+        }
+        out
+    }
+
+    fn networks_mut(&mut self) -> Vec<(String, &mut dyn Trainable)> {
+        let mut out: Vec<(String, &mut dyn Trainable)> = Vec::new();
+        let names: Vec<String> = self.specs.iter().map(|s| s.name.clone()).collect();
+        for ((n, e), t) in names.iter().zip(self.encoders.iter_mut()).zip(self.target_encoders.iter_mut()) {
+            out.push((format!("critic.encoder.{n}"), e.as_mut()));
+            out.push((format!("target.encoder.{n}"), t.as_mut()));
+        }
+        for (n, h) in names.iter().zip(self.actor_heads.iter_mut()) {
+            out.push((format!("actor.head.{n}"), h.as_mut()));
+        }
+        out.push(("critic.fusion".into(), self.fusion.as_mut()));
+        out.push(("target.fusion".into(), self.target_fusion.as_mut()));
+        out.push(("critic.value".into(), self.value.as_mut()));
+        out.push(("target.value".into(), self.target_value.as_mut()));
+        out.push(("actor.fusion".into(), self.actor_fusion.as_mut()));
+        out.push(("actor.policy".into(), &mut self.policy));
+        out.push(("alpha".into(), &mut self.log_alpha));
+        for (n, m) in names.iter().zip(self.aux_local.iter_mut()) {
+            out.push((format!("aux.transition.{n}"), m));
+        }
+        if let Some(m) = &mut self.aux_global {
+            out.push(("aux.transition.global".into(), m));
+        }
+        if let Some(m) = &mut self.aux_reward {
+            out.push(("aux.reward".into(), m));
+        }
+        out
+    }
+
+    /// Every parameter, by stable hierarchical name (`critic.value.critic.q1.layers.0.weight`).
+    pub fn named_params(&self) -> Vec<NamedTensor> {
+        self.networks().into_iter().flat_map(|(p, n)| n.named_params(&p)).collect()
+    }
+
+    /// Load every parameter by name; a missing, misshapen or unexpected name is an error.
+    pub fn load_params(&mut self, params: Vec<NamedTensor>) -> Result<(), CheckpointError> {
+        let total = params.len();
+        let store: HashMap<String, NamedTensor> = params.into_iter().map(|t| (t.name.clone(), t)).collect();
+        let mut loaded = 0;
+        for (prefix, net) in self.networks_mut() {
+            loaded += net.load_params(&prefix, &store)?;
+        }
+        if loaded != total {
+            let known: std::collections::HashSet<String> = self.named_params().into_iter().map(|p| p.name).collect();
+            let extra: Vec<String> = store.keys().filter(|k| !known.contains(*k)).cloned().collect();
+            return Err(CheckpointError::Unexpected(extra));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,180 @@
+//! The shared SAC loop: every method trains end to end, updates reach every parameter, targets
+//! follow their online twins, a fixed batch can be overfitted, and runs are deterministic.
+
+use mmrl::config::{Study, parse_study};
+use mmrl::engine::device::cpu;
+use mmrl::experiment::{TrainOptions, train};
+use mmrl::plugin::Observation;
+use mmrl::plugin::registry::{PluginKind, plugins_of};
+use mmrl::replay::ReplayBuffer;
+use mmrl::sac::Agent;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+fn study(text: &str) -> Study {
+    parse_study(Path::new("test.toml"), text).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Two 16x16 image modalities, tiny networks, the given fusion and value tables.
+fn tiny_pixels(fusion: &str, value: &str, extra_sac: &str) -> String {
+    format!(
+        r#"
+[study]
+name = "tiny"
+seeds = 1
+steps = 120
+eval_every = 120
+eval_episodes = 1
+final_eval_episodes = 1
+
+[env]
+kind = "synthetic"
+episode_length = 30
+
+[[modality]]
+kind = "rgb"
+height = 16
+width = 16
+stack = 2
+
+[[modality]]
+kind = "events"
+height = 16
+width = 16
+stack = 2
+bins = 2
+
+[encoder]
+kind = "sac-ae"
+filters = 8
+latent = 8
+
+[fusion]
+{fusion}
+
+[value]
+{value}
+
+[sac]
+batch_size = 8
+init_steps = 40
+replay_capacity = 500
+actor_hidden = [16, 16]
+aux = {{ hidden = 16 }}
+{extra_sac}
+"#
+    )
+}
+
+fn small_value(example: &str) -> String {
+    example.replace("[256, 256]", "[16, 16]")
+}
+
+#[test]
+fn every_fusion_and_value_pair_trains_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    for f in plugins_of(PluginKind::Fusion) {
+        for v in plugins_of(PluginKind::Value) {
+            let s = study(&tiny_pixels(f.example, &small_value(v.example), ""));
+            let opts = TrainOptions { steps: None, out_root: dir.path().to_path_buf(), device: cpu(), progress: false };
+            let summary = train(&s, &s.variants[0], "default", 0, &opts)
+                .unwrap_or_else(|e| panic!("{} + {}: {e}", f.name, v.name));
+            assert!(summary.final_eval.mean_return.is_finite(), "{} + {}", f.name, v.name);
+            assert_eq!(summary.updates, 80, "one update per step after init_steps");
+            for file in ["config.toml", "metrics.csv", "eval.csv", "summary.json", "checkpoint/params.safetensors"] {
+                assert!(summary.dir.join(file).is_file(), "{} + {}: {file}", f.name, v.name);
+            }
+        }
+    }
+}
+
+fn filled_buffer(agent_study: &Study, steps: usize, seed: u64) -> ReplayBuffer {
+    let v = &agent_study.variants[0];
+    let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
+    let mut env = v.config.env.build(&specs, "default").unwrap();
+    let spec = env.spec().clone();
+    let mut buffer = ReplayBuffer::new(&spec.modalities, spec.action.dim(), 1000);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let obs: Observation = env.reset(seed);
+    buffer.start_episode(&obs);
+    for _ in 0..steps {
+        let a: Vec<f32> = (0..spec.action.dim()).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let t = env.step(&a);
+        buffer.push(&a, t.reward, &t.observation, t.terminated, t.truncated);
+        if t.terminated || t.truncated {
+            buffer.start_episode(&env.reset(rng.r#gen()));
+        }
+    }
+    buffer
+}
+
+#[test]
+fn one_update_changes_every_parameter_and_targets_follow_their_twins() {
+    for v in plugins_of(PluginKind::Value) {
+        let tau = 0.25;
+        let text = tiny_pixels(
+            "kind = \"transfuser\"\nheads = 2\ngrid = 2\nlatent = 8",
+            &small_value(v.example),
+            &format!(
+                "actor_update_every = 1\ntarget_update_every = 1\ncritic_tau = {tau}\nencoder_tau = {tau}\nmixer_tau = {tau}"
+            ),
+        );
+        let s = study(&text.replace("kind = \"gve\"\nhidden = [16, 16]", "kind = \"gve\"\nhidden = [16, 16]"));
+        let mut agent = Agent::new(&s.variants[0], 3, &cpu()).unwrap();
+        let batch = filled_buffer(&s, 50, 1).sample(8, &mut ChaCha8Rng::seed_from_u64(2));
+        let before = agent.named_params();
+        agent.update(&batch);
+        let after = agent.named_params();
+        let find =
+            |set: &[mmrl::engine::NamedTensor], n: &str| set.iter().find(|p| p.name == n).unwrap().values.clone();
+        for (b, a) in before.iter().zip(&after) {
+            assert_eq!(b.name, a.name);
+            assert_ne!(b.values, a.values, "{}: `{}` did not change after one update", v.name, b.name);
+            if let Some(online) = b.name.strip_prefix("target.") {
+                // Target was a copy of the online net; now (1 - tau) old + tau new online.
+                let (old, new) =
+                    (find(&before, &format!("critic.{online}")), find(&after, &format!("critic.{online}")));
+                assert_eq!(b.values, old, "{}: target starts as a copy", b.name);
+                for ((t, o0), o1) in a.values.iter().zip(&old).zip(&new) {
+                    let expect = (1.0 - tau as f32) * o0 + tau as f32 * o1;
+                    assert!((t - expect).abs() <= 1e-5 * (1.0 + expect.abs()), "{}: {t} vs {expect}", b.name);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_critic_loss_falls_when_overfitting_one_batch() {
+    let s = study(&tiny_pixels(
+        "kind = \"concat\"",
+        "kind = \"have\"\nhidden = [32, 32]",
+        "critic_lr = 0.003\nencoder_lr = 0.003",
+    ));
+    let mut agent = Agent::new(&s.variants[0], 5, &cpu()).unwrap();
+    let batch = filled_buffer(&s, 60, 4).sample(16, &mut ChaCha8Rng::seed_from_u64(5));
+    let losses: Vec<f64> = (0..150).map(|_| agent.update(&batch)["losses/qf_loss"]).collect();
+    let first: f64 = losses[..10].iter().sum::<f64>() / 10.0;
+    let last: f64 = losses[140..].iter().sum::<f64>() / 10.0;
+    assert!(last < 0.5 * first, "qf_loss {first:.4} -> {last:.4}");
+}
+
+#[test]
+fn same_config_and_seed_give_identical_metrics() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum-tiny.toml")).unwrap();
+    let s = study(&text);
+    let run = |root: &Path| {
+        let opts = TrainOptions { steps: Some(500), out_root: root.to_path_buf(), device: cpu(), progress: false };
+        let summary = train(&s, &s.variants[0], "default", 7, &opts).unwrap();
+        let csv = std::fs::read_to_string(summary.dir.join("metrics.csv")).unwrap();
+        let lines: Vec<String> = csv.lines().filter(|l| !l.contains(",perf/")).map(String::from).collect();
+        (lines, summary.final_eval.returns)
+    };
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (ma, ra) = run(a.path());
+    let (mb, rb) = run(b.path());
+    assert!(ma.len() > 20, "metrics were recorded");
+    assert_eq!(ma, mb);
+    assert_eq!(ra, rb);
+}
