@@ -58,6 +58,9 @@ enum Command {
         /// `cpu`, or `cuda` in a CUDA build.
         #[arg(long, default_value = "cpu")]
         device: String,
+        /// Continue from the run directory's checkpoint (a finished run is not rerun).
+        #[arg(long)]
+        resume: bool,
     },
     /// Evaluate a finished run's checkpoint with the deterministic mean action.
     Eval {
@@ -96,7 +99,7 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", describe(&study));
             Ok(())
         }
-        Command::Train { file, variant, condition, seed, steps, out, device } => {
+        Command::Train { file, variant, condition, seed, steps, out, device, resume } => {
             let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
             let study = load_study(&file)?;
             let v = pick_variant(&study, variant.as_deref())?;
@@ -109,7 +112,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let seed = seed.unwrap_or(study.settings.first_seed);
             let out_root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
-            let opts = TrainOptions { steps, out_root, device, progress: true };
+            let opts = TrainOptions { steps, out_root, device, progress: true, resume };
             let summary = train(&study, v, &condition, seed, &opts)?;
             println!(
                 "{}: final eval return {:.2} +- {:.2} over {} episodes ({} steps, {:.0} s)",

@@ -140,6 +140,7 @@ fn check_settings(s: &StudySettings) -> Result<(), (String, String)> {
         ("eval_every", s.eval_every),
         ("eval_episodes", s.eval_episodes),
         ("final_eval_episodes", s.final_eval_episodes),
+        ("checkpoint_every", s.checkpoint_every),
     ] {
         if v == 0 {
             return Err((f.to_string(), "must be at least 1".into()));

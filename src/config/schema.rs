@@ -44,6 +44,20 @@ pub struct StudySettings {
     /// Root directory of run outputs.
     #[serde(default = "default_output")]
     pub output: String,
+    /// Checkpoint at the first episode end after every this many env steps (and at the end).
+    #[serde(default = "default_checkpoint_every")]
+    pub checkpoint_every: usize,
+    /// Include the replay buffer in checkpoints (needed for a resumed run to match an
+    /// uninterrupted one exactly).
+    #[serde(default = "default_true")]
+    pub checkpoint_replay: bool,
+}
+
+fn default_checkpoint_every() -> usize {
+    10_000
+}
+fn default_true() -> bool {
+    true
 }
 
 fn default_seeds() -> usize {

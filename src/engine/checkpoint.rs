@@ -32,8 +32,8 @@ pub enum CheckpointError {
         /// The underlying error.
         source: std::io::Error,
     },
-    /// The file is not a valid safetensors file (truncated, corrupt, wrong format).
-    #[error("checkpoint {path} is corrupt or not a safetensors file: {reason}")]
+    /// The file is not what it should be (truncated, corrupt, wrong format).
+    #[error("checkpoint {path} is corrupt (truncated, damaged or not the expected format): {reason}")]
     Corrupt {
         /// The file.
         path: PathBuf,

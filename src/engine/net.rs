@@ -10,7 +10,7 @@
 //! return `Box::new(Net::new(module, adam))` from `build`.
 
 use super::checkpoint::{CheckpointError, NamedTensor};
-use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Gradients, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
@@ -65,6 +65,17 @@ pub trait Trainable: Send {
 
     /// Number of scalar parameters.
     fn num_params(&self) -> usize;
+
+    /// Give every parameter an id derived from its full name (`prefix` + path), so that
+    /// optimiser states saved by one process match the parameters of the next. Call once,
+    /// right after building, before any step.
+    fn assign_stable_ids(&mut self, prefix: &str);
+
+    /// The optimiser's state (burnpack bytes), or `None` for a target network.
+    fn optimizer_state(&self) -> Option<Vec<u8>>;
+
+    /// Restore the optimiser's state from [`Trainable::optimizer_state`] bytes.
+    fn load_optimizer_state(&mut self, bytes: &[u8]) -> Result<(), CheckpointError>;
 
     /// Names (with `prefix`) of the parameters that have no gradient in `grads`: after a loss's
     /// backward, every trainable parameter the loss depends on must be absent from this list.
@@ -163,6 +174,32 @@ impl<M: Module + 'static> Trainable for Net<M> {
         self.module().num_params()
     }
 
+    fn assign_stable_ids(&mut self, prefix: &str) {
+        let module = self.module.take().expect("module present");
+        self.module = Some(module.map(&mut StableIds { path: Vec::new(), prefix }));
+    }
+
+    fn optimizer_state(&self) -> Option<Vec<u8>> {
+        let OptimState(optim) = self.optimizer.as_ref()?;
+        Some(optim.into_bytes().expect("optimiser state serialises").to_vec())
+    }
+
+    fn load_optimizer_state(&mut self, bytes: &[u8]) -> Result<(), CheckpointError> {
+        let Some(OptimState(optim)) = self.optimizer.take() else {
+            return Err(CheckpointError::Corrupt {
+                path: "optimizer".into(),
+                reason: "target networks have no optimiser".into(),
+            });
+        };
+        match optim.from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes.to_vec())) {
+            Ok(o) => {
+                self.optimizer = Some(OptimState(o));
+                Ok(())
+            }
+            Err(e) => Err(CheckpointError::Corrupt { path: "optimizer state".into(), reason: format!("{e:?}") }),
+        }
+    }
+
     fn params_without_grad(&self, prefix: &str, grads: &Gradients) -> Vec<String> {
         let mut v = MissingGrads { path: Vec::new(), prefix, grads, out: Vec::new() };
         self.module().visit(&mut v);
@@ -251,6 +288,29 @@ impl ModuleMapper for LoadNamed<'_> {
     }
 }
 
+/// 64-bit FNV-1a of a name: a stable parameter id.
+pub fn stable_id(name: &str) -> u64 {
+    name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+}
+
+struct StableIds<'a> {
+    path: Vec<String>,
+    prefix: &'a str,
+}
+
+impl ModuleMapper for StableIds<'_> {
+    fn enter_module(&mut self, name: &str, _container: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _name: &str, _container: &str) {
+        self.path.pop();
+    }
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let (_, value, mapper) = param.consume();
+        Param::from_mapped_value(ParamId::from(stable_id(&join(self.prefix, &self.path))), value, mapper)
+    }
+}
+
 /// Replaces every float parameter by a new leaf tensor with the same values and no tracking.
 struct FreshUntracked;
 
@@ -306,6 +366,30 @@ mod tests {
             names,
             ["critic.layers.0.weight", "critic.layers.0.bias", "critic.layers.1.weight", "critic.layers.1.bias"]
         );
+    }
+
+    #[test]
+    fn optimizer_state_round_trips_into_a_rebuilt_network() {
+        let device = cpu();
+        let x = Tensor::<2>::ones([4, 3], &device);
+        let train = |net: &mut Net<Mlp>| {
+            let loss = net.module().forward(x.clone()).powi_scalar(2).mean();
+            let mut grads = loss.backward();
+            net.step(&mut grads, 1e-2);
+        };
+        let mut a = mlp(8);
+        a.assign_stable_ids("net");
+        train(&mut a);
+        // A second process: same init, params and Adam moments restored by name.
+        let mut b = mlp(8);
+        b.assign_stable_ids("net");
+        let store: HashMap<String, NamedTensor> = a.named_params("").into_iter().map(|p| (p.name.clone(), p)).collect();
+        b.load_params("", &store).unwrap();
+        b.load_optimizer_state(&a.optimizer_state().unwrap()).unwrap();
+        train(&mut a);
+        train(&mut b);
+        assert_eq!(a.named_params(""), b.named_params(""), "the next step is identical");
+        assert!(b.load_optimizer_state(b"garbage").is_err());
     }
 
     #[test]

@@ -4,13 +4,13 @@ use super::metrics::mean_std;
 use crate::plugin::Env;
 use crate::replay::FrameStacker;
 use crate::sac::Agent;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Evaluation seeds live far from training seeds (training uses `seed * 1_000_003 + episode`).
 pub const EVAL_SEED_BASE: u64 = 0x8000_0000_0000_0000;
 
 /// The outcome of one evaluation.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalResult {
     /// Environment steps of training when it ran.
     pub step: usize,

@@ -27,6 +27,11 @@ impl MetricsLog {
         write_atomically(&self.path, self.text.as_bytes())
     }
 
+    /// Continue from CSV text saved earlier (a checkpoint's).
+    pub fn restore(&mut self, text: &str) {
+        self.text = text.to_string();
+    }
+
     /// The CSV text so far.
     pub fn text(&self) -> &str {
         &self.text

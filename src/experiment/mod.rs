@@ -5,6 +5,7 @@
 //! `eval.csv`, `summary.json` and `checkpoint/params.safetensors`; every file is written
 //! atomically (temporary file + rename).
 
+pub mod checkpoint;
 pub mod evaluate;
 pub mod metrics;
 pub mod train;

@@ -1,13 +1,15 @@
-//! One training run: env + agent + replay, the SAC schedule, periodic evaluation, metrics and a
-//! final checkpoint, all in the run's directory.
+//! One training run: env + agent + replay, the SAC schedule, periodic evaluation, metrics and
+//! checkpoints (resumable), all in the run's directory.
 
+use super::checkpoint::{self, TrainState, config_hash};
 use super::evaluate::{EvalResult, evaluate};
 use super::metrics::MetricsLog;
 use crate::config::{ResolvedVariant, Study};
+use crate::engine::CheckpointError;
 use crate::engine::checkpoint::write_atomically;
-use crate::engine::save_safetensors;
 use crate::replay::{FrameStacker, ReplayBuffer};
 use crate::sac::Agent;
+use crate::sac::RngState;
 use burn::tensor::Device;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -28,10 +30,12 @@ pub struct TrainOptions {
     pub device: Device,
     /// Print progress to stderr.
     pub progress: bool,
+    /// Continue from the run directory's checkpoint if it has one.
+    pub resume: bool,
 }
 
 /// What a finished run reports (also written to `summary.json`).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct RunSummary {
     /// The run directory.
     pub dir: PathBuf,
@@ -67,6 +71,9 @@ pub enum TrainError {
         /// Env step.
         step: usize,
     },
+    /// A checkpoint could not be written or resumed from.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
     /// Writing results failed.
     #[error("{path}: {source}")]
     Io {
@@ -86,7 +93,9 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
     move |source| TrainError::Io { path: path.to_path_buf(), source }
 }
 
-/// Train `variant` under `condition` with `seed`; see the module docs for what it writes.
+/// Train `variant` under `condition` with `seed`; see the module docs for what it writes. With
+/// `resume`, a run directory holding a checkpoint continues from it (a finished run returns its
+/// summary), ending with the same results as an uninterrupted run.
 pub fn train(
     study: &Study,
     variant: &ResolvedVariant,
@@ -99,9 +108,13 @@ pub fn train(
     let sac = &variant.config.sac;
     let dir = run_dir(&opts.out_root, &settings.name, &variant.name, condition, seed);
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-    let config_path = dir.join("config.toml");
-    let header = format!("# run: variant {} / condition {condition} / seed {seed} / {steps} steps\n", variant.name);
-    write_atomically(&config_path, (header + &variant.to_toml()).as_bytes()).map_err(io(&config_path))?;
+    let resolved = format!(
+        "# run: variant {} / condition {condition} / seed {seed} / {steps} steps\n{}",
+        variant.name,
+        variant.to_toml()
+    );
+    let hash = config_hash(&resolved);
+    let ckpt_err = |e: CheckpointError| TrainError::Checkpoint(e.to_string());
 
     let build = |e: crate::plugin::InvalidConfig| TrainError::Build(e.to_string());
     let specs = variant.config.modality.iter().map(|m| m.spec()).collect::<Vec<_>>();
@@ -112,21 +125,55 @@ pub fn train(
     let mut replay = ReplayBuffer::new(&env_spec.modalities, env_spec.action.dim(), sac.replay_capacity);
     let mut stacker = FrameStacker::new(&env_spec.modalities);
     let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x7261_6e64);
-
     let mut metrics = MetricsLog::new(&dir.join("metrics.csv"));
     let mut eval_csv = String::from("step,mean_return,std_return,mean_distance,mean_collisions,episodes\n");
-    let mut episode = 0u64;
+    let (mut first_step, mut episode) = (1usize, 0u64);
+    let mut last_return: Option<f64> = None;
+    let mut update_seconds = 0.0;
+    let mut elapsed_before = 0.0;
+    let mut last_eval: Option<EvalResult> = None;
+
+    if opts.resume && checkpoint::has_checkpoint(&dir) {
+        let (state, saved_replay) = checkpoint::load(&dir, &hash, &mut agent).map_err(ckpt_err)?;
+        if state.finished {
+            let text = std::fs::read_to_string(dir.join("summary.json")).map_err(io(&dir))?;
+            return serde_json::from_str(&text).map_err(|e| TrainError::Checkpoint(format!("summary.json: {e}")));
+        }
+        let Some(saved_replay) = saved_replay else {
+            return Err(TrainError::Checkpoint(
+                "the checkpoint has no replay buffer (checkpoint_replay = false); it cannot be resumed exactly".into(),
+            ));
+        };
+        replay = saved_replay;
+        rng = state.rng.restore();
+        metrics.restore(&state.metrics);
+        eval_csv = state.eval_csv;
+        first_step = state.step + 1;
+        episode = state.episode;
+        last_return = state.last_return;
+        update_seconds = state.update_seconds;
+        elapsed_before = state.elapsed;
+        last_eval = state.last_eval;
+        if opts.progress {
+            eprintln!("[{}/{condition}/seed-{seed}] resuming at step {}", variant.name, state.step);
+        }
+    } else {
+        let config_path = dir.join("config.toml");
+        write_atomically(&config_path, resolved.as_bytes()).map_err(io(&config_path))?;
+    }
+    // Episodes start at a reset, fresh or resumed (checkpoints are taken at episode boundaries).
     let obs = env.reset(seed.wrapping_mul(1_000_003) + episode);
-    replay.start_episode(&obs);
+    if first_step == 1 {
+        replay.start_episode(&obs);
+    }
     stacker.reset(&obs);
     let (mut ep_return, mut ep_len, mut ep_distance) = (0.0f64, 0usize, 0.0f64);
-    let mut last_return = f64::NAN;
     let start = Instant::now();
-    let mut update_seconds = 0.0;
+    let elapsed = |start: &Instant| elapsed_before + start.elapsed().as_secs_f64();
     let terminal = std::io::stderr().is_terminal();
-    let mut last_eval = None;
+    let mut next_checkpoint = ((first_step - 1) / settings.checkpoint_every + 1) * settings.checkpoint_every;
 
-    for step in 1..=steps {
+    for step in first_step..=steps {
         let unit: Vec<f32> = if step <= sac.init_steps {
             (0..env_spec.action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect()
         } else {
@@ -138,11 +185,12 @@ pub fn train(
         ep_return += f64::from(t.reward);
         ep_len += 1;
         ep_distance += t.info.get("distance").copied().unwrap_or(0.0);
-        if t.terminated || t.truncated {
+        let episode_ended = t.terminated || t.truncated;
+        if episode_ended {
             metrics.record(step, "charts/episodic_return", ep_return);
             metrics.record(step, "charts/episodic_length", ep_len as f64);
             metrics.record(step, "charts/distance", ep_distance);
-            last_return = ep_return;
+            last_return = Some(ep_return);
             episode += 1;
             let obs = env.reset(seed.wrapping_mul(1_000_003) + episode);
             replay.start_episode(&obs);
@@ -172,7 +220,7 @@ pub fn train(
             }
         }
         if step % 100 == 0 {
-            metrics.record(step, "perf/sps", step as f64 / start.elapsed().as_secs_f64());
+            metrics.record(step, "perf/sps", (step + 1 - first_step) as f64 / start.elapsed().as_secs_f64());
         }
 
         let final_step = step == steps;
@@ -194,14 +242,34 @@ pub fn train(
             }
             last_eval = Some(r);
         }
+        if (episode_ended && step >= next_checkpoint) || final_step {
+            next_checkpoint = (step / settings.checkpoint_every + 1) * settings.checkpoint_every;
+            let state = TrainState {
+                config_hash: hash.clone(),
+                step,
+                episode,
+                rng: RngState::of(&rng),
+                agent: agent.state(),
+                metrics: metrics.text().to_string(),
+                eval_csv: eval_csv.clone(),
+                last_eval: last_eval.clone(),
+                last_return,
+                update_seconds,
+                elapsed: elapsed(&start),
+                finished: final_step,
+            };
+            metrics.flush().map_err(io(&dir))?;
+            let with_replay = settings.checkpoint_replay && !final_step;
+            checkpoint::save(&dir, &state, &agent, with_replay.then_some(&replay)).map_err(ckpt_err)?;
+        }
         if opts.progress && (step % 1000 == 0 || final_step) {
-            let elapsed = start.elapsed().as_secs_f64();
-            let sps = step as f64 / elapsed;
+            let sps = (step + 1 - first_step) as f64 / start.elapsed().as_secs_f64();
             let eta = (steps - step) as f64 / sps;
             let line = format!(
-                "[{}/{condition}/seed-{seed}] step {step}/{steps}  {sps:.0} steps/s  last return {last_return:.1}  \
+                "[{}/{condition}/seed-{seed}] step {step}/{steps}  {sps:.0} steps/s  last return {}  \
                  update {:.1} ms  eta {}",
                 variant.name,
+                last_return.map_or("-".into(), |r| format!("{r:.1}")),
                 if agent.updates() > 0 { update_seconds * 1e3 / agent.updates() as f64 } else { 0.0 },
                 format_eta(eta)
             );
@@ -216,8 +284,6 @@ pub fn train(
         }
     }
 
-    let ckpt = dir.join("checkpoint").join("params.safetensors");
-    save_safetensors(&ckpt, &agent.named_params()).map_err(|e| TrainError::Build(e.to_string()))?;
     let summary = RunSummary {
         dir: dir.clone(),
         variant: variant.name.clone(),
@@ -225,7 +291,7 @@ pub fn train(
         seed,
         steps,
         updates: agent.updates(),
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: elapsed(&start),
         final_eval: last_eval.expect("the final step evaluates"),
     };
     let path = dir.join("summary.json");

@@ -1,10 +1,10 @@
 //! Specs: the sizes that flow from the env into every plugin factory, so no plugin guesses one.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// What one frame of a modality looks like.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-#[serde(tag = "type", rename_all = "lowercase")]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum FrameShape {
     /// An image-like frame `[channels, height, width]`.
     Image {
@@ -23,7 +23,7 @@ pub enum FrameShape {
 }
 
 /// How a modality's frames are stored in replay (each frame once).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FrameStorage {
     /// One byte per value, values rounded and clamped to 0..=255 (RGB).
@@ -51,7 +51,7 @@ impl FrameStorage {
 }
 
 /// One modality as the env produces it and the encoder consumes it.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ModalitySpec {
     /// Name used in configs, parameter names and metrics (`fusion/weight_<name>`).
     pub name: String,

@@ -24,7 +24,7 @@ pub struct Batch {
 }
 
 /// Replay of up to `capacity` transitions, each frame stored once.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct ReplayBuffer {
     specs: Vec<ModalitySpec>,
     rings: Vec<FrameRing>,
@@ -175,6 +175,16 @@ impl ReplayBuffer {
             b.truncated.push(if self.truncated[i] { 1.0 } else { 0.0 });
         }
         b
+    }
+
+    /// The whole buffer as bytes (for checkpoints).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        bincode::serialize(self).expect("replay serialises")
+    }
+
+    /// A buffer from [`ReplayBuffer::to_bytes`]; `None` if the bytes are not one.
+    pub fn from_bytes(bytes: &[u8]) -> Option<Self> {
+        bincode::deserialize(bytes).ok()
     }
 
     /// Bytes held by frames and transition records.

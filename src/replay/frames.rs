@@ -3,7 +3,7 @@
 use crate::plugin::FrameStorage;
 
 /// `slots` frames of `len` values each, addressed by a global frame number (slot = number % slots).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct FrameRing {
     storage: FrameStorage,
     len: usize,

@@ -20,6 +20,38 @@ use std::collections::{BTreeMap, HashMap};
 /// What one update measured (means over the batch), by CleanRL-style metric name.
 pub type UpdateMetrics = BTreeMap<String, f64>;
 
+/// The exact state of a ChaCha8 generator.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RngState {
+    seed: [u8; 32],
+    stream: u64,
+    word_pos: u128,
+}
+
+impl RngState {
+    /// Capture `rng`.
+    pub fn of(rng: &ChaCha8Rng) -> Self {
+        Self { seed: rng.get_seed(), stream: rng.get_stream(), word_pos: rng.get_word_pos() }
+    }
+
+    /// A generator in exactly the captured state.
+    pub fn restore(&self) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::from_seed(self.seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(self.word_pos);
+        rng
+    }
+}
+
+/// The agent's non-parameter state.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct AgentState {
+    /// Updates done.
+    pub updates: u64,
+    /// The policy-noise generator.
+    pub noise: RngState,
+}
+
 /// The SAC agent of one run.
 pub struct Agent {
     cfg: SacConfig,
@@ -97,7 +129,7 @@ impl Agent {
         };
         let aux_global = cfg.aux.transition_global.then(|| aux("aux.global", g + a, g));
         let aux_reward = cfg.aux.reward.then(|| aux("aux.reward", g + a, 1));
-        Ok(Self {
+        let mut agent = Self {
             target_encoders: encoders.iter().map(|e| e.boxed_target()).collect(),
             target_fusion: fusion.boxed_target(),
             target_value: value.boxed_target(),
@@ -118,7 +150,39 @@ impl Agent {
             aux_global,
             aux_reward,
             updates: 0,
-        })
+        };
+        for (prefix, net) in agent.networks_mut() {
+            net.assign_stable_ids(&prefix);
+        }
+        Ok(agent)
+    }
+
+    /// Optimiser states by network prefix (target networks have none).
+    pub fn optimizer_states(&self) -> Vec<(String, Vec<u8>)> {
+        self.networks().into_iter().filter_map(|(p, n)| n.optimizer_state().map(|s| (p, s))).collect()
+    }
+
+    /// Restore optimiser states saved by [`Agent::optimizer_states`].
+    pub fn load_optimizer_states(&mut self, states: &[(String, Vec<u8>)]) -> Result<(), CheckpointError> {
+        for (prefix, net) in self.networks_mut() {
+            if let Some((_, bytes)) = states.iter().find(|(p, _)| *p == prefix) {
+                net.load_optimizer_state(bytes)?;
+            } else if net.optimizer_state().is_some() {
+                return Err(CheckpointError::Missing(format!("optimizer state of `{prefix}`")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The counters and random state that are not parameters.
+    pub fn state(&self) -> AgentState {
+        AgentState { updates: self.updates, noise: RngState::of(&self.noise) }
+    }
+
+    /// Restore [`Agent::state`].
+    pub fn set_state(&mut self, state: &AgentState) {
+        self.updates = state.updates;
+        self.noise = state.noise.restore();
     }
 
     /// The env's action bounds.

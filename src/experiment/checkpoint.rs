@@ -1,0 +1,140 @@
+//! Run checkpoints: everything needed to continue a run exactly where it stopped.
+//!
+//! `checkpoint/` holds `params.safetensors` (every parameter by name), `optimizer.bin` (each
+//! network's Adam state), `state.json` (counters, random-generator states, metrics so far, the
+//! config hash) and, when enabled, `replay.bin`. Checkpoints are taken at episode boundaries, so
+//! the env's state is just the seed of the next reset. A new checkpoint is written beside the old
+//! one (`checkpoint.new/`) and swapped in by renames; a killed write never damages the last good
+//! checkpoint.
+
+use super::evaluate::EvalResult;
+use crate::engine::checkpoint::write_atomically;
+use crate::engine::{CheckpointError, load_safetensors, save_safetensors};
+use crate::replay::ReplayBuffer;
+use crate::sac::{Agent, AgentState, RngState};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The trainer's state at a checkpoint.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TrainState {
+    /// Hash of the fully resolved run config; a checkpoint from another config is refused.
+    pub config_hash: String,
+    /// Env steps done.
+    pub step: usize,
+    /// Episodes finished (the next reset uses this).
+    pub episode: u64,
+    /// The trainer's generator (random actions, replay sampling).
+    pub rng: RngState,
+    /// The agent's counters and noise generator.
+    pub agent: AgentState,
+    /// metrics.csv so far.
+    pub metrics: String,
+    /// eval.csv so far.
+    pub eval_csv: String,
+    /// The last evaluation.
+    pub last_eval: Option<EvalResult>,
+    /// The last finished episode's return.
+    pub last_return: Option<f64>,
+    /// Seconds spent in updates so far.
+    pub update_seconds: f64,
+    /// Wall-clock seconds of training so far.
+    pub elapsed: f64,
+    /// Whether the run finished.
+    pub finished: bool,
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
+    move |source| CheckpointError::Io { path: path.to_path_buf(), source }
+}
+
+fn corrupt(path: &Path, reason: impl Into<String>) -> CheckpointError {
+    CheckpointError::Corrupt { path: path.to_path_buf(), reason: reason.into() }
+}
+
+/// The checkpoint directory of a run.
+pub fn checkpoint_dir(run: &Path) -> PathBuf {
+    run.join("checkpoint")
+}
+
+/// Whether a run directory has a (complete) checkpoint.
+pub fn has_checkpoint(run: &Path) -> bool {
+    checkpoint_dir(run).join("state.json").is_file() || run.join("checkpoint.old").join("state.json").is_file()
+}
+
+/// Write a checkpoint of `agent`, `state` and optionally `replay` into `run/checkpoint/`.
+pub fn save(
+    run: &Path,
+    state: &TrainState,
+    agent: &Agent,
+    replay: Option<&ReplayBuffer>,
+) -> Result<(), CheckpointError> {
+    let fresh = run.join("checkpoint.new");
+    let _ = std::fs::remove_dir_all(&fresh);
+    std::fs::create_dir_all(&fresh).map_err(io(&fresh))?;
+    save_safetensors(&fresh.join("params.safetensors"), &agent.named_params())?;
+    let optim = bincode::serialize(&agent.optimizer_states()).expect("optimiser states serialise");
+    let p = fresh.join("optimizer.bin");
+    write_atomically(&p, &optim).map_err(io(&p))?;
+    if let Some(r) = replay {
+        let p = fresh.join("replay.bin");
+        write_atomically(&p, &r.to_bytes()).map_err(io(&p))?;
+    }
+    // state.json last: its presence marks a complete checkpoint.
+    let p = fresh.join("state.json");
+    write_atomically(&p, serde_json::to_string(state).expect("state serialises").as_bytes()).map_err(io(&p))?;
+    let current = checkpoint_dir(run);
+    let old = run.join("checkpoint.old");
+    let _ = std::fs::remove_dir_all(&old);
+    if current.exists() {
+        std::fs::rename(&current, &old).map_err(io(&current))?;
+    }
+    std::fs::rename(&fresh, &current).map_err(io(&fresh))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+/// Load the run's checkpoint into `agent`; returns the trainer state and the replay buffer (if
+/// one was saved). Refuses a checkpoint whose config hash differs from `config_hash`.
+pub fn load(
+    run: &Path,
+    config_hash: &str,
+    agent: &mut Agent,
+) -> Result<(TrainState, Option<ReplayBuffer>), CheckpointError> {
+    let mut dir = checkpoint_dir(run);
+    if !dir.join("state.json").is_file() {
+        // A crash between the two renames of `save` leaves the previous checkpoint here.
+        dir = run.join("checkpoint.old");
+    }
+    let p = dir.join("state.json");
+    let text = std::fs::read_to_string(&p).map_err(io(&p))?;
+    let state: TrainState = serde_json::from_str(&text).map_err(|e| corrupt(&p, e.to_string()))?;
+    if state.config_hash != config_hash {
+        return Err(corrupt(
+            &p,
+            format!(
+                "it was written by a different config (hash {} vs {config_hash}); use a fresh output directory",
+                state.config_hash
+            ),
+        ));
+    }
+    agent.load_params(load_safetensors(&dir.join("params.safetensors"))?)?;
+    let p = dir.join("optimizer.bin");
+    let bytes = std::fs::read(&p).map_err(io(&p))?;
+    let optim: Vec<(String, Vec<u8>)> = bincode::deserialize(&bytes).map_err(|e| corrupt(&p, e.to_string()))?;
+    agent.load_optimizer_states(&optim)?;
+    agent.set_state(&state.agent);
+    let p = dir.join("replay.bin");
+    let replay = if p.is_file() {
+        let bytes = std::fs::read(&p).map_err(io(&p))?;
+        Some(ReplayBuffer::from_bytes(&bytes).ok_or_else(|| corrupt(&p, "not a replay buffer"))?)
+    } else {
+        None
+    };
+    Ok((state, replay))
+}
+
+/// A short stable hash of text (FNV-1a, hex).
+pub fn config_hash(text: &str) -> String {
+    format!("{:016x}", crate::engine::net::stable_id(text))
+}
