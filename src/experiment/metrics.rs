@@ -22,9 +22,11 @@ impl MetricsLog {
         let _ = writeln!(self.text, "{step},{metric},{value}");
     }
 
-    /// Write the whole log (temporary file + rename).
+    /// Write the whole log (temporary file + rename) and the TensorBoard event file beside it.
     pub fn flush(&self) -> std::io::Result<()> {
-        write_atomically(&self.path, self.text.as_bytes())
+        write_atomically(&self.path, self.text.as_bytes())?;
+        let dir = self.path.parent().unwrap_or(Path::new("."));
+        super::tensorboard::write_from_csv(dir, &self.text)
     }
 
     /// Continue from CSV text saved earlier (a checkpoint's).

@@ -2,12 +2,13 @@
 //!
 //! A run directory (`<output>/<study>/<variant>/<condition>/seed-<n>/`) holds `config.toml` (the
 //! fully resolved variant), `metrics.csv` (training metrics, long format `step,metric,value`),
-//! `eval.csv`, `summary.json` and `checkpoint/params.safetensors`; every file is written
+//! `eval.csv`, a TensorBoard event file, `summary.json` and `checkpoint/`; every file is written
 //! atomically (temporary file + rename).
 
 pub mod checkpoint;
 pub mod evaluate;
 pub mod metrics;
+pub mod tensorboard;
 pub mod train;
 
 pub use evaluate::{EvalResult, evaluate};
