@@ -1,0 +1,101 @@
+//! One full SAC update (critic + aux, actor + alpha, target update) per method, at the paper's
+//! scale (RGB 9 + events 15 channels, 128 x 128, batch 128) and at 64 x 64, plus a matmul bench
+//! of the machine's fp32 peak through burn in the same run. FLOPs per update are counted
+//! analytically in `update_gflop` and printed, so GFLOP/s = GFLOP / median time.
+//!
+//! Filter with criterion's argument, e.g. `cargo bench --bench update_step -- 64px`.
+
+use burn::tensor::{Distribution, Tensor};
+use criterion::{Criterion, criterion_group, criterion_main};
+use mmrl::config::{Study, parse_study};
+use mmrl::engine::device::cpu;
+use mmrl::engine::layers::conv_output_size;
+use mmrl::plugins::encoder::conv4::LAYERS;
+use mmrl::replay::ReplayBuffer;
+use mmrl::sac::Agent;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+const METHODS: [(&str, &str, &str); 5] = [
+    ("HAVE", "concat", "have"),
+    ("GVE", "concat", "gve"),
+    ("LVE", "concat", "lve"),
+    ("Transfuser", "transfuser", "gve"),
+    ("EFNet", "efnet", "gve"),
+];
+
+fn study(side: usize, fusion: &str, value: &str) -> Study {
+    let text = format!(
+        "[study]\nname = \"bench\"\nseeds = 1\n[env]\nkind = \"synthetic\"\n\
+         [[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
+         [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
+         [fusion]\nkind = \"{fusion}\"\n[value]\nkind = \"{value}\"\n[sac]\nbatch_size = 128\nreplay_capacity = 1000\n"
+    );
+    parse_study(Path::new("bench.toml"), &text).unwrap()
+}
+
+/// Conv-stack FLOPs (multiply-adds x 2) of one forward of one modality, batch `b`.
+fn conv_gflop(channels_in: usize, side: usize, b: usize) -> f64 {
+    let (mut c, mut s, mut flop) = (channels_in, side, 0.0);
+    for l in LAYERS {
+        s = conv_output_size(s, l.kernel, l.stride).unwrap();
+        flop += 2.0 * (c * l.channels * l.kernel * l.kernel * s * s * b) as f64;
+        c = l.channels;
+    }
+    flop += 2.0 * (c * s * s * 50 * b) as f64; // the FC head
+    flop / 1e9
+}
+
+/// This implementation runs each modality's encoder forward 3 times per update (observations
+/// with gradient, next observations online, next observations target) and backward once
+/// (about 2 forwards): 5 forward-equivalents. Value heads and mixers are < 1 % and not counted.
+fn update_gflop(side: usize) -> f64 {
+    5.0 * (conv_gflop(9, side, 128) + conv_gflop(15, side, 128))
+}
+
+fn filled(s: &Study) -> ReplayBuffer {
+    let v = &s.variants[0];
+    let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
+    let mut env = v.config.env.build(&specs, "default").unwrap();
+    let spec = env.spec().clone();
+    let mut buf = ReplayBuffer::new(&spec.modalities, spec.action.dim(), 1000);
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    buf.start_episode(&env.reset(0));
+    for _ in 0..200 {
+        let a: Vec<f32> = (0..spec.action.dim()).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let t = env.step(&a);
+        buf.push(&a, t.reward, &t.observation, t.terminated, t.truncated);
+    }
+    buf
+}
+
+fn benches(c: &mut Criterion) {
+    let device = cpu();
+    let n = 2048;
+    let a = Tensor::<2>::random([n, n], Distribution::Normal(0.0, 1.0), &device);
+    let b = Tensor::<2>::random([n, n], Distribution::Normal(0.0, 1.0), &device);
+    println!("matmul {n}^2: {:.1} GFLOP per call", 2.0 * (n as f64).powi(3) / 1e9);
+    c.bench_function("matmul 2048x2048 fp32 (peak reference)", |bench| {
+        bench.iter(|| a.clone().matmul(b.clone()).into_data())
+    });
+    for side in [64, 128] {
+        println!("update at {side}px: {:.0} GFLOP counted", update_gflop(side));
+        for (name, fusion, value) in METHODS {
+            let s = study(side, fusion, value);
+            let mut agent = Agent::new(&s.variants[0], 0, &device).unwrap();
+            let buffer = filled(&s);
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            c.bench_function(&format!("update {name} {side}px batch 128"), |bench| {
+                bench.iter(|| agent.update(&buffer.sample(128, &mut rng)))
+            });
+        }
+    }
+}
+
+criterion_group! {
+    name = update;
+    config = Criterion::default().sample_size(10).warm_up_time(std::time::Duration::from_millis(1));
+    targets = benches
+}
+criterion_main!(update);
