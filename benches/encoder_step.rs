@@ -4,20 +4,12 @@
 
 use burn::tensor::{Distribution, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
-use mmrl::plugin::{
-    BuildContext, EncoderConfig, FrameShape, FrameStorage, ModalitySpec, ValueConfig, ValueInput, ValueSpec,
-};
+use mmrl::plugin::{BuildContext, EncoderConfig, FrameStorage, ModalitySpec, ValueConfig, ValueInput, ValueSpec};
 use mmrl::plugins::encoder::{conv4::Conv4Config, sac_ae::SacAeConfig};
 use mmrl::plugins::value::gve::GveConfig;
 
 fn image(side: usize) -> ModalitySpec {
-    ModalitySpec {
-        name: "rgb".into(),
-        kind: "rgb".into(),
-        frame: FrameShape::Image { channels: 3, height: side, width: side },
-        stack: 3,
-        storage: FrameStorage::U8,
-    }
+    mmrl::plugins::modality::image::spec("rgb", "rgb", 3, (side, side, 3), FrameStorage::U8)
 }
 
 fn bench_encoder(c: &mut Criterion, label: &str, cfg: &dyn EncoderConfig, side: usize, batch: usize) {

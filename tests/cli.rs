@@ -56,3 +56,32 @@ fn cuda_without_the_feature_is_a_clear_error() {
     let (ok, _, err) = mmrl(&["validate", "examples/pendulum.toml", "--device", "tpu"]);
     assert!(!ok && err.contains("expected one of `cpu`, `cuda`"), "{err}");
 }
+
+#[test]
+fn a_diverging_run_stops_with_an_error_naming_the_loss_and_step() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum-tiny.toml"))
+        .unwrap()
+        .replace("batch_size = 64", "batch_size = 64\ncritic_lr = 1e30\nencoder_lr = 1e30");
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("nan.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.path().join("runs");
+    let (ok, _, err) = mmrl(&["train", file.to_str().unwrap(), "--steps", "600", "--out", out.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(err.contains("loss `losses/") && err.contains("at step 2"), "{err}");
+}
+
+#[test]
+fn train_and_eval_round_trip_through_the_run_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let (ok, stdout, err) = mmrl(&["train", "examples/pendulum-tiny.toml", "--steps", "300", "--out", out]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("final eval return"), "{stdout}");
+    let run = dir.path().join("pendulum-tiny/base/default/seed-0");
+    let (ok, stdout, err) = mmrl(&["eval", run.to_str().unwrap(), "--episodes", "2"]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("over 2 episodes"), "{stdout}");
+    let (ok, _, err) = mmrl(&["eval", run.to_str().unwrap(), "--condition", "Foggy"]);
+    assert!(!ok && err.contains("`Foggy`"), "{err}");
+}

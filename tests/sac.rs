@@ -190,3 +190,36 @@ fn same_config_and_seed_give_identical_metrics() {
     assert_eq!(ma, mb);
     assert_eq!(ra, rb);
 }
+
+fn first_qf_loss(text: &str) -> f64 {
+    let s = study(text);
+    let mut agent = Agent::new(&s.variants[0], 9, &cpu()).unwrap();
+    let batch = filled_buffer(&s, 50, 3).sample(8, &mut ChaCha8Rng::seed_from_u64(4));
+    agent.update(&batch)["losses/qf_loss"]
+}
+
+#[test]
+fn mixed_targets_reduce_to_the_standard_target_for_gve_and_differ_for_have() {
+    let mode = |value: &str, m: &str| tiny_pixels("kind = \"concat\"", value, &format!("critic_target = \"{m}\""));
+    let gve = "kind = \"gve\"\nhidden = [16, 16]";
+    assert_eq!(first_qf_loss(&mode(gve, "standard")), first_qf_loss(&mode(gve, "mixed-targets")));
+    let have = "kind = \"have\"\nhidden = [16, 16]";
+    assert_ne!(first_qf_loss(&mode(have, "standard")), first_qf_loss(&mode(have, "mixed-targets")));
+}
+
+#[test]
+fn every_value_plugin_trains_with_mixed_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    for v in plugins_of(PluginKind::Value) {
+        let s = study(&tiny_pixels("kind = \"concat\"", &small_value(v.example), "critic_target = \"mixed-targets\""));
+        let opts = TrainOptions {
+            steps: Some(60),
+            out_root: dir.path().to_path_buf(),
+            device: cpu(),
+            progress: false,
+            resume: false,
+        };
+        let summary = train(&s, &s.variants[0], "default", 0, &opts).unwrap_or_else(|e| panic!("{}: {e}", v.name));
+        assert!(summary.final_eval.mean_return.is_finite());
+    }
+}

@@ -74,16 +74,11 @@ inventory::submit! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plugin::{FrameShape, FrameStorage};
+    use crate::plugin::FrameStorage;
+    use crate::plugins::modality::image;
 
     fn image(side: usize) -> ModalitySpec {
-        ModalitySpec {
-            name: "rgb".into(),
-            kind: "rgb".into(),
-            frame: FrameShape::Image { channels: 3, height: side, width: side },
-            stack: 3,
-            storage: FrameStorage::U8,
-        }
+        image::spec("rgb", "rgb", 3, (side, side, 3), FrameStorage::U8)
     }
 
     #[test]

@@ -77,17 +77,12 @@ inventory::submit! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plugin::{FrameShape, FrameStorage};
+    use crate::plugin::FrameStorage;
+    use crate::plugins::modality::image;
 
     #[test]
     fn dmc_resolution_gives_35x35() {
-        let m = ModalitySpec {
-            name: "rgb".into(),
-            kind: "rgb".into(),
-            frame: FrameShape::Image { channels: 3, height: 84, width: 84 },
-            stack: 3,
-            storage: FrameStorage::U8,
-        };
+        let m = image::spec("rgb", "rgb", 3, (84, 84, 3), FrameStorage::U8);
         let cfg = SacAeConfig { filters: 32, latent: 50 };
         assert_eq!(cfg.encoded(&m).unwrap().map, [32, 35, 35]);
         let zero = SacAeConfig { filters: 0, latent: 50 };

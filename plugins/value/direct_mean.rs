@@ -10,8 +10,8 @@ use super::mixer_config::MixerConfig;
 use super::twin_q::TwinQ;
 use crate::engine::Net;
 use crate::plugin::{
-    BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
-    ValueModule, ValueOutput, ValueSpec,
+    BranchTargets, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
+    ValueModule, ValueOutput, ValueSpec, branch_target,
 };
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Tensor, activation::sigmoid};
@@ -60,19 +60,19 @@ impl DirectMean {
 
 impl ValueModule for DirectMean {
     fn estimate(&self, input: &ValueInput) -> ValueOutput {
-        let (g1, g2) = self.global.forward(input.global.clone(), input.action.clone());
+        let gve = self.global.forward(input.global.clone(), input.action.clone());
         let lv = self.local.values(input);
-        let (l1, l2) = lv.mixed.clone();
-        let (q1, w) = self.refuse(g1.clone(), l1.clone());
-        let (q2, _) = self.refuse(g2.clone(), l2.clone());
-        let mut branches = vec![
-            BranchValue { name: "global".into(), q1: g1, q2: g2 },
-            BranchValue { name: "lve".into(), q1: l1, q2: l2 },
-        ];
-        branches.extend(self.local.branches(&lv));
+        let (q1, w) = self.refuse(gve.0.clone(), lv.mixed.0.clone());
+        let (q2, _) = self.refuse(gve.1.clone(), lv.mixed.1.clone());
         let mut weights = vec![("global".to_string(), w)];
         weights.extend(self.local.named_weights(&lv));
-        ValueOutput { q1, q2, branches, weights }
+        ValueOutput { q1, q2, branches: self.local.bi_level_branches(&gve, &lv), weights }
+    }
+
+    /// y = static re-fusion of y_global and W'(y_1..y_d).
+    fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
+        let local = self.local.mix_local_targets(input, targets);
+        self.refuse(branch_target(targets, "global"), local).0
     }
 }
 

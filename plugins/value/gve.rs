@@ -7,10 +7,11 @@ use super::twin_q::TwinQ;
 use crate::engine::Net;
 use crate::plugin::error::positive;
 use crate::plugin::{
-    BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
-    ValueModule, ValueOutput, ValueSpec,
+    BranchTargets, BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator,
+    ValueInput, ValueModule, ValueOutput, ValueSpec, branch_target,
 };
 use burn::module::Module;
+use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};
 
 /// Config of the `gve` value estimator.
@@ -56,6 +57,11 @@ impl ValueModule for Gve {
             branches: vec![BranchValue { name: "global".into(), q1, q2 }],
             weights: Vec::new(),
         }
+    }
+
+    /// y = y_global.
+    fn mix_targets(&self, _input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
+        branch_target(targets, "global")
     }
 }
 

@@ -13,8 +13,8 @@ use super::mixer_config::MixerConfig;
 use super::twin_q::TwinQ;
 use crate::engine::Net;
 use crate::plugin::{
-    BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
-    ValueModule, ValueOutput, ValueSpec,
+    BranchTargets, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
+    ValueModule, ValueOutput, ValueSpec, branch_target,
 };
 use burn::module::Module;
 use burn::tensor::Tensor;
@@ -60,17 +60,22 @@ impl Have {
 
 impl ValueModule for Have {
     fn estimate(&self, input: &ValueInput) -> ValueOutput {
-        let (g1, g2) = self.global.forward(input.global.clone(), input.action.clone());
+        let gve = self.global.forward(input.global.clone(), input.action.clone());
         let lv = self.local.values(input);
-        let (l1, l2) = lv.mixed.clone();
-        let q1 = self.refuse(input.global.clone(), g1.clone(), l1.clone());
-        let q2 = self.refuse(input.global.clone(), g2.clone(), l2.clone());
-        let mut branches = vec![
-            BranchValue { name: "global".into(), q1: g1, q2: g2 },
-            BranchValue { name: "lve".into(), q1: l1, q2: l2 },
-        ];
-        branches.extend(self.local.branches(&lv));
-        ValueOutput { q1, q2, branches, weights: self.local.named_weights(&lv) }
+        let q1 = self.refuse(input.global.clone(), gve.0.clone(), lv.mixed.0.clone());
+        let q2 = self.refuse(input.global.clone(), gve.1.clone(), lv.mixed.1.clone());
+        ValueOutput {
+            q1,
+            q2,
+            branches: self.local.bi_level_branches(&gve, &lv),
+            weights: self.local.named_weights(&lv),
+        }
+    }
+
+    /// y = H'([y_global, W'(y_1..y_d)]; f^g).
+    fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
+        let local = self.local.mix_local_targets(input, targets);
+        self.refuse(input.global.clone(), branch_target(targets, "global"), local)
     }
 }
 

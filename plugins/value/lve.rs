@@ -11,8 +11,8 @@ use super::mixer_config::{MixerConfig, shared_latent_width};
 use super::twin_q::{LocalHeads, Twin};
 use crate::engine::Net;
 use crate::plugin::{
-    BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
-    ValueModule, ValueOutput, ValueSpec,
+    BranchTargets, BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator,
+    ValueInput, ValueModule, ValueOutput, ValueSpec, branch_target,
 };
 use burn::module::Module;
 use burn::tensor::Tensor;
@@ -74,6 +74,13 @@ impl LocalEstimator {
         LocalValues { mixed, locals, weights }
     }
 
+    /// W'(y_1..y_d; f^g) = sum_i w_i y_i + c(f^g) on per-modality targets.
+    pub fn mix_local_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
+        let w = self.mixer.weights(input.global.clone(), &input.locals);
+        let ys: Vec<Tensor<2>> = self.names.iter().map(|n| branch_target(targets, n)).collect();
+        self.mixer.mix(input.global.clone(), &w, &ys)
+    }
+
     /// The mixer, for tests of its invariants.
     pub fn mixer(&self) -> &AttentionMixer {
         &self.mixer
@@ -86,6 +93,16 @@ impl LocalEstimator {
             .zip(&v.locals)
             .map(|(n, (q1, q2))| BranchValue { name: n.clone(), q1: q1.clone(), q2: q2.clone() })
             .collect()
+    }
+
+    /// The branches of a bi-level estimator: `global` (GVE), `lve`, then each modality.
+    pub fn bi_level_branches(&self, gve: &Twin, v: &LocalValues) -> Vec<BranchValue> {
+        let mut branches = vec![
+            BranchValue { name: "global".into(), q1: gve.0.clone(), q2: gve.1.clone() },
+            BranchValue { name: "lve".into(), q1: v.mixed.0.clone(), q2: v.mixed.1.clone() },
+        ];
+        branches.extend(self.branches(v));
+        branches
     }
 
     /// Weights as named `[B, 1]` columns.
@@ -103,6 +120,10 @@ impl ValueModule for LocalEstimator {
             branches: self.branches(&v),
             weights: self.named_weights(&v),
         }
+    }
+
+    fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
+        self.mix_local_targets(input, targets)
     }
 }
 

@@ -15,8 +15,8 @@ use super::mixer_config::{MixerConfig, shared_latent_width};
 use super::twin_q::{LocalHeads, TwinQ};
 use crate::engine::{Mlp, MlpConfig, Net, linear, stable_softmax};
 use crate::plugin::{
-    BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
-    ValueModule, ValueOutput, ValueSpec,
+    BranchTargets, BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator,
+    ValueInput, ValueModule, ValueOutput, ValueSpec, branch_target,
 };
 use burn::module::Module;
 use burn::nn::Linear;
@@ -83,6 +83,14 @@ impl ValueModule for UniLevel {
         let mut names = vec!["global".to_string()];
         names.extend(self.names.iter().cloned());
         ValueOutput { q1, q2, branches, weights: named_columns(&w, &names) }
+    }
+
+    /// y = w_g y_global + sum_i w_i y_i + c(f^g).
+    fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
+        let w = self.weights(input.global.clone(), &input.locals);
+        let mut ys = vec![branch_target(targets, "global")];
+        ys.extend(self.names.iter().map(|n| branch_target(targets, n)));
+        self.mix(input.global.clone(), &w, &ys)
     }
 }
 

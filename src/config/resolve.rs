@@ -178,6 +178,12 @@ fn resolve_variant(name: &str, config: StudyFile) -> Result<ResolvedVariant, Inv
         m.validate().map_err(|e| e.within(&place))?;
         let spec = m.spec();
         check_safe_name(&spec.name).map_err(|msg| InvalidConfig::new(format!("{place}.name"), msg))?;
+        if ["global", "lve"].contains(&spec.name.as_str()) {
+            return Err(InvalidConfig::new(
+                format!("{place}.name"),
+                format!("`{}` names a value branch; give the modality another `name`", spec.name),
+            ));
+        }
         if specs.iter().any(|s: &crate::plugin::ModalitySpec| s.name == spec.name) {
             return Err(InvalidConfig::new(
                 format!("{place}.name"),

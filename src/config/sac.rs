@@ -172,14 +172,6 @@ impl SacConfig {
                 format!("must be below log_std_max ({}), got {}", self.log_std_max, self.log_std_min),
             );
         }
-        if self.critic_target == CriticTarget::MixedTargets {
-            return err(
-                "critic_target",
-                "`mixed-targets` (the released code's per-branch targets) is not implemented yet; \
-                 use `standard`"
-                    .into(),
-            );
-        }
         for (i, &h) in self.actor_hidden.iter().enumerate() {
             if h == 0 {
                 return err(&format!("actor_hidden[{i}]"), "must be at least 1".into());

@@ -28,4 +28,6 @@ pub use fusion::{Fusion, FusionConfig, FusionModule};
 pub use modality::{Modality, ModalityConfig};
 pub use registry::{PluginInfo, PluginKind, plugins, plugins_of};
 pub use spec::{ActionSpec, EncodedSpec, EnvSpec, FrameShape, FrameStorage, ModalitySpec, ValueSpec};
-pub use value::{BranchValue, ValueConfig, ValueEstimator, ValueInput, ValueModule, ValueOutput};
+pub use value::{
+    BranchTargets, BranchValue, ValueConfig, ValueEstimator, ValueInput, ValueModule, ValueOutput, branch_target,
+};

@@ -5,6 +5,7 @@ use super::{BuildContext, InvalidConfig, ValueSpec};
 use crate::engine::{Net, Trainable};
 use burn::module::Module;
 use burn::tensor::Tensor;
+use std::collections::BTreeMap;
 use std::fmt::Debug;
 
 /// A value estimator's TOML table (`[value]` with `kind = "gve"`, ...).
@@ -51,10 +52,16 @@ pub struct ValueOutput {
     pub weights: Vec<(String, Tensor<2>)>,
 }
 
+/// Per-branch TD targets `[B, 1]` by branch name (`global`, each modality's name).
+pub type BranchTargets = BTreeMap<String, Tensor<2>>;
+
 /// A value estimator at run time.
 pub trait ValueEstimator: Trainable {
     /// Evaluate; see [`ValueInput`] and [`ValueOutput`] for shapes.
     fn estimate(&self, input: &ValueInput) -> ValueOutput;
+    /// The released code's "mixed targets": combine per-branch TD targets with this estimator's
+    /// own mixers, conditioned on `input` (the next state, on the target network) -> `[B, 1]`.
+    fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2>;
     /// A target copy.
     fn boxed_target(&self) -> Box<dyn ValueEstimator>;
 }
@@ -63,11 +70,21 @@ pub trait ValueEstimator: Trainable {
 pub trait ValueModule: Module + 'static {
     /// See [`ValueEstimator::estimate`].
     fn estimate(&self, input: &ValueInput) -> ValueOutput;
+    /// See [`ValueEstimator::mix_targets`].
+    fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2>;
+}
+
+/// The target of branch `name`; panics (a programming error) when the agent did not supply it.
+pub fn branch_target(targets: &BranchTargets, name: &str) -> Tensor<2> {
+    targets.get(name).unwrap_or_else(|| panic!("no TD target for branch `{name}`")).clone()
 }
 
 impl<M: ValueModule> ValueEstimator for Net<M> {
     fn estimate(&self, input: &ValueInput) -> ValueOutput {
         self.module().estimate(input)
+    }
+    fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
+        self.module().mix_targets(input, targets)
     }
     fn boxed_target(&self) -> Box<dyn ValueEstimator> {
         Box::new(self.target_copy())

@@ -4,11 +4,11 @@
 
 use super::actor::{LogAlpha, PolicyHead};
 use super::aux::AuxModel;
-use crate::config::{ResolvedVariant, SacConfig};
+use crate::config::{CriticTarget, ResolvedVariant, SacConfig};
 use crate::engine::{CheckpointError, InitRng, NamedTensor, Net, Trainable};
 use crate::plugin::{
-    ActionSpec, BuildContext, Encoder, Fusion, InvalidConfig, Modality, ModalitySpec, Projection, ValueEstimator,
-    ValueInput,
+    ActionSpec, BranchTargets, BuildContext, Encoder, Fusion, InvalidConfig, Modality, ModalitySpec, Projection,
+    ValueEstimator, ValueInput,
 };
 use crate::replay::{Batch, FrameStacker};
 use burn::tensor::{Device, Tensor, TensorData};
@@ -263,14 +263,22 @@ impl Agent {
         let target_latents: Vec<Tensor<2>> =
             self.target_encoders.iter().zip(&target_maps).map(|(e, m)| e.project(m.clone())).collect();
         let target_global = self.target_fusion.fuse(&target_maps, &target_latents);
-        let next_q = self.target_value.estimate(&ValueInput {
-            global: target_global,
-            locals: target_latents,
-            action: next_pi.action.detach(),
-        });
+        let next_input = ValueInput { global: target_global, locals: target_latents, action: next_pi.action.detach() };
+        let next_q = self.target_value.estimate(&next_input);
         let alpha = self.alpha();
-        let soft_next = next_q.q1.min_pair(next_q.q2) - next_pi.log_prob.detach() * alpha.clone().unsqueeze();
-        let y = (reward.clone() + not_terminated * soft_next.mul_scalar(cfg.discount)).detach();
+        let entropy_term = next_pi.log_prob.detach() * alpha.clone().unsqueeze();
+        let td = |q1: Tensor<2>, q2: Tensor<2>| {
+            reward.clone() + not_terminated.clone() * (q1.min_pair(q2) - entropy_term.clone()).mul_scalar(cfg.discount)
+        };
+        let y = match cfg.critic_target {
+            CriticTarget::Standard => td(next_q.q1, next_q.q2),
+            CriticTarget::MixedTargets => {
+                // One TD target per branch (same a' and log pi), mixed by the target mixers.
+                let targets: BranchTargets = next_q.branches.into_iter().map(|b| (b.name, td(b.q1, b.q2))).collect();
+                self.target_value.mix_targets(&next_input, &targets)
+            }
+        }
+        .detach();
 
         // Critic.
         let maps: Vec<Tensor<4>> = self.encoders.iter().zip(&obs).map(|(e, o)| e.features(o.clone())).collect();
