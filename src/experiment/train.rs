@@ -262,7 +262,7 @@ pub fn train(
             let with_replay = settings.checkpoint_replay && !final_step;
             checkpoint::save(&dir, &state, &agent, with_replay.then_some(&replay)).map_err(ckpt_err)?;
         }
-        if opts.progress && (step % 1000 == 0 || final_step) {
+        if opts.progress && (step % if terminal { 100 } else { 1000 } == 0 || final_step) {
             let sps = (step + 1 - first_step) as f64 / start.elapsed().as_secs_f64();
             let eta = (steps - step) as f64 / sps;
             let line = format!(
@@ -274,7 +274,9 @@ pub fn train(
                 format_eta(eta)
             );
             if terminal {
-                eprint!("\r{line}\x1b[K");
+                let filled = 20 * step / steps;
+                let bar = format!("[{}{}]", "#".repeat(filled), "-".repeat(20 - filled));
+                eprint!("\r{bar} {line}\x1b[K");
                 if final_step {
                     eprintln!();
                 }
