@@ -62,6 +62,30 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Run every (variant, condition, seed) of a study: finished runs are skipped, partial ones
+    /// resumed.
+    Run {
+        /// The study file.
+        file: PathBuf,
+        /// Parallel runs (processes), the cores split between them.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Only runs matching every key=value (`variant=HAVE,condition=ClearNight`).
+        #[arg(long)]
+        only: Option<String>,
+        /// Only the I-th run of the matrix (for array jobs).
+        #[arg(long)]
+        index: Option<usize>,
+        /// Environment steps per run (default: the study's `steps`).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Root of run directories (default: the study's `output`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// `cpu`, or `cuda` in a CUDA build.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+    },
     /// Evaluate a finished run's checkpoint with the deterministic mean action.
     Eval {
         /// The run directory (holding config.toml and checkpoint/).
@@ -125,6 +149,9 @@ fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
+        Command::Run { file, jobs, only, index, steps, out, device } => {
+            run_study(&file, jobs, only.as_deref(), index, steps, out, &device)
+        }
         Command::Eval { run_dir, episodes, condition, device } => {
             let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
             let r = evaluate_run(&run_dir, episodes, condition.as_deref(), &device)?;
@@ -138,6 +165,117 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn run_study(
+    file: &std::path::Path,
+    jobs: usize,
+    only: Option<&str>,
+    index: Option<usize>,
+    steps: Option<usize>,
+    out: Option<PathBuf>,
+    device: &str,
+) -> Result<()> {
+    use mmrl::experiment::study_runner::{RunState, at_index, filter, plan};
+    let device_choice: DeviceChoice = device.parse()?;
+    let torch_device = device_choice.autodiff_device()?;
+    let study = load_study(file)?;
+    let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+    let mut runs = study.matrix();
+    if let Some(i) = index {
+        runs = at_index(runs, i)?;
+    }
+    if let Some(o) = only {
+        runs = filter(runs, o)?;
+    }
+    let planned = plan(&study, runs, &root, steps)?;
+    let total = planned.len();
+    let todo: Vec<_> = planned.into_iter().filter(|p| p.state != RunState::Done).collect();
+    eprintln!(
+        "study `{}`: {total} run(s), {} already done, {} to run",
+        study.settings.name,
+        total - todo.len(),
+        todo.len()
+    );
+    let mut failures = Vec::new();
+    if jobs <= 1 {
+        for (k, p) in todo.iter().enumerate() {
+            let v = study.variant(&p.spec.variant).expect("matrix variants exist");
+            eprintln!(
+                "[run {}/{}] {} / {} / seed {}",
+                k + 1,
+                todo.len(),
+                p.spec.variant,
+                p.spec.condition,
+                p.spec.seed
+            );
+            let opts = TrainOptions {
+                steps,
+                out_root: root.clone(),
+                device: torch_device.clone(),
+                progress: true,
+                resume: true,
+            };
+            if let Err(e) = train(&study, v, &p.spec.condition, p.spec.seed, &opts) {
+                eprintln!("error: {}/{}/seed-{}: {e}", p.spec.variant, p.spec.condition, p.spec.seed);
+                failures.push(p.dir.display().to_string());
+            }
+        }
+    } else {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = (cores / jobs).max(1);
+        let exe = std::env::current_exe()?;
+        let mut queue = todo.iter();
+        let mut running: Vec<(std::process::Child, &mmrl::experiment::study_runner::PlannedRun)> = Vec::new();
+        let mut done = 0;
+        loop {
+            while running.len() < jobs {
+                let Some(p) = queue.next() else { break };
+                std::fs::create_dir_all(&p.dir)?;
+                let log = std::fs::File::create(p.dir.join("train.log"))?;
+                let mut cmd = std::process::Command::new(&exe);
+                cmd.arg("train").arg(file).args(["--variant", &p.spec.variant, "--condition", &p.spec.condition]);
+                cmd.args(["--seed", &p.spec.seed.to_string(), "--device", device, "--resume", "--out"]).arg(&root);
+                if let Some(s) = steps {
+                    cmd.args(["--steps", &s.to_string()]);
+                }
+                let child = cmd
+                    .env("RAYON_NUM_THREADS", threads.to_string())
+                    .stdout(std::process::Stdio::null())
+                    .stderr(log)
+                    .spawn()?;
+                running.push((child, p));
+            }
+            if running.is_empty() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(200));
+            let mut i = 0;
+            while i < running.len() {
+                if let Some(status) = running[i].0.try_wait()? {
+                    let (_, p) = running.swap_remove(i);
+                    done += 1;
+                    let what = if status.success() { "done" } else { "FAILED (see train.log)" };
+                    eprintln!(
+                        "[{done}/{}] {} / {} / seed {}: {what}",
+                        todo.len(),
+                        p.spec.variant,
+                        p.spec.condition,
+                        p.spec.seed
+                    );
+                    if !status.success() {
+                        failures.push(p.dir.display().to_string());
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+        }
+    }
+    if !failures.is_empty() {
+        bail!("{} run(s) failed:\n  {}", failures.len(), failures.join("\n  "));
+    }
+    Ok(())
 }
 
 fn pick_variant<'a>(study: &'a Study, name: Option<&str>) -> Result<&'a mmrl::config::ResolvedVariant> {

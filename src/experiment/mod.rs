@@ -8,9 +8,10 @@
 pub mod checkpoint;
 pub mod evaluate;
 pub mod metrics;
+pub mod study_runner;
 pub mod tensorboard;
 pub mod train;
 
 pub use evaluate::{EvalResult, evaluate};
 pub use metrics::MetricsLog;
-pub use train::{RunSummary, TrainOptions, run_dir, train};
+pub use train::{RunSummary, TrainOptions, resolved_config, run_dir, train};

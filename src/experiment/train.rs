@@ -84,6 +84,16 @@ pub enum TrainError {
     },
 }
 
+/// The fully resolved config of one run, as its `config.toml` holds it (its hash identifies the
+/// run's config in checkpoints and studies).
+pub fn resolved_config(variant: &ResolvedVariant, condition: &str, seed: u64, steps: usize) -> String {
+    format!(
+        "# run: variant {} / condition {condition} / seed {seed} / {steps} steps\n{}",
+        variant.name,
+        variant.to_toml()
+    )
+}
+
 /// `<root>/<study>/<variant>/<condition>/seed-<n>`.
 pub fn run_dir(root: &Path, study: &str, variant: &str, condition: &str, seed: u64) -> PathBuf {
     root.join(study).join(variant).join(condition).join(format!("seed-{seed}"))
@@ -108,11 +118,7 @@ pub fn train(
     let sac = &variant.config.sac;
     let dir = run_dir(&opts.out_root, &settings.name, &variant.name, condition, seed);
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-    let resolved = format!(
-        "# run: variant {} / condition {condition} / seed {seed} / {steps} steps\n{}",
-        variant.name,
-        variant.to_toml()
-    );
+    let resolved = resolved_config(variant, condition, seed, steps);
     let hash = config_hash(&resolved);
     let ckpt_err = |e: CheckpointError| TrainError::Checkpoint(e.to_string());
 
@@ -136,8 +142,27 @@ pub fn train(
     if opts.resume && checkpoint::has_checkpoint(&dir) {
         let (state, saved_replay) = checkpoint::load(&dir, &hash, &mut agent).map_err(ckpt_err)?;
         if state.finished {
-            let text = std::fs::read_to_string(dir.join("summary.json")).map_err(io(&dir))?;
-            return serde_json::from_str(&text).map_err(|e| TrainError::Checkpoint(format!("summary.json: {e}")));
+            // A finished run is not rerun; its summary is rewritten from the final checkpoint if
+            // it went missing.
+            let summary = RunSummary {
+                dir: dir.clone(),
+                variant: variant.name.clone(),
+                condition: condition.to_string(),
+                seed,
+                steps: state.step,
+                updates: state.agent.updates,
+                seconds: state.elapsed,
+                final_eval: state
+                    .last_eval
+                    .clone()
+                    .ok_or_else(|| TrainError::Checkpoint("no final evaluation".into()))?,
+            };
+            let path = dir.join("summary.json");
+            if !path.is_file() {
+                let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
+                write_atomically(&path, json.as_bytes()).map_err(io(&path))?;
+            }
+            return Ok(summary);
         }
         let Some(saved_replay) = saved_replay else {
             return Err(TrainError::Checkpoint(
