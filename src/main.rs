@@ -86,6 +86,11 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: String,
     },
+    /// Aggregate a study directory's runs into report.md, report.csv and plots.
+    Report {
+        /// The study directory (`<output>/<study>`).
+        dir: PathBuf,
+    },
     /// Evaluate a finished run's checkpoint with the deterministic mean action.
     Eval {
         /// The run directory (holding config.toml and checkpoint/).
@@ -151,6 +156,13 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Run { file, jobs, only, index, steps, out, device } => {
             run_study(&file, jobs, only.as_deref(), index, steps, out, &device)
+        }
+        Command::Report { dir } => {
+            let files = mmrl::experiment::report::write_report(&dir).map_err(anyhow::Error::msg)?;
+            for f in files {
+                println!("{}", f.display());
+            }
+            Ok(())
         }
         Command::Eval { run_dir, episodes, condition, device } => {
             let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
@@ -274,6 +286,11 @@ fn run_study(
     }
     if !failures.is_empty() {
         bail!("{} run(s) failed:\n  {}", failures.len(), failures.join("\n  "));
+    }
+    let study_dir = root.join(&study.settings.name);
+    match mmrl::experiment::report::write_report(&study_dir) {
+        Ok(_) => eprintln!("report: {}", study_dir.join("report.md").display()),
+        Err(e) => eprintln!("no report written: {e}"),
     }
     Ok(())
 }

@@ -1,0 +1,65 @@
+//! `mmrl report` on fabricated run directories: the aggregation against hand-computed means and
+//! standard deviations, the best-per-condition marking, the CSV and the plots.
+
+use mmrl::experiment::report::write_report;
+use serde_json::json;
+use std::path::Path;
+
+fn fabricate(study: &Path, variant: &str, condition: &str, seed: u64, ret: f64, distance: f64) {
+    let dir = study.join(variant).join(condition).join(format!("seed-{seed}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = json!({
+        "dir": dir, "variant": variant, "condition": condition, "seed": seed, "steps": 2000, "updates": 1000,
+        "seconds": 1.0,
+        "final_eval": { "step": 2000, "returns": [ret - 1.0, ret + 1.0], "mean_return": ret, "std_return": 1.0,
+                        "distances": [distance, distance], "collisions": [0.0, 2.0] }
+    });
+    std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+    let eval = format!(
+        "step,mean_return,std_return,mean_distance,mean_collisions,episodes\n1000,{},0,0,0,2\n2000,{ret},1,{distance},1,2\n",
+        ret / 2.0
+    );
+    std::fs::write(dir.join("eval.csv"), eval).unwrap();
+    std::fs::write(
+        dir.join("metrics.csv"),
+        "step,metric,value\n1000,fusion/weight_rgb,0.25\n2000,fusion/weight_rgb,0.5\n",
+    )
+    .unwrap();
+}
+
+#[test]
+fn report_tables_match_hand_computed_statistics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("demo");
+    // HAVE on ClearNoon: returns 10, 20, 30 -> mean 20, population std sqrt(200/3) = 8.165.
+    for (seed, r) in [(0, 10.0), (1, 20.0), (2, 30.0)] {
+        fabricate(&study, "HAVE", "ClearNoon", seed, r, 100.0 + r);
+    }
+    // GVE on ClearNoon: 15 and 25 -> mean 20? No: 12 and 16 -> mean 14, std 2.
+    for (seed, r) in [(0, 12.0), (1, 16.0)] {
+        fabricate(&study, "GVE", "ClearNoon", seed, r, 50.0);
+    }
+    fabricate(&study, "GVE", "ClearNight", 0, 5.0, 7.0);
+    let files = write_report(&study).unwrap();
+    let md = std::fs::read_to_string(study.join("report.md")).unwrap();
+    let csv = std::fs::read_to_string(study.join("report.csv")).unwrap();
+    assert!(md.contains("| ClearNoon | 14.0 +- 2.0 (2) | **20.0 +- 8.2 (3)** |"), "{md}");
+    assert!(md.contains("| ClearNight | 5.0 +- 0.0 (1) | - |"), "{md}");
+    // D (m): HAVE 110, 120, 130 -> 120 +- 8.2; best.
+    assert!(md.contains("**120.0 +- 8.2 (3)**"), "{md}");
+    // Collisions: every run 1.0 on average; lower is better, ties all bold.
+    assert!(csv.contains("ER,ClearNoon,HAVE,20,8.16496580927726,3"), "{csv}");
+    assert!(csv.contains("ER,ClearNoon,GVE,14,2,2"), "{csv}");
+    for name in ["curves_ClearNoon.png", "curves_ClearNoon.svg", "curves_ClearNight.png", "weights_HAVE_ClearNoon.png"]
+    {
+        let p = study.join("plots").join(name);
+        assert!(files.contains(&p) && std::fs::metadata(&p).unwrap().len() > 1000, "{name}");
+    }
+}
+
+#[test]
+fn an_empty_directory_is_a_clear_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let err = write_report(tmp.path()).unwrap_err();
+    assert!(err.contains("no finished runs"), "{err}");
+}
