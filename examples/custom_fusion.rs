@@ -40,7 +40,7 @@ impl FusionModule for GatedConcat {
         let parts = latents
             .iter()
             .enumerate()
-            .map(|(i, z)| z.clone() * gates.clone().slice([i..i + 1]).unsqueeze::<2>())
+            .map(|(i, z)| z.clone() * gates.clone().slice(i..i + 1).unsqueeze::<2>())
             .collect();
         Tensor::cat(parts, 1)
     }

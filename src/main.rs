@@ -16,6 +16,20 @@ struct Cli {
     command: Command,
 }
 
+/// Where and how long runs go: shared by `train` and `run`.
+#[derive(clap::Args)]
+struct Placement {
+    /// Environment steps per run (default: the study's `steps`).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Root of run directories (default: the study's `output`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// `cpu`, or `cuda` in a CUDA build.
+    #[arg(long, default_value = "cpu")]
+    device: String,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// List every registered plugin, grouped by kind.
@@ -49,15 +63,8 @@ enum Command {
         /// Seed (default: the study's first seed).
         #[arg(long)]
         seed: Option<u64>,
-        /// Environment steps (default: the study's `steps`).
-        #[arg(long)]
-        steps: Option<usize>,
-        /// Root of run directories (default: the study's `output`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// `cpu`, or `cuda` in a CUDA build.
-        #[arg(long, default_value = "cpu")]
-        device: String,
+        #[command(flatten)]
+        placement: Placement,
         /// Continue from the run directory's checkpoint (a finished run is not rerun).
         #[arg(long)]
         resume: bool,
@@ -76,15 +83,8 @@ enum Command {
         /// Only the I-th run of the matrix (for array jobs).
         #[arg(long)]
         index: Option<usize>,
-        /// Environment steps per run (default: the study's `steps`).
-        #[arg(long)]
-        steps: Option<usize>,
-        /// Root of run directories (default: the study's `output`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// `cpu`, or `cuda` in a CUDA build.
-        #[arg(long, default_value = "cpu")]
-        device: String,
+        #[command(flatten)]
+        placement: Placement,
     },
     /// Aggregate a study directory's runs into report.md, report.csv and plots.
     Report {
@@ -128,7 +128,7 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", describe(&study));
             Ok(())
         }
-        Command::Train { file, variant, condition, seed, steps, out, device, resume } => {
+        Command::Train { file, variant, condition, seed, placement: Placement { steps, out, device }, resume } => {
             let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
             let study = load_study(&file)?;
             let v = pick_variant(&study, variant.as_deref())?;
@@ -154,8 +154,8 @@ fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Run { file, jobs, only, index, steps, out, device } => {
-            run_study(&file, jobs, only.as_deref(), index, steps, out, &device)
+        Command::Run { file, jobs, only, index, placement } => {
+            run_study(&file, jobs, only.as_deref(), index, placement)
         }
         Command::Report { dir } => {
             let files = mmrl::experiment::report::write_report(&dir).map_err(anyhow::Error::msg)?;
@@ -184,10 +184,9 @@ fn run_study(
     jobs: usize,
     only: Option<&str>,
     index: Option<usize>,
-    steps: Option<usize>,
-    out: Option<PathBuf>,
-    device: &str,
+    Placement { steps, out, device }: Placement,
 ) -> Result<()> {
+    let device = device.as_str();
     use mmrl::experiment::study_runner::{RunState, at_index, filter, plan};
     let device_choice: DeviceChoice = device.parse()?;
     let torch_device = device_choice.autodiff_device()?;

@@ -126,7 +126,7 @@ fn one_update_changes_every_parameter_and_targets_follow_their_twins() {
                 "actor_update_every = 1\ntarget_update_every = 1\ncritic_tau = {tau}\nencoder_tau = {tau}\nmixer_tau = {tau}"
             ),
         );
-        let s = study(&text.replace("kind = \"gve\"\nhidden = [16, 16]", "kind = \"gve\"\nhidden = [16, 16]"));
+        let s = study(&text);
         let mut agent = Agent::new(&s.variants[0], 3, &cpu()).unwrap();
         let batch = filled_buffer(&s, 50, 1).sample(8, &mut ChaCha8Rng::seed_from_u64(2));
         let before = agent.named_params();

@@ -163,7 +163,7 @@ impl EfnetConfig {
         common_spatial("efnet", inputs)?;
         let roles = self.roles(inputs)?;
         let c = inputs[roles.0].map[0];
-        if c % self.heads != 0 {
+        if !c.is_multiple_of(self.heads) {
             return Err(InvalidConfig::new(
                 "heads",
                 format!("must divide the query's {c} channels, got {}", self.heads),

@@ -194,6 +194,9 @@ fn band(curves: &[&Vec<(f64, f64)>]) -> Vec<(f64, f64, f64)> {
 
 type Series = Vec<(String, Vec<(f64, f64, f64)>)>;
 
+/// Curves of several seeds, by modality name.
+type CurvesByName<'a> = BTreeMap<&'a str, Vec<&'a Vec<(f64, f64)>>>;
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
@@ -276,7 +279,7 @@ pub fn write_report(study_dir: &Path) -> Result<Vec<PathBuf>, String> {
         let series: Series = by_variant.into_iter().map(|(v, cs)| (v.to_string(), band(&cs))).collect();
         files.extend(plot(&plots, &format!("curves_{c}"), &format!("{study}: {c}"), "evaluation return", &series)?);
         let _ = writeln!(md, "\n![{c}](plots/curves_{c}.png)");
-        let mut weighted: BTreeMap<&str, BTreeMap<&str, Vec<&Vec<(f64, f64)>>>> = BTreeMap::new();
+        let mut weighted: BTreeMap<&str, CurvesByName<'_>> = BTreeMap::new();
         for r in runs.iter().filter(|r| &r.condition == c && !r.weights.is_empty()) {
             for (m, w) in &r.weights {
                 weighted.entry(&r.variant).or_default().entry(m).or_default().push(w);

@@ -116,7 +116,7 @@ mod tests {
     fn each_storage_round_trips_within_its_resolution() {
         let frame = [0.0f32, 1.0, 254.6, 3.25, -2.0, 0.0];
         assert_eq!(FrameRing::round_trip(FrameStorage::U8, &frame), vec![0.0, 1.0, 255.0, 3.0, 0.0, 0.0]);
-        assert_eq!(FrameRing::round_trip(FrameStorage::U16, &frame), vec![0.0, 1.0, 254.6015625, 3.25, 0.0, 0.0]);
+        assert_eq!(FrameRing::round_trip(FrameStorage::U16, &frame), vec![0.0, 1.0, 254.601_56, 3.25, 0.0, 0.0]);
         assert_eq!(FrameRing::round_trip(FrameStorage::F32, &frame), frame.to_vec());
         assert_eq!(FrameRing::round_trip(FrameStorage::Sparse, &frame), frame.to_vec());
     }

@@ -135,7 +135,7 @@ impl Agent {
             target_value: value.boxed_target(),
             policy: Net::new(policy, cfg.adam),
             log_alpha: Net::new(LogAlpha::new(cfg.init_temperature, device), cfg.adam),
-            noise: ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65),
+            noise: ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365),
             cfg,
             action,
             device: device.clone(),
@@ -335,7 +335,7 @@ impl Agent {
         }
 
         // Actor and temperature.
-        if self.updates % cfg.actor_update_every as u64 == 0 {
+        if self.updates.is_multiple_of(cfg.actor_update_every as u64) {
             let state = self.actor_state(&maps);
             let noise = self.normal([b, self.action.dim()]);
             let pi = self.policy.module().sample(state, noise);
@@ -363,7 +363,7 @@ impl Agent {
         metrics.insert("losses/alpha".into(), scalar(self.alpha()));
 
         // Targets.
-        if self.updates % cfg.target_update_every as u64 == 0 {
+        if self.updates.is_multiple_of(cfg.target_update_every as u64) {
             self.soft_update_targets();
         }
         self.updates += 1;
