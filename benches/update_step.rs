@@ -87,7 +87,7 @@ fn benches(c: &mut Criterion) {
             let buffer = filled(&s);
             let mut rng = ChaCha8Rng::seed_from_u64(1);
             c.bench_function(&format!("update {name} {side}px batch 128"), |bench| {
-                bench.iter(|| agent.update(&buffer.sample(128, &mut rng)))
+                bench.iter(|| agent.update(buffer.sample(128, &mut rng)))
             });
         }
     }

@@ -130,7 +130,7 @@ fn one_update_changes_every_parameter_and_targets_follow_their_twins() {
         let mut agent = Agent::new(&s.variants[0], 3, &cpu()).unwrap();
         let batch = filled_buffer(&s, 50, 1).sample(8, &mut ChaCha8Rng::seed_from_u64(2));
         let before = agent.named_params();
-        agent.update(&batch);
+        agent.update(batch);
         let after = agent.named_params();
         let find =
             |set: &[mmrl::engine::NamedTensor], n: &str| set.iter().find(|p| p.name == n).unwrap().values.clone();
@@ -160,7 +160,7 @@ fn the_critic_loss_falls_when_overfitting_one_batch() {
     ));
     let mut agent = Agent::new(&s.variants[0], 5, &cpu()).unwrap();
     let batch = filled_buffer(&s, 60, 4).sample(16, &mut ChaCha8Rng::seed_from_u64(5));
-    let losses: Vec<f64> = (0..150).map(|_| agent.update(&batch)["losses/qf_loss"]).collect();
+    let losses: Vec<f64> = (0..150).map(|_| agent.update(batch.clone())["losses/qf_loss"]).collect();
     let first: f64 = losses[..10].iter().sum::<f64>() / 10.0;
     let last: f64 = losses[140..].iter().sum::<f64>() / 10.0;
     assert!(last < 0.5 * first, "qf_loss {first:.4} -> {last:.4}");
@@ -195,7 +195,7 @@ fn first_qf_loss(text: &str) -> f64 {
     let s = study(text);
     let mut agent = Agent::new(&s.variants[0], 9, &cpu()).unwrap();
     let batch = filled_buffer(&s, 50, 3).sample(8, &mut ChaCha8Rng::seed_from_u64(4));
-    agent.update(&batch)["losses/qf_loss"]
+    agent.update(batch)["losses/qf_loss"]
 }
 
 #[test]

@@ -227,7 +227,7 @@ pub fn train(
             for _ in 0..sac.updates_per_step {
                 let batch = replay.sample(sac.batch_size, &mut rng);
                 let t0 = Instant::now();
-                let m = agent.update(&batch);
+                let m = agent.update(batch);
                 let dt = t0.elapsed().as_secs_f64();
                 update_seconds += dt;
                 for (name, &v) in &m {

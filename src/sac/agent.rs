@@ -201,14 +201,14 @@ impl Agent {
     }
 
     /// Raw stacks `per modality [B * C * k * H * W]` -> preprocessed `[B, C * k, H, W]` tensors.
-    fn observations(&self, raw: &[Vec<f32>], batch: usize) -> Vec<Tensor<4>> {
+    fn observations(&self, raw: Vec<Vec<f32>>, batch: usize) -> Vec<Tensor<4>> {
         self.specs
             .iter()
             .zip(raw)
             .zip(&self.modalities)
             .map(|((s, v), m)| {
                 let [c, h, w] = s.observation_shape();
-                m.preprocess(Tensor::from_data(TensorData::new(v.clone(), [batch, c, h, w]), &self.device))
+                m.preprocess(Tensor::from_data(TensorData::new(v, [batch, c, h, w]), &self.device))
             })
             .collect()
     }
@@ -225,7 +225,7 @@ impl Agent {
     /// sample. Scale it with the env's [`ActionSpec::scale`].
     pub fn act(&mut self, stacker: &FrameStacker, deterministic: bool) -> Vec<f32> {
         let raw: Vec<Vec<f32>> = (0..self.specs.len()).map(|i| stacker.stacked(i)).collect();
-        let obs = self.observations(&raw, 1);
+        let obs = self.observations(raw, 1);
         let maps: Vec<Tensor<4>> = self.encoders.iter().zip(obs).map(|(e, o)| e.features(o)).collect();
         let state = self.actor_state(&maps);
         let noise = self.normal([1, self.action.dim()]);
@@ -241,17 +241,18 @@ impl Agent {
     /// One SAC update on `batch`: critic + auxiliary losses (one backward, encoders included),
     /// then every `actor_update_every` the actor and temperature, then every
     /// `target_update_every` the soft target updates.
-    pub fn update(&mut self, batch: &Batch) -> UpdateMetrics {
+    /// The batch is consumed: its observation stacks move into tensors without a copy.
+    pub fn update(&mut self, batch: Batch) -> UpdateMetrics {
         let b = batch.size;
         let cfg = self.cfg.clone();
         let mut metrics = UpdateMetrics::new();
         let dev = self.device.clone();
         let col = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [b, 1]), &dev);
-        let action = Tensor::<2>::from_data(TensorData::new(batch.actions.clone(), [b, self.action.dim()]), &dev);
+        let action = Tensor::<2>::from_data(TensorData::new(batch.actions, [b, self.action.dim()]), &dev);
         let reward = col(&batch.rewards);
         let not_terminated = col(&batch.not_terminated);
-        let obs = self.observations(&batch.obs, b);
-        let next_obs = self.observations(&batch.next_obs, b);
+        let obs = self.observations(batch.obs, b);
+        let next_obs = self.observations(batch.next_obs, b);
 
         // TD target (no gradient): a' ~ pi(s') from the online encoders, Q' from the targets.
         let next_maps: Vec<Tensor<4>> =
