@@ -105,6 +105,36 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: String,
     },
+    /// Write PNGs of what an env's cameras see (and, with --sheet, one contact sheet).
+    Render {
+        /// A study file: its env and modalities (first variant).
+        #[arg(long, conflicts_with = "env")]
+        config: Option<PathBuf>,
+        /// A built-in env with default settings and rgb + events + depth cameras.
+        #[arg(long)]
+        env: Option<String>,
+        /// Condition(s), comma-separated (default: every condition with --sheet, else the env's default).
+        #[arg(long)]
+        condition: Option<String>,
+        /// Env steps after reset.
+        #[arg(long, default_value_t = 40)]
+        steps: usize,
+        /// Episode seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Image side for --env (pixels).
+        #[arg(long, default_value_t = 128)]
+        size: usize,
+        /// Output directory.
+        #[arg(long, default_value = "renders")]
+        out: PathBuf,
+        /// Also write `sheet.png`: a row per condition, a column per sensor.
+        #[arg(long)]
+        sheet: bool,
+        /// Write every step's PNGs, not only the last step's.
+        #[arg(long)]
+        every_step: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -156,6 +186,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Run { file, jobs, only, index, placement } => {
             run_study(&file, jobs, only.as_deref(), index, placement)
+        }
+        Command::Render { config, env, condition, steps, seed, size, out, sheet, every_step } => {
+            render(config, env, condition, RenderArgs { steps, seed, size, out, sheet, every_step })
         }
         Command::Report { dir } => {
             let files = mmrl::experiment::report::write_report(&dir).map_err(anyhow::Error::msg)?;
@@ -290,6 +323,63 @@ fn run_study(
     match mmrl::experiment::report::write_report(&study_dir) {
         Ok(_) => eprintln!("report: {}", study_dir.join("report.md").display()),
         Err(e) => eprintln!("no report written: {e}"),
+    }
+    Ok(())
+}
+
+struct RenderArgs {
+    steps: usize,
+    seed: u64,
+    size: usize,
+    out: PathBuf,
+    sheet: bool,
+    every_step: bool,
+}
+
+fn render(config: Option<PathBuf>, env: Option<String>, condition: Option<String>, a: RenderArgs) -> Result<()> {
+    use mmrl::experiment::render::{RenderPlan, contact_sheet, render};
+    use mmrl::plugin::{EnvConfig, ModalityConfig};
+    let (env_cfg, modalities): (Box<dyn EnvConfig>, Vec<mmrl::plugin::ModalitySpec>) = match (config, env) {
+        (Some(file), _) => {
+            let study = load_study(&file)?;
+            let v = &study.variants[0];
+            (mmrl::config::resolve::clone_config(&v.config.env), v.env.modalities.clone())
+        }
+        (None, Some(name)) => {
+            let side = a.size;
+            let text = format!(
+                "[env]\nkind = \"{name}\"\n[[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
+                 [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
+                 [[modality]]\nkind = \"depth\"\nheight = {side}\nwidth = {side}\n"
+            );
+            let table: toml::Table = toml::from_str(&text)?;
+            let env: Box<dyn EnvConfig> = table["env"]
+                .clone()
+                .try_into()
+                .map_err(|e| anyhow::anyhow!("--env {name}: {e}; `mmrl list` shows the env plugins"))?;
+            let mods: Vec<Box<dyn ModalityConfig>> = table["modality"].clone().try_into()?;
+            let specs: Vec<_> = mods.iter().map(|m| m.spec()).collect();
+            env.validate(&specs).map_err(|e| anyhow::anyhow!("--env {name}: {e}"))?;
+            let specs = env.spec(&specs).modalities;
+            (env, specs)
+        }
+        (None, None) => bail!("say what to render: --config STUDY.toml or --env NAME (e.g. --env highway)"),
+    };
+    let conditions: Vec<String> = match condition {
+        Some(list) => list.split(',').map(|c| c.trim().to_string()).filter(|c| !c.is_empty()).collect(),
+        None if a.sheet => env_cfg.conditions(),
+        None => vec![env_cfg.default_condition()],
+    };
+    let plan = RenderPlan { conditions, steps: a.steps, seed: a.seed, out: a.out.clone(), every_step: a.every_step };
+    let rows = render(env_cfg.as_ref(), &modalities, &plan)?;
+    for (c, _) in &rows {
+        println!("{c}: {}", a.out.join(c).display());
+    }
+    if a.sheet {
+        let columns: Vec<String> = modalities.iter().filter(|m| m.is_image()).map(|m| m.name.clone()).collect();
+        let path = a.out.join("sheet.png");
+        contact_sheet(&rows, &columns, 2, &path)?;
+        println!("contact sheet: {}", path.display());
     }
     Ok(())
 }

@@ -29,6 +29,7 @@ fn specs(stacks: &[usize]) -> Vec<ModalitySpec> {
             frame: FrameShape::Image { channels: 1 + i % 2, height: 2, width: 3 },
             stack: k,
             storage: storages[i % 4],
+            options: Default::default(),
         })
         .collect()
 }
@@ -38,7 +39,7 @@ fn frame(spec: &ModalitySpec, rng: &mut ChaCha8Rng) -> Vec<f32> {
     (0..spec.frame_len())
         .map(|_| match spec.storage {
             FrameStorage::U8 => f32::from(rng.r#gen::<u8>()),
-            FrameStorage::U16 => f32::from(rng.gen_range(0u16..4000)) / 256.0,
+            FrameStorage::U16 => f32::from(rng.gen_range(0u16..4000)) / 64.0,
             FrameStorage::Sparse => [0.0, 0.0, 0.0, 1.5, -2.0][rng.gen_range(0..5)],
             FrameStorage::F32 => rng.gen_range(-10.0..10.0),
         })
@@ -130,6 +131,7 @@ fn the_papers_buffer_size() {
         frame: FrameShape::Image { channels, height: 128, width: 128 },
         stack: 3,
         storage,
+        options: Default::default(),
     };
     let specs =
         [img("rgb", 3, FrameStorage::U8), img("depth", 1, FrameStorage::U16), img("events", 5, FrameStorage::Sparse)];

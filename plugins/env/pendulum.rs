@@ -174,6 +174,7 @@ mod tests {
             frame: FrameShape::Vector { dim: 0 },
             stack: 1,
             storage: crate::plugin::FrameStorage::F32,
+            options: Default::default(),
         };
         Pendulum { spec: cfg.spec(&[m]), theta: 0.0, theta_dot: 0.0, steps: 0 }
     }

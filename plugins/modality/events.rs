@@ -1,5 +1,7 @@
-//! `events`: an event-camera (DVS) voxel grid, `bins` temporal bins per frame (5 in the paper,
-//! so 15 channels for a 3-stack). Preprocessing standardises with the mean and standard
+//! `events`: an event camera (DVS). `representation = "voxel"` (default): a voxel grid of `bins`
+//! temporal bins per frame (5 in the paper, so 15 channels for a 3-stack); `"polarity"`: a
+//! 2-channel frame counting positive (channel 0) and negative (channel 1) events. The env does
+//! the binning (it reads the representation from the spec's options). Preprocessing standardises with the mean and standard
 //! deviation of the batch's non-zero entries; zeros (no event) stay zero (the paper's code).
 //!
 //! Shapes: `[B, bins * stack, H, W] -> [B, bins * stack, H, W]`.
@@ -29,6 +31,33 @@ pub struct EventsConfig {
     /// Temporal bins of the voxel grid per frame.
     #[serde(default = "default_bins")]
     pub bins: usize,
+    /// `voxel` (E2VID-style grid of `bins` channels, default) or `polarity` (2 channels).
+    #[serde(default = "default_representation")]
+    pub representation: EventRepresentation,
+}
+
+/// How one step's events become a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EventRepresentation {
+    /// `bins` temporal bins with bilinear splatting of each event's polarity.
+    Voxel,
+    /// Per-pixel counts of positive and of negative events.
+    Polarity,
+}
+
+impl EventRepresentation {
+    /// The option value carried in the spec.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Voxel => "voxel",
+            Self::Polarity => "polarity",
+        }
+    }
+}
+
+fn default_representation() -> EventRepresentation {
+    EventRepresentation::Voxel
 }
 
 fn default_name() -> String {
@@ -69,7 +98,14 @@ impl ModalityConfig for EventsConfig {
         image::validate(self.height, self.width, self.stack)
     }
     fn spec(&self) -> ModalitySpec {
-        image::spec(&self.name, "events", self.bins, (self.height, self.width, self.stack), FrameStorage::Sparse)
+        let channels = match self.representation {
+            EventRepresentation::Voxel => self.bins,
+            EventRepresentation::Polarity => 2,
+        };
+        let mut spec =
+            image::spec(&self.name, "events", channels, (self.height, self.width, self.stack), FrameStorage::Sparse);
+        spec.options.insert("representation".into(), self.representation.as_str().into());
+        spec
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
         Box::new(Events(spec.clone()))
@@ -81,7 +117,7 @@ inventory::submit! {
         kind: PluginKind::Modality,
         name: "events",
         summary: "event-camera voxel grid (bins per frame), standardised over non-zero entries",
-        example: "kind = \"events\"\nname = \"events\"\nheight = 128\nwidth = 128\nstack = 3\nbins = 5\n",
+        example: "kind = \"events\"\nname = \"events\"\nheight = 128\nwidth = 128\nstack = 3\nbins = 5\nrepresentation = \"voxel\"\n",
     }
 }
 

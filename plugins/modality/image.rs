@@ -30,6 +30,7 @@ pub fn spec(
         frame: FrameShape::Image { channels, height, width },
         stack,
         storage,
+        options: Default::default(),
     }
 }
 

@@ -59,6 +59,7 @@ impl ModalityConfig for StateConfig {
             frame: FrameShape::Vector { dim: self.dim.unwrap_or(0) },
             stack: self.stack,
             storage: FrameStorage::F32,
+            options: Default::default(),
         }
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {

@@ -8,6 +8,7 @@
 pub mod checkpoint;
 pub mod evaluate;
 pub mod metrics;
+pub mod render;
 pub mod report;
 pub mod study_runner;
 pub mod tensorboard;

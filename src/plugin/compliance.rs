@@ -20,6 +20,7 @@ pub fn test_modalities() -> Vec<ModalitySpec> {
             frame: FrameShape::Image { channels: 3, height: 64, width: 64 },
             stack: 3,
             storage: FrameStorage::U8,
+            options: Default::default(),
         },
         ModalitySpec {
             name: "state".into(),
@@ -27,6 +28,7 @@ pub fn test_modalities() -> Vec<ModalitySpec> {
             frame: FrameShape::Vector { dim: 5 },
             stack: 1,
             storage: FrameStorage::F32,
+            options: Default::default(),
         },
     ]
 }

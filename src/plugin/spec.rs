@@ -28,8 +28,8 @@ pub enum FrameShape {
 pub enum FrameStorage {
     /// One byte per value, values rounded and clamped to 0..=255 (RGB).
     U8,
-    /// Two bytes per value: round(v * 256) clamped to 0..=65535, so 1/256 resolution up to 256
-    /// (depth in metres).
+    /// Two bytes per value: round(v * 64) clamped to 0..=65535, so 1/64 resolution up to 1024
+    /// (depth in metres: 1.6 cm steps out to the driving cameras' 1000 m far plane).
     U16,
     /// Four bytes per value, exact (state vectors).
     F32,
@@ -63,6 +63,10 @@ pub struct ModalitySpec {
     pub stack: usize,
     /// How frames are stored in replay.
     pub storage: FrameStorage,
+    /// Settings of the modality that the env must honour when it renders the frame (the event
+    /// camera's `representation`, the depth camera's `encoding`, ...); empty for most.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub options: std::collections::BTreeMap<String, String>,
 }
 
 impl ModalitySpec {
@@ -167,6 +171,7 @@ mod tests {
             frame: FrameShape::Image { channels: 3, height: 128, width: 128 },
             stack: 3,
             storage: FrameStorage::U8,
+            options: Default::default(),
         };
         assert_eq!(rgb.observation_shape(), [9, 128, 128]);
         let state = ModalitySpec { frame: FrameShape::Vector { dim: 3 }, stack: 1, ..rgb };

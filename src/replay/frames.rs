@@ -47,7 +47,7 @@ impl FrameRing {
             FrameStorage::U16 => {
                 let out = &mut self.dense[slot * self.len * b..(slot + 1) * self.len * b];
                 for (o, &v) in out.chunks_exact_mut(2).zip(frame) {
-                    o.copy_from_slice(&((v * 256.0).round().clamp(0.0, 65535.0) as u16).to_le_bytes());
+                    o.copy_from_slice(&((v * 64.0).round().clamp(0.0, 65535.0) as u16).to_le_bytes());
                 }
             }
             FrameStorage::F32 => {
@@ -78,7 +78,7 @@ impl FrameRing {
             FrameStorage::U16 => {
                 let src = &self.dense[slot * self.len * b..(slot + 1) * self.len * b];
                 for (o, c) in out.iter_mut().zip(src.chunks_exact(2)) {
-                    *o = f32::from(u16::from_le_bytes([c[0], c[1]])) / 256.0;
+                    *o = f32::from(u16::from_le_bytes([c[0], c[1]])) / 64.0;
                 }
             }
             FrameStorage::F32 => {
@@ -116,7 +116,7 @@ mod tests {
     fn each_storage_round_trips_within_its_resolution() {
         let frame = [0.0f32, 1.0, 254.6, 3.25, -2.0, 0.0];
         assert_eq!(FrameRing::round_trip(FrameStorage::U8, &frame), vec![0.0, 1.0, 255.0, 3.0, 0.0, 0.0]);
-        assert_eq!(FrameRing::round_trip(FrameStorage::U16, &frame), vec![0.0, 1.0, 254.601_56, 3.25, 0.0, 0.0]);
+        assert_eq!(FrameRing::round_trip(FrameStorage::U16, &frame), vec![0.0, 1.0, 254.593_75, 3.25, 0.0, 0.0]);
         assert_eq!(FrameRing::round_trip(FrameStorage::F32, &frame), frame.to_vec());
         assert_eq!(FrameRing::round_trip(FrameStorage::Sparse, &frame), frame.to_vec());
     }

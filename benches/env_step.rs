@@ -1,0 +1,89 @@
+//! Highway env speed: a full step (physics + render + RGB pipeline + DVS + depth) with all
+//! three cameras at 64 and 128 px, at noon and at night; the renderer alone; the event model
+//! alone. Single-threaded by construction (the env uses one core).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use mmrl::plugin::{Env, EnvConfig, ModalityConfig, ModalitySpec};
+use mmrl::plugins::env::highway::HighwayConfig;
+use mmrl::plugins::env::highway::dvs::{Dvs, DvsConfig};
+use std::hint::black_box;
+
+fn cameras(side: usize) -> Vec<ModalitySpec> {
+    let text = format!(
+        "[[m]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n[[m]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
+         [[m]]\nkind = \"depth\"\nheight = {side}\nwidth = {side}\n"
+    );
+    let t: toml::Table = toml::from_str(&text).unwrap();
+    let mods: Vec<Box<dyn ModalityConfig>> = t["m"].clone().try_into().unwrap();
+    mods.iter().map(|m| m.spec()).collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let cfg = HighwayConfig::default();
+    for side in [64usize, 128] {
+        for condition in ["ClearNoon", "ClearNight", "HardRainNoon"] {
+            let mods = cfg.spec(&cameras(side)).modalities;
+            let mut env = cfg.build(&mods, condition).unwrap();
+            env.reset(0);
+            let mut k = 0u32;
+            c.bench_function(&format!("highway_step_rgb_events_depth_{side}px_{condition}"), |b| {
+                b.iter(|| {
+                    k += 1;
+                    let t = env.step(&[0.02 * ((k % 20) as f32 - 10.0) / 10.0, 0.5]);
+                    if t.terminated || t.truncated {
+                        env.reset(u64::from(k));
+                    }
+                    black_box(t.reward)
+                })
+            });
+        }
+    }
+    let mods = cfg.spec(&cameras(128)).modalities;
+    let mut hw = cfg.build_highway(&mods, "ClearNoon").unwrap();
+    hw.reset(0);
+    for _ in 0..20 {
+        hw.step(&[0.0, 0.5]);
+    }
+    let renderer = hw.renderer().unwrap();
+    let radiance = renderer.radiance.clone();
+    let _ = radiance;
+    c.bench_function("highway_physics_only_state_modality", |b| {
+        let state: toml::Table = toml::from_str("[[m]]\nkind = \"state\"\n").unwrap();
+        let mods: Vec<Box<dyn ModalityConfig>> = state["m"].clone().try_into().unwrap();
+        let specs = cfg.spec(&mods.iter().map(|m| m.spec()).collect::<Vec<_>>()).modalities;
+        let mut env = cfg.build(&specs, "ClearNoon").unwrap();
+        env.reset(0);
+        b.iter(|| {
+            let t = env.step(&[0.0, 0.5]);
+            if t.terminated || t.truncated {
+                env.reset(1);
+            }
+            black_box(t.reward)
+        })
+    });
+    // The event model alone at 128 px on a moving brightness pattern.
+    let n = 128 * 128;
+    let mut dvs = Dvs::new(&DvsConfig::default(), 128, 128);
+    let grey = vec![128.0f32; n];
+    let mut frames: Vec<Vec<f32>> =
+        (0..8).map(|k| (0..n).map(|p| (((p % 128) as f32 * 0.2 + k as f32).sin() * 1.5 - 2.0)).collect()).collect();
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    let mut events = Vec::new();
+    let mut i = 0usize;
+    c.bench_function("dvs_event_model_128px", |b| {
+        b.iter(|| {
+            i += 1;
+            events.clear();
+            let f = &mut frames[i % 8];
+            dvs.step(f, &grey, i as f64 * 0.05, (i + 1) as f64 * 0.05, &mut rng, &mut events);
+            black_box(events.len())
+        })
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(3));
+    targets = bench
+}
+criterion_main!(benches);

@@ -1,0 +1,707 @@
+//! `highway`: the built-in driving simulator that stands in for the paper's CARLA Town04
+//! highway. A four-lane one-way road with gentle bends, IDM / MOBIL traffic, a kinematic-bicycle
+//! ego, CARLA's weather presets and dynamic weather, and physically modelled cameras (`rgb`,
+//! `events`, `depth`) rendered by a software ray caster; a `state` modality gives
+//! `[speed / 30, lane offset / half width, heading error, wheel angle]`.
+//!
+//! Episode (supplement C.2): reset(seed) is deterministic; 5 warm-up ticks with zero control;
+//! 20 Hz; action `[steer, throttle_brake]` in [-1, 1] with throttle = max(a1, 0), brake =
+//! max(-a1, 0); reward `v . u_highway * dt - lambda_c * impulse - lambda_s |steer| - lambda_b
+//! brake`; termination on 20 consecutive colliding steps, leaving the road, or being stuck
+//! (speed < 0.02 m/s at a 100-step check); truncation at the horizon. Info per step: `distance`
+//! (v . u x the real 0.05 s tick), `collision` (impulse, N s), `steer`, `brake`, `speed`,
+//! `lane_offset`.
+//!
+//! All image modalities share one camera (same mount, field of view and resolution), so one
+//! render per step serves RGB, events and depth.
+
+pub mod atmosphere;
+pub mod camera;
+pub mod collision;
+pub mod dvs;
+pub mod render;
+pub mod road;
+pub mod scene;
+pub mod traffic;
+pub mod vehicle;
+pub mod weather;
+
+use crate::plugin::error::positive;
+use crate::plugin::{
+    ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, PluginInfo, PluginKind,
+    Transition,
+};
+use crate::plugins::modality::image::MIN_SIDE;
+use atmosphere::Atmosphere;
+use camera::{CameraConfig, RgbCamera};
+use collision::impulse;
+use dvs::{Dvs, DvsConfig, DvsSource, Event};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use render::Renderer;
+use road::{Road, RoadConfig};
+use scene::{CameraPose, Scene, SceneCar, SpotLight};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use traffic::{Obstacle, Traffic};
+use vehicle::{Ego, Limits};
+use weather::{Condition, DynamicWeather, WeatherParams};
+
+/// The smallest image side the driving cameras render.
+pub const MIN_CAMERA_SIDE: usize = 32;
+/// Length of the `state` modality's vector.
+pub const STATE_DIM: usize = 4;
+/// Restitution of vehicle impacts.
+const RESTITUTION: f32 = 0.1;
+/// Luminous intensity (cd) of a pair of low beams, lumped into one spot light.
+const LOW_BEAMS_CD: f32 = 40_000.0;
+
+/// Reward weights of supplement eq. (1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// lambda_c, per N s of collision impulse.
+    pub collision: f32,
+    /// lambda_s, per unit |steer|.
+    pub steer: f32,
+    /// lambda_b, per unit brake.
+    pub brake: f32,
+    /// dt of the progress term (0.1 in the supplement).
+    pub dt: f32,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self { collision: 0.001, steer: 0.1, brake: 0.1, dt: 0.1 }
+    }
+}
+
+/// Config of the `highway` env.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HighwayConfig {
+    /// Traffic cars (20; the supplement's "increased vehicles" case uses 30).
+    #[serde(default = "default_cars")]
+    pub cars: usize,
+    /// Steps before truncation.
+    #[serde(default = "default_episode")]
+    pub episode_length: usize,
+    /// Speed limit (m/s); traffic wants 30-60 % more.
+    #[serde(default = "default_speed_limit")]
+    pub speed_limit: f32,
+    /// Zero-control ticks after reset.
+    #[serde(default = "default_warmup")]
+    pub warmup_ticks: usize,
+    /// Consecutive colliding steps that end an episode.
+    #[serde(default = "default_collision_steps")]
+    pub collision_steps_to_end: usize,
+    /// How far (m) the ego's centre may stray beyond the outer lane lines before it has left the road.
+    #[serde(default = "default_off_road")]
+    pub off_road_margin: f32,
+    /// The ego's headlamps are on.
+    #[serde(default = "default_true")]
+    pub ego_lights: bool,
+    /// Reward weights.
+    #[serde(default)]
+    pub reward: RewardConfig,
+    /// Road layout.
+    #[serde(default)]
+    pub road: RoadConfig,
+    /// The camera all image modalities share.
+    #[serde(default)]
+    pub camera: CameraConfig,
+    /// The event camera.
+    #[serde(default)]
+    pub dvs: DvsConfig,
+    /// Custom weather conditions by name (unset parameters take ClearNoon's values).
+    #[serde(default)]
+    pub weather: BTreeMap<String, WeatherParams>,
+}
+
+fn default_cars() -> usize {
+    20
+}
+fn default_episode() -> usize {
+    1000
+}
+fn default_speed_limit() -> f32 {
+    25.0
+}
+fn default_warmup() -> usize {
+    5
+}
+fn default_collision_steps() -> usize {
+    20
+}
+fn default_off_road() -> f32 {
+    1.0
+}
+fn default_true() -> bool {
+    true
+}
+
+impl Default for HighwayConfig {
+    fn default() -> Self {
+        toml::from_str("").expect("every field has a default")
+    }
+}
+
+/// Seconds per simulator tick (CARLA's synchronous 20 Hz).
+pub const TICK: f32 = 0.05;
+
+/// Which sensors a spec asks for.
+#[derive(Clone, Copy, Debug, Default)]
+struct Needs {
+    image: Option<(usize, usize)>,
+    rgb: bool,
+    events: bool,
+}
+
+/// The highway env at run time.
+pub struct Highway {
+    spec: EnvSpec,
+    cfg: HighwayConfig,
+    road: Road,
+    condition: Condition,
+    dynamic: DynamicWeather,
+    limits: Limits,
+    ego: Ego,
+    traffic: Traffic,
+    rng: ChaCha8Rng,
+    needs: Needs,
+    renderer: Option<Renderer>,
+    camera: RgbCamera,
+    dvs: Dvs,
+    previous_camera: CameraPose,
+    previous_cars: Vec<SceneCar>,
+    previous_ego: Ego,
+    steps: usize,
+    colliding_steps: usize,
+    time: f64,
+    rgb: Vec<f32>,
+    grey: Vec<f32>,
+    log: Vec<f32>,
+    lum: Vec<f32>,
+    events: Vec<Event>,
+}
+
+impl Highway {
+    /// The weather now.
+    pub fn weather(&self) -> WeatherParams {
+        match self.condition {
+            Condition::Fixed(w) => w,
+            Condition::Dynamic => self.dynamic.params(),
+        }
+    }
+
+    /// The road.
+    pub fn road(&self) -> &Road {
+        &self.road
+    }
+
+    /// The ego.
+    pub fn ego(&self) -> &Ego {
+        &self.ego
+    }
+
+    /// Mutable ego (tests and scripted scenarios).
+    pub fn ego_mut(&mut self) -> &mut Ego {
+        &mut self.ego
+    }
+
+    /// The traffic.
+    pub fn traffic(&self) -> &Traffic {
+        &self.traffic
+    }
+
+    /// Mutable traffic (tests and scripted scenarios).
+    pub fn traffic_mut(&mut self) -> &mut Traffic {
+        &mut self.traffic
+    }
+
+    /// The renderer's last frame (when any image modality is rendered).
+    pub fn renderer(&self) -> Option<&Renderer> {
+        self.renderer.as_ref()
+    }
+
+    /// The events of the last step.
+    pub fn last_events(&self) -> &[Event] {
+        &self.events
+    }
+
+    fn camera_pose(&self, ego: &Ego) -> CameraPose {
+        let (s, c) = ego.yaw.sin_cos();
+        let f = self.cfg.camera.mount_forward;
+        CameraPose { x: ego.x + f * c, y: ego.y + f * s, z: self.cfg.camera.mount_height, yaw: ego.yaw }
+    }
+
+    fn scene_cars(&self) -> Vec<SceneCar> {
+        self.traffic
+            .cars
+            .iter()
+            .map(|c| SceneCar {
+                obb: c.footprint(&self.road),
+                height: c.body.height,
+                paint: c.paint,
+                lights_on: c.lights_on,
+                braking: c.braking || c.crashed,
+                velocity: c.velocity(&self.road),
+            })
+            .collect()
+    }
+
+    fn lights(&self, ego: &Ego, cars: &[SceneCar], cam: &CameraPose) -> Vec<SpotLight> {
+        let lamp = |x: f32, y: f32, yaw: f32, half: f32| {
+            let (s, c) = yaw.sin_cos();
+            SpotLight { position: [x + half * c, y + half * s, 0.7], aim: (c, s), intensity: LOW_BEAMS_CD }
+        };
+        let mut out = Vec::new();
+        if self.cfg.ego_lights {
+            out.push(lamp(ego.x, ego.y, ego.yaw, ego.body.length * 0.5));
+        }
+        let (s, c) = cam.yaw.sin_cos();
+        for car in cars.iter().filter(|c| c.lights_on) {
+            let fwd = (car.obb.x - cam.x) * c + (car.obb.y - cam.y) * s;
+            if (-10.0..250.0).contains(&fwd) {
+                out.push(lamp(car.obb.x, car.obb.y, car.obb.yaw, car.obb.half_length));
+            }
+        }
+        out
+    }
+
+    /// Render the world interpolated `alpha` of the way from the previous tick to now.
+    fn render_at(&mut self, alpha: f32, weather: WeatherParams, cars_now: &[SceneCar]) {
+        let lerp = |a: f32, b: f32| a + (b - a) * alpha;
+        let ego = Ego {
+            x: lerp(self.previous_ego.x, self.ego.x),
+            y: lerp(self.previous_ego.y, self.ego.y),
+            yaw: lerp(self.previous_ego.yaw, self.ego.yaw),
+            ..self.ego
+        };
+        let cars: Vec<SceneCar> = if alpha >= 1.0 || self.previous_cars.len() != cars_now.len() {
+            cars_now.to_vec()
+        } else {
+            cars_now
+                .iter()
+                .zip(&self.previous_cars)
+                .map(|(n, p)| {
+                    let mut c = *n;
+                    c.obb.x = lerp(p.obb.x, n.obb.x);
+                    c.obb.y = lerp(p.obb.y, n.obb.y);
+                    c.obb.yaw = lerp(p.obb.yaw, n.obb.yaw);
+                    c
+                })
+                .collect()
+        };
+        let cam = self.camera_pose(&ego);
+        let lights = self.lights(&ego, &cars, &cam);
+        let rain_seed = self.rng.r#gen::<u64>();
+        let renderer = self.renderer.as_mut().expect("rendering needs an image modality");
+        let scene = Scene {
+            road: &self.road,
+            camera: cam,
+            previous_camera: self.previous_camera,
+            frame_dt: TICK / self.cfg.dvs.sub_frames.max(1) as f32,
+            cars: &cars,
+            lights: &lights,
+            weather,
+            rain_seed,
+        };
+        let atm = Atmosphere::new(&weather, renderer.pixel_angle);
+        renderer.render(&scene, &atm);
+        self.previous_camera = cam;
+    }
+
+    /// Render and develop this tick's frames (all sub-frames for the DVS) and build the observation.
+    fn observe(&mut self, first: bool) -> Observation {
+        self.events.clear();
+        if let Some((h, w)) = self.needs.image {
+            let weather = self.weather();
+            let cars = self.scene_cars();
+            let subs = if self.needs.events && !first { self.cfg.dvs.sub_frames } else { 1 };
+            let t1 = self.time;
+            let t0 = t1 - f64::from(TICK);
+            for k in 1..=subs {
+                let alpha = k as f32 / subs as f32;
+                self.render_at(alpha, weather, &cars);
+                let last = k == subs;
+                let seed = self.rng.r#gen::<u64>();
+                let renderer = self.renderer.as_ref().expect("image modality");
+                if self.needs.rgb || self.needs.events {
+                    let rgb = (last && self.needs.rgb).then_some(&mut self.rgb[..]);
+                    self.camera.develop(renderer, TICK / subs as f32, last, seed, rgb, &mut self.grey);
+                }
+                if self.needs.events {
+                    match self.cfg.dvs.source {
+                        DvsSource::Tonemapped => self.dvs.log_of_grey(&self.grey, &mut self.log),
+                        DvsSource::Hdr => {
+                            for (l, c) in self.lum.iter_mut().zip(&renderer.radiance) {
+                                *l = camera::luminance(*c);
+                            }
+                            self.dvs.log_of_luminance(&self.lum, &mut self.log);
+                        }
+                    }
+                    let ta = t0 + f64::from(TICK) * (k - 1) as f64 / subs as f64;
+                    let tb = t0 + f64::from(TICK) * k as f64 / subs as f64;
+                    self.dvs.step(&self.log, &self.grey, ta, tb, &mut self.rng, &mut self.events);
+                }
+            }
+            self.previous_cars = cars;
+            let _ = (h, w);
+        }
+        self.previous_ego = self.ego;
+        let t1 = self.time;
+        let t0 = t1 - f64::from(TICK);
+        let frames = self
+            .spec
+            .modalities
+            .iter()
+            .map(|m| match (m.kind.as_str(), &m.frame) {
+                ("rgb", _) => self.rgb.clone(),
+                ("depth", _) => self.renderer.as_ref().map(|r| r.depth.clone()).unwrap_or_default(),
+                ("events", FrameShape::Image { channels, height, width }) => {
+                    let mut out = vec![0.0; channels * height * width];
+                    if m.options.get("representation").map(String::as_str) == Some("polarity") {
+                        dvs::polarity_frame(&self.events, *width, *height, &mut out);
+                    } else {
+                        dvs::voxel_grid(&self.events, t0, t1, *channels, *width, *height, &mut out);
+                    }
+                    out
+                }
+                _ => self.state_vector(),
+            })
+            .collect();
+        Observation { frames }
+    }
+
+    fn state_vector(&self) -> Vec<f32> {
+        let (_, d, h) = self.road.locate(self.ego.x, self.ego.y);
+        vec![self.ego.speed / 30.0, d / self.road.half_width, self.ego.yaw - h, self.ego.wheel_angle]
+    }
+
+    /// Advance the world one tick: ego, traffic, collisions, weather. Returns the impulse (N s)
+    /// the ego received and whether it is in contact.
+    fn tick(&mut self, steer: f32, throttle: f32, brake: f32) -> (f32, bool) {
+        self.ego.step(&self.limits, steer, throttle, brake, TICK);
+        let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
+        let ego_obstacle = Obstacle {
+            s,
+            d,
+            speed: self.ego.speed * (self.ego.yaw - h).cos(),
+            length: self.ego.body.length,
+            width: self.ego.body.width,
+        };
+        self.traffic.step(&self.road, TICK, &[ego_obstacle]);
+        if let Condition::Dynamic = self.condition {
+            self.dynamic.advance(TICK);
+        }
+        self.time += f64::from(TICK);
+        let (mut total, mut contact) = (0.0f32, false);
+        let ego_box = self.ego.footprint();
+        for i in 0..self.traffic.cars.len() {
+            let car = self.traffic.cars[i];
+            let car_box = car.footprint(&self.road);
+            if let Some(c) = ego_box.overlap(&car_box) {
+                contact = true;
+                let n = (c.nx, c.ny);
+                let j = impulse(
+                    self.ego.body.mass,
+                    car.body.mass,
+                    self.ego.velocity(),
+                    car.velocity(&self.road),
+                    n,
+                    RESTITUTION,
+                );
+                self.apply_to_ego(j, n, c.depth);
+                let hit = &mut self.traffic.cars[i];
+                hit.crashed = true;
+                hit.speed = 0.0;
+                total += j;
+            }
+        }
+        // Barriers: immovable.
+        let (sin, cos) = h.sin_cos();
+        for (cx, cy) in self.ego.footprint().corners() {
+            let (_, dc) = self.road.locate_fast(cx, cy);
+            let over = dc.abs() - self.road.barrier_offset;
+            if over > 0.0 {
+                contact = true;
+                let side = -dc.signum();
+                let n = (-sin * side, cos * side);
+                let j = impulse(self.ego.body.mass, f32::INFINITY, self.ego.velocity(), (0.0, 0.0), n, RESTITUTION);
+                self.apply_to_ego(j, n, over);
+                total += j;
+                break;
+            }
+        }
+        // Traffic among itself.
+        let boxes: Vec<_> = self.traffic.cars.iter().map(|c| c.footprint(&self.road)).collect();
+        for i in 0..boxes.len() {
+            for j in i + 1..boxes.len() {
+                if (self.traffic.cars[i].s - self.traffic.cars[j].s).abs() < 7.0
+                    && boxes[i].overlap(&boxes[j]).is_some()
+                {
+                    self.traffic.cars[i].crashed = true;
+                    self.traffic.cars[j].crashed = true;
+                }
+            }
+        }
+        (total, contact)
+    }
+
+    fn apply_to_ego(&mut self, j: f32, n: (f32, f32), depth: f32) {
+        let (vx, vy) = self.ego.velocity();
+        let m = self.ego.body.mass;
+        let (vx, vy) = (vx + j / m * n.0, vy + j / m * n.1);
+        let (s, c) = self.ego.yaw.sin_cos();
+        self.ego.speed = (vx * c + vy * s).max(0.0);
+        self.ego.x += n.0 * depth;
+        self.ego.y += n.1 * depth;
+    }
+
+    /// Number of traffic cars that have crashed (among themselves or with the ego).
+    pub fn crashed_cars(&self) -> usize {
+        self.traffic.cars.iter().filter(|c| c.crashed).count()
+    }
+}
+
+impl Env for Highway {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64) -> Observation {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.traffic = Traffic::spawn(&self.road, self.cfg.cars, (114.0, 300.0), self.cfg.speed_limit, &mut self.rng);
+        let (lane, s) = loop {
+            let lane = self.rng.gen_range(0..self.road.lanes);
+            let s = self.rng.gen_range(100.0..=110.0f32);
+            let d = self.road.lane_centre(lane);
+            if self.traffic.cars.iter().all(|c| (c.s - s).hypot(c.d - d) > 8.0) {
+                break (lane, s);
+            }
+        };
+        let (x, y, h) = self.road.world(s, self.road.lane_centre(lane));
+        self.ego = Ego::new(x, y, h);
+        self.dynamic = DynamicWeather::new([self.rng.r#gen(), self.rng.r#gen(), self.rng.r#gen()]);
+        self.camera.reset();
+        self.dvs.reset();
+        self.time = 0.0;
+        for _ in 0..self.cfg.warmup_ticks {
+            self.tick(0.0, 0.0, 0.0);
+        }
+        self.steps = 0;
+        self.colliding_steps = 0;
+        self.previous_ego = self.ego;
+        self.previous_camera = self.camera_pose(&self.ego);
+        self.previous_cars.clear();
+        self.observe(true)
+    }
+
+    fn step(&mut self, action: &[f32]) -> Transition {
+        let steer = action.first().copied().unwrap_or(0.0).clamp(-1.0, 1.0);
+        let tb = action.get(1).copied().unwrap_or(0.0).clamp(-1.0, 1.0);
+        let (throttle, brake) = (tb.max(0.0), (-tb).max(0.0));
+        let (impulse, contact) = self.tick(steer, throttle, brake);
+        self.steps += 1;
+        self.colliding_steps = if contact { self.colliding_steps + 1 } else { 0 };
+        let (_, d, h) = self.road.locate(self.ego.x, self.ego.y);
+        let (vx, vy) = self.ego.velocity();
+        let progress = vx * h.cos() + vy * h.sin();
+        let r = &self.cfg.reward;
+        let reward = progress * r.dt - r.collision * impulse - r.steer * steer.abs() - r.brake * brake;
+        let off_road = d.abs() > self.road.half_width + self.cfg.off_road_margin;
+        let stuck = self.steps % 100 == 0 && self.ego.speed < 0.02;
+        let terminated = self.colliding_steps >= self.cfg.collision_steps_to_end || off_road || stuck;
+        let truncated = !terminated && self.steps >= self.cfg.episode_length;
+        let observation = self.observe(false);
+        let info = BTreeMap::from([
+            ("distance".to_string(), f64::from(progress * TICK)),
+            ("collision".to_string(), f64::from(impulse)),
+            ("steer".to_string(), f64::from(steer)),
+            ("brake".to_string(), f64::from(brake)),
+            ("speed".to_string(), f64::from(self.ego.speed)),
+            ("lane_offset".to_string(), f64::from(d)),
+        ]);
+        Transition { observation, reward, terminated, truncated, info }
+    }
+}
+
+fn needs(modalities: &[ModalitySpec]) -> Needs {
+    let mut n = Needs::default();
+    for m in modalities {
+        if let FrameShape::Image { height, width, .. } = m.frame {
+            n.image = Some((height, width));
+        }
+        n.rgb |= m.kind == "rgb";
+        n.events |= m.kind == "events";
+    }
+    n
+}
+
+#[typetag::serde(name = "highway")]
+impl EnvConfig for HighwayConfig {
+    fn validate(&self, modalities: &[ModalitySpec]) -> Result<(), InvalidConfig> {
+        positive("episode_length", self.episode_length)?;
+        positive("collision_steps_to_end", self.collision_steps_to_end)?;
+        if self.cars > 200 {
+            return Err(InvalidConfig::new("cars", format!("must be at most 200, got {}", self.cars)));
+        }
+        for (field, v) in [("speed_limit", self.speed_limit), ("off_road_margin", self.off_road_margin)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(InvalidConfig::new(field, format!("must be a positive number, got {v}")));
+            }
+        }
+        for (field, v) in [
+            ("collision", self.reward.collision),
+            ("steer", self.reward.steer),
+            ("brake", self.reward.brake),
+            ("dt", self.reward.dt),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(InvalidConfig::new(format!("reward.{field}"), format!("must be a number >= 0, got {v}")));
+            }
+        }
+        self.road.validate()?;
+        self.camera.validate()?;
+        self.dvs.validate()?;
+        for (name, w) in &self.weather {
+            if weather::BUILT_IN.contains(&name.as_str()) {
+                return Err(InvalidConfig::new(
+                    format!("weather.{name}"),
+                    "is a built-in condition; pick another name",
+                ));
+            }
+            w.validate(&format!("weather.{name}"))?;
+        }
+        if modalities.is_empty() {
+            return Err(InvalidConfig::new("", "needs at least one modality (rgb, events, depth or state)"));
+        }
+        let mut size: Option<(String, usize, usize)> = None;
+        for m in modalities {
+            match (m.kind.as_str(), &m.frame) {
+                ("rgb" | "events" | "depth", FrameShape::Image { height, width, channels }) => {
+                    if *height < MIN_CAMERA_SIDE.max(MIN_SIDE) || *width < MIN_CAMERA_SIDE {
+                        return Err(InvalidConfig::new(
+                            format!("modality `{}`", m.name),
+                            format!(
+                                "the driving cameras render at least {MIN_CAMERA_SIDE}x{MIN_CAMERA_SIDE}, got {width}x{height}"
+                            ),
+                        ));
+                    }
+                    if let Some((other, h, w)) = &size {
+                        if (h, w) != (height, width) {
+                            return Err(InvalidConfig::new(
+                                format!("modality `{}`", m.name),
+                                format!(
+                                    "all cameras share one render: `{other}` is {w}x{h} but `{}` is {width}x{height}",
+                                    m.name
+                                ),
+                            ));
+                        }
+                    } else {
+                        size = Some((m.name.clone(), *height, *width));
+                    }
+                    if m.kind == "rgb" && *channels != 3 {
+                        return Err(InvalidConfig::new(format!("modality `{}`", m.name), "rgb frames have 3 channels"));
+                    }
+                }
+                ("state", FrameShape::Vector { dim }) => {
+                    if *dim != 0 && *dim != STATE_DIM {
+                        return Err(InvalidConfig::new(
+                            format!("modality `{}`", m.name),
+                            format!("highway's state vector has {STATE_DIM} values, the config says {dim}"),
+                        ));
+                    }
+                }
+                (kind, _) => {
+                    return Err(InvalidConfig::new(
+                        format!("modality `{}`", m.name),
+                        format!("highway renders rgb, events, depth and state modalities, not `{kind}`"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn conditions(&self) -> Vec<String> {
+        weather::condition_names(&self.weather)
+    }
+
+    fn default_condition(&self) -> String {
+        "ClearNoon".into()
+    }
+
+    fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec {
+        let modalities = modalities
+            .iter()
+            .map(|m| match m.frame {
+                FrameShape::Vector { dim: 0 } => {
+                    ModalitySpec { frame: FrameShape::Vector { dim: STATE_DIM }, ..m.clone() }
+                }
+                _ => m.clone(),
+            })
+            .collect();
+        EnvSpec {
+            name: "highway".into(),
+            modalities,
+            action: ActionSpec::symmetric(2, 1.0),
+            conditions: self.conditions(),
+            episode_length: self.episode_length,
+        }
+    }
+
+    fn build(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Box<dyn Env>, InvalidConfig> {
+        Ok(Box::new(self.build_highway(modalities, condition)?))
+    }
+}
+
+impl HighwayConfig {
+    /// The env itself (not boxed), for tools that look inside: `mmrl render`, tests, benches.
+    pub fn build_highway(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Highway, InvalidConfig> {
+        self.validate(modalities)?;
+        let condition = weather::condition(condition, &self.weather)?;
+        let spec = self.spec(modalities);
+        let needs = needs(&spec.modalities);
+        let (h, w) = needs.image.unwrap_or((1, 1));
+        let road = Road::new(&self.road);
+        let ego = Ego::new(0.0, 0.0, 0.0);
+        let camera_pose = CameraPose { x: 0.0, y: 0.0, z: 1.5, yaw: 0.0 };
+        Ok(Highway {
+            spec,
+            cfg: self.clone(),
+            condition,
+            dynamic: DynamicWeather::new([0.0; 3]),
+            limits: Limits::default(),
+            ego,
+            traffic: Traffic::spawn(&road, 0, (0.0, 1.0), 1.0, &mut ChaCha8Rng::seed_from_u64(0)),
+            road,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            needs,
+            renderer: needs.image.map(|(h, w)| Renderer::new(w, h, self.camera.fov)),
+            camera: RgbCamera::new(&self.camera),
+            dvs: Dvs::new(&self.dvs, w, h),
+            previous_camera: camera_pose,
+            previous_cars: Vec::new(),
+            previous_ego: ego,
+            steps: 0,
+            colliding_steps: 0,
+            time: 0.0,
+            rgb: vec![0.0; 3 * w * h],
+            grey: vec![0.0; w * h],
+            log: vec![0.0; w * h],
+            lum: vec![0.0; w * h],
+            events: Vec::new(),
+        })
+    }
+}
+
+inventory::submit! {
+    PluginInfo {
+        kind: PluginKind::Env,
+        name: "highway",
+        summary: "built-in CARLA-like four-lane highway: IDM/MOBIL traffic, CARLA weathers, ray-cast rgb / events / depth cameras",
+        example: "kind = \"highway\"\ncars = 20\nepisode_length = 1000\nspeed_limit = 25.0\nego_lights = true\n",
+    }
+}

@@ -1,0 +1,328 @@
+//! Traffic: cars in road coordinates driven by IDM car-following and MOBIL lane changes
+//! (highway-env's constants), spawned ahead of the ego, half of them with their lights on.
+
+use super::collision::Obb;
+use super::road::Road;
+use super::vehicle::{BODIES, Body, PAINTS};
+use rand::Rng;
+
+/// IDM: desired-gap car following. Gaps are bumper to bumper.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Idm {
+    /// Comfortable acceleration (m/s^2).
+    pub acceleration: f32,
+    /// Comfortable deceleration (m/s^2).
+    pub deceleration: f32,
+    /// Hard limits of the resulting acceleration (m/s^2).
+    pub max_acceleration: f32,
+    /// Emergency braking limit (m/s^2).
+    pub max_braking: f32,
+    /// Jam gap s0 (m): highway-env's 10 m centre to centre with 5 m cars.
+    pub jam_gap: f32,
+    /// Time headway T (s).
+    pub headway: f32,
+    /// Velocity exponent delta.
+    pub exponent: f32,
+}
+
+impl Default for Idm {
+    fn default() -> Self {
+        Self {
+            acceleration: 3.0,
+            deceleration: 5.0,
+            max_acceleration: 6.0,
+            max_braking: 9.0,
+            jam_gap: 5.0,
+            headway: 1.5,
+            exponent: 4.0,
+        }
+    }
+}
+
+impl Idm {
+    /// Acceleration at speed `v` with desired speed `v0`, behind a leader `gap` m ahead moving
+    /// at `v_lead` (`None`: free road).
+    pub fn accel(&self, v: f32, v0: f32, leader: Option<(f32, f32)>) -> f32 {
+        let mut a = self.acceleration * (1.0 - (v / v0.max(0.1)).powf(self.exponent));
+        if let Some((gap, v_lead)) = leader {
+            let dv = v - v_lead;
+            let wanted = self.jam_gap
+                + (v * self.headway + v * dv / (2.0 * (self.acceleration * self.deceleration).sqrt())).max(0.0);
+            a -= self.acceleration * (wanted / gap.max(0.1)).powi(2);
+        }
+        a.clamp(-self.max_braking, self.max_acceleration)
+    }
+}
+
+/// MOBIL lane-change rule (politeness 0: selfish but safe).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mobil {
+    /// Politeness factor p.
+    pub politeness: f32,
+    /// Minimum acceleration gain to change (m/s^2).
+    pub threshold: f32,
+    /// Braking the change may impose on the new follower (m/s^2).
+    pub safe_braking: f32,
+    /// Seconds between decisions per car.
+    pub period: f32,
+    /// Lateral speed during a change (m/s).
+    pub lateral_speed: f32,
+}
+
+impl Default for Mobil {
+    fn default() -> Self {
+        Self { politeness: 0.0, threshold: 0.2, safe_braking: 2.0, period: 1.0, lateral_speed: 1.2 }
+    }
+}
+
+/// One traffic car.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Car {
+    /// Arc length of its centre (m).
+    pub s: f32,
+    /// Lateral offset (m).
+    pub d: f32,
+    /// The lane it heads for (its own lane when not changing).
+    pub lane: usize,
+    /// Speed (m/s).
+    pub speed: f32,
+    /// Lateral speed (m/s), for its heading while changing lanes.
+    pub lateral_speed: f32,
+    /// Desired speed (m/s).
+    pub desired_speed: f32,
+    /// Its body.
+    pub body: Body,
+    /// Linear albedo of its paint.
+    pub paint: [f32; 3],
+    /// Head- and tail-lights on.
+    pub lights_on: bool,
+    /// Braking now (brake lights).
+    pub braking: bool,
+    /// Stopped for good after a collision.
+    pub crashed: bool,
+    /// Seconds until its next lane-change decision.
+    pub decide_in: f32,
+}
+
+/// Something traffic must respect that it does not drive: the ego, in road coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Obstacle {
+    /// Arc length (m).
+    pub s: f32,
+    /// Lateral offset (m).
+    pub d: f32,
+    /// Speed along the road (m/s).
+    pub speed: f32,
+    /// Length (m).
+    pub length: f32,
+    /// Width (m).
+    pub width: f32,
+}
+
+/// All traffic cars and their driver models.
+#[derive(Clone, Debug)]
+pub struct Traffic {
+    /// The cars.
+    pub cars: Vec<Car>,
+    /// Car following.
+    pub idm: Idm,
+    /// Lane changes.
+    pub mobil: Mobil,
+}
+
+impl Car {
+    fn as_obstacle(&self) -> Obstacle {
+        Obstacle { s: self.s, d: self.d, speed: self.speed, length: self.body.length, width: self.body.width }
+    }
+
+    /// World footprint and heading (lane-change yaw included).
+    pub fn footprint(&self, road: &Road) -> Obb {
+        let (x, y, h) = road.world(self.s, self.d);
+        let yaw = h + (self.lateral_speed / self.speed.max(1.0)).atan();
+        Obb { x, y, yaw, half_length: self.body.length * 0.5, half_width: self.body.width * 0.5 }
+    }
+
+    /// World velocity vector.
+    pub fn velocity(&self, road: &Road) -> (f32, f32) {
+        let h = road.centre(self.s).heading;
+        let (s, c) = h.sin_cos();
+        (self.speed * c - self.lateral_speed * s, self.speed * s + self.lateral_speed * c)
+    }
+}
+
+fn occupies(road: &Road, o: &Obstacle, lane: usize) -> bool {
+    (o.d - road.lane_centre(lane)).abs() < 0.5 * (road.lane_width + o.width) - 0.3
+}
+
+/// The nearest obstacle ahead of (and behind) arc length `s` occupying `lane`, skipping index `skip`.
+fn neighbours(road: &Road, all: &[Obstacle], skip: usize, s: f32, lane: usize) -> (Option<usize>, Option<usize>) {
+    let (mut ahead, mut behind) = (None, None);
+    let (mut da, mut db) = (f32::INFINITY, f32::INFINITY);
+    for (j, o) in all.iter().enumerate() {
+        if j == skip || !occupies(road, o, lane) {
+            continue;
+        }
+        let ds = o.s - s;
+        if ds >= 0.0 && ds < da {
+            da = ds;
+            ahead = Some(j);
+        } else if ds < 0.0 && -ds < db {
+            db = -ds;
+            behind = Some(j);
+        }
+    }
+    (ahead, behind)
+}
+
+fn gap(a: &Obstacle, b: &Obstacle) -> f32 {
+    (b.s - a.s).abs() - 0.5 * (a.length + b.length)
+}
+
+impl Traffic {
+    /// `count` cars at rest, spawned at s in `[from, to]` in random lanes with at least 10 m
+    /// between cars in a lane; desired speeds 30-60 % above `speed_limit`; half with lights on.
+    pub fn spawn(road: &Road, count: usize, (from, to): (f32, f32), speed_limit: f32, rng: &mut impl Rng) -> Self {
+        let mut cars: Vec<Car> = Vec::with_capacity(count);
+        let mut tries = 0;
+        while cars.len() < count && tries < 10_000 {
+            tries += 1;
+            let lane = rng.gen_range(0..road.lanes);
+            let s = rng.gen_range(from..=to);
+            let body = BODIES[rng.gen_range(0..BODIES.len())];
+            let clear =
+                cars.iter().all(|c| c.lane != lane || (c.s - s).abs() > 0.5 * (c.body.length + body.length) + 10.0);
+            if !clear {
+                continue;
+            }
+            let n = cars.len();
+            cars.push(Car {
+                s,
+                d: road.lane_centre(lane),
+                lane,
+                speed: 0.0,
+                lateral_speed: 0.0,
+                desired_speed: speed_limit * rng.gen_range(1.3..=1.6),
+                body,
+                paint: PAINTS[rng.gen_range(0..PAINTS.len())],
+                lights_on: n % 2 == 0,
+                braking: false,
+                crashed: false,
+                decide_in: rng.gen_range(0.0..1.0),
+            });
+        }
+        Self { cars, idm: Idm::default(), mobil: Mobil::default() }
+    }
+
+    /// Advance `dt` seconds; `others` (the ego) are respected as leaders and in lane changes.
+    pub fn step(&mut self, road: &Road, dt: f32, others: &[Obstacle]) {
+        let n = self.cars.len();
+        let all: Vec<Obstacle> = self.cars.iter().map(Car::as_obstacle).chain(others.iter().copied()).collect();
+        let leader_of = |i: usize, lane: usize| -> Option<(f32, f32)> {
+            let me = &all[i];
+            neighbours(road, &all, i, me.s, lane).0.map(|j| (gap(me, &all[j]), all[j].speed))
+        };
+        let mut accel = vec![0.0f32; n];
+        let mut new_lane: Vec<usize> = self.cars.iter().map(|c| c.lane).collect();
+        for (i, car) in self.cars.iter().enumerate() {
+            if car.crashed {
+                continue;
+            }
+            // Follow the nearest leader in any lane the car occupies.
+            let lanes: Vec<usize> = (0..road.lanes).filter(|&k| k == car.lane || occupies(road, &all[i], k)).collect();
+            let nearest = lanes.iter().filter_map(|&k| leader_of(i, k)).min_by(|a, b| a.0.total_cmp(&b.0));
+            accel[i] = self.idm.accel(car.speed, car.desired_speed, nearest);
+            let settled = (car.d - road.lane_centre(car.lane)).abs() < 0.05;
+            if settled && car.decide_in <= 0.0 {
+                if let Some(k) = self.lane_change(road, &all, i, accel[i]) {
+                    new_lane[i] = k;
+                }
+            }
+        }
+        for (i, car) in self.cars.iter_mut().enumerate() {
+            if car.crashed {
+                car.speed = 0.0;
+                car.lateral_speed = 0.0;
+                continue;
+            }
+            car.decide_in = if car.decide_in <= 0.0 { self.mobil.period } else { car.decide_in - dt };
+            car.lane = new_lane[i];
+            car.braking = accel[i] < -0.5;
+            car.speed = (car.speed + accel[i] * dt).max(0.0);
+            car.s += car.speed * dt;
+            let target = road.lane_centre(car.lane);
+            let step = (target - car.d).clamp(-self.mobil.lateral_speed * dt, self.mobil.lateral_speed * dt);
+            car.lateral_speed = if car.speed > 0.5 { step / dt } else { 0.0 };
+            if car.speed > 0.5 {
+                car.d += step;
+            }
+        }
+    }
+
+    /// MOBIL: the adjacent lane to move to, if it is safe and gains enough.
+    fn lane_change(&self, road: &Road, all: &[Obstacle], i: usize, a_now: f32) -> Option<usize> {
+        let me = all[i];
+        let car = &self.cars[i];
+        let mut best: Option<(usize, f32)> = None;
+        for k in [car.lane.wrapping_sub(1), car.lane + 1] {
+            if k >= road.lanes {
+                continue;
+            }
+            let (ahead, behind) = neighbours(road, all, i, me.s, k);
+            // Room: no overlap with either neighbour, and a jam gap to spare.
+            if ahead.is_some_and(|j| gap(&me, &all[j]) < self.idm.jam_gap)
+                || behind.is_some_and(|j| gap(&me, &all[j]) < self.idm.jam_gap)
+            {
+                continue;
+            }
+            let leader = ahead.map(|j| (gap(&me, &all[j]), all[j].speed));
+            let a_new = self.idm.accel(car.speed, car.desired_speed, leader);
+            if a_new < -self.mobil.safe_braking {
+                continue;
+            }
+            let mut follower_cost = 0.0;
+            if let Some(j) = behind {
+                let f = all[j];
+                let desired = if j < self.cars.len() { self.cars[j].desired_speed } else { f.speed.max(1.0) };
+                let after = self.idm.accel(f.speed, desired, Some((gap(&f, &me), me.speed)));
+                if after < -self.mobil.safe_braking {
+                    continue;
+                }
+                let before = self.idm.accel(f.speed, desired, ahead.map(|a| (gap(&f, &all[a]), all[a].speed)));
+                follower_cost = before - after;
+            }
+            let gain = a_new - a_now - self.mobil.politeness * follower_cost;
+            if gain > self.mobil.threshold && best.is_none_or(|(_, g)| gain > g) {
+                best = Some((k, gain));
+            }
+        }
+        best.map(|(k, _)| k)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plugins::env::highway::road::RoadConfig;
+    use rand::SeedableRng;
+
+    #[test]
+    fn idm_brakes_behind_a_stopped_leader_and_cruises_on_a_free_road() {
+        let idm = Idm::default();
+        assert!(idm.accel(30.0, 30.0, None).abs() < 1e-4);
+        assert!(idm.accel(20.0, 30.0, None) > 0.0);
+        assert!(idm.accel(25.0, 30.0, Some((20.0, 0.0))) <= -idm.deceleration);
+    }
+
+    #[test]
+    fn spawned_cars_respect_the_spawn_range_and_lane_gaps() {
+        let road = Road::new(&RoadConfig::default());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let t = Traffic::spawn(&road, 20, (114.0, 300.0), 25.0, &mut rng);
+        assert_eq!(t.cars.len(), 20);
+        assert_eq!(t.cars.iter().filter(|c| c.lights_on).count(), 10);
+        for c in &t.cars {
+            assert!((114.0..=300.0).contains(&c.s));
+            assert!((32.5..=40.0).contains(&c.desired_speed));
+        }
+    }
+}

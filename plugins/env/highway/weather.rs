@@ -1,0 +1,258 @@
+//! Weather and lighting conditions: CARLA 0.9.13's eight presets with their exact parameters,
+//! the supplement's DazzlingSunlight (Table A3), CARLA's dynamic weather (sun motion and storms
+//! advancing with simulated time), and custom parameter sets from TOML.
+//!
+//! Sun azimuth convention: 270 deg points straight down the road's start direction (+x), so
+//! DazzlingSunlight (azimuth 270, altitude 10) has the ego driving into a low sun; 180 is to the
+//! left (+y), 0 / 360 to the right.
+
+use crate::plugin::InvalidConfig;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One set of weather parameters (CARLA's `WeatherParameters`; ranges in the field docs).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WeatherParams {
+    /// Cloud cover, 0..100: dims the sun and greys the sky.
+    pub cloudiness: f32,
+    /// Rain, 0..100: rain streaks and extinction.
+    pub precipitation: f32,
+    /// Puddles on the road, 0..100 (`precipitation_deposits`).
+    pub precipitation_deposits: f32,
+    /// Wind, 0..100: slants the rain.
+    pub wind_intensity: f32,
+    /// Sun azimuth (deg); see the module docs for the convention.
+    pub sun_azimuth_angle: f32,
+    /// Sun altitude (deg), -90 (midnight) .. 90; below the horizon it is night.
+    pub sun_altitude_angle: f32,
+    /// Fog density, 0..100.
+    pub fog_density: f32,
+    /// Distance (m) where fog starts.
+    pub fog_distance: f32,
+    /// Fog height falloff (larger: fog hugs the ground).
+    pub fog_falloff: f32,
+    /// Road wetness, 0..100: darker, mirror-like asphalt.
+    pub wetness: f32,
+    /// Scale of the light scattered by fog.
+    pub scattering_intensity: f32,
+    /// Mie scattering (the bright halo around the sun).
+    pub mie_scattering_scale: f32,
+    /// Rayleigh scattering (the sky's blue).
+    pub rayleigh_scattering_scale: f32,
+}
+
+impl Default for WeatherParams {
+    fn default() -> Self {
+        preset("ClearNoon").expect("ClearNoon exists")
+    }
+}
+
+/// The eight CARLA presets, DazzlingSunlight, then Dynamic: the built-in condition names.
+pub const BUILT_IN: [&str; 10] = [
+    "ClearNoon",
+    "ClearNight",
+    "CloudyNoon",
+    "CloudyNight",
+    "WetNoon",
+    "WetNight",
+    "HardRainNoon",
+    "HardRainNight",
+    "DazzlingSunlight",
+    "Dynamic",
+];
+
+/// A preset's parameters (`None` for an unknown name, and for `Dynamic`, which changes over time).
+pub fn preset(name: &str) -> Option<WeatherParams> {
+    // cloudiness, precipitation, deposits, wind, sun altitude, fog density, distance, falloff, wetness
+    let row: [f32; 9] = match name {
+        "ClearNoon" => [5.0, 0.0, 0.0, 10.0, 45.0, 2.0, 0.75, 0.1, 0.0],
+        "CloudyNoon" => [60.0, 0.0, 0.0, 10.0, 45.0, 3.0, 0.75, 0.1, 0.0],
+        "WetNoon" => [5.0, 0.0, 50.0, 10.0, 45.0, 3.0, 0.75, 0.1, 0.0],
+        "HardRainNoon" => [100.0, 100.0, 90.0, 100.0, 45.0, 7.0, 0.75, 0.1, 0.0],
+        "ClearNight" => [5.0, 0.0, 0.0, 10.0, -90.0, 60.0, 75.0, 1.0, 0.0],
+        "CloudyNight" => [60.0, 0.0, 0.0, 10.0, -90.0, 60.0, 0.75, 0.1, 0.0],
+        "WetNight" => [5.0, 0.0, 50.0, 10.0, -90.0, 60.0, 75.0, 1.0, 60.0],
+        "HardRainNight" => [100.0, 100.0, 90.0, 100.0, -90.0, 100.0, 0.75, 0.1, 100.0],
+        "DazzlingSunlight" => {
+            return Some(WeatherParams {
+                cloudiness: 0.0,
+                precipitation: 0.0,
+                precipitation_deposits: 0.0,
+                wind_intensity: 0.0,
+                sun_azimuth_angle: 270.0,
+                sun_altitude_angle: 10.0,
+                fog_density: 0.0,
+                fog_distance: 1000.0,
+                fog_falloff: 0.0,
+                wetness: 0.0,
+                scattering_intensity: 0.0,
+                mie_scattering_scale: 0.0,
+                rayleigh_scattering_scale: 0.0,
+            });
+        }
+        _ => return None,
+    };
+    Some(WeatherParams {
+        cloudiness: row[0],
+        precipitation: row[1],
+        precipitation_deposits: row[2],
+        wind_intensity: row[3],
+        sun_azimuth_angle: -1.0,
+        sun_altitude_angle: row[4],
+        fog_density: row[5],
+        fog_distance: row[6],
+        fog_falloff: row[7],
+        wetness: row[8],
+        scattering_intensity: 1.0,
+        mie_scattering_scale: 0.03,
+        rayleigh_scattering_scale: 0.0331,
+    })
+}
+
+impl WeatherParams {
+    /// Reject values outside CARLA's ranges.
+    pub fn validate(&self, field: &str) -> Result<(), InvalidConfig> {
+        for (name, v, lo, hi) in [
+            ("cloudiness", self.cloudiness, 0.0, 100.0),
+            ("precipitation", self.precipitation, 0.0, 100.0),
+            ("precipitation_deposits", self.precipitation_deposits, 0.0, 100.0),
+            ("wind_intensity", self.wind_intensity, 0.0, 100.0),
+            ("sun_azimuth_angle", self.sun_azimuth_angle, -360.0, 360.0),
+            ("sun_altitude_angle", self.sun_altitude_angle, -90.0, 90.0),
+            ("fog_density", self.fog_density, 0.0, 100.0),
+            ("fog_distance", self.fog_distance, 0.0, 1e5),
+            ("fog_falloff", self.fog_falloff, 0.0, 10.0),
+            ("wetness", self.wetness, 0.0, 100.0),
+            ("scattering_intensity", self.scattering_intensity, 0.0, 10.0),
+            ("mie_scattering_scale", self.mie_scattering_scale, 0.0, 5.0),
+            ("rayleigh_scattering_scale", self.rayleigh_scattering_scale, 0.0, 2.0),
+        ] {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(InvalidConfig::new(format!("{field}.{name}"), format!("must be in {lo}..={hi}, got {v}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Unit vector toward the sun in the world frame (x along the road's start, z up).
+    pub fn sun_direction(&self) -> [f32; 3] {
+        let az = (self.sun_azimuth_angle - 270.0).to_radians();
+        let alt = self.sun_altitude_angle.to_radians();
+        // Azimuth grows clockwise seen from above: 270 ahead (+x), 180 to the left (+y).
+        [alt.cos() * az.cos(), -alt.cos() * az.sin(), alt.sin()]
+    }
+}
+
+/// CARLA's dynamic weather (its `dynamic_weather.py`): the sun circles (azimuth +0.25 deg/s,
+/// altitude `35 (sin t + 1)` with t += 0.008 / s), and a storm value ramps by 1.3 / s between
+/// -250 and 100, driving clouds, rain, puddles and wind. Other parameters stay at ClearNoon's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DynamicWeather {
+    sun_t: f32,
+    azimuth: f32,
+    storm: f32,
+    rising: bool,
+}
+
+impl DynamicWeather {
+    /// Start at a phase drawn from `u` in [0, 1)^3 (the episode's seed), so episodes differ.
+    pub fn new(u: [f32; 3]) -> Self {
+        Self {
+            sun_t: u[0] * std::f32::consts::TAU,
+            azimuth: u[1] * 360.0,
+            storm: -250.0 + 350.0 * u[2],
+            rising: u[2] < 0.5,
+        }
+    }
+
+    /// Advance by `dt` seconds of simulated time.
+    pub fn advance(&mut self, dt: f32) {
+        self.sun_t = (self.sun_t + 0.008 * dt) % std::f32::consts::TAU;
+        self.azimuth = (self.azimuth + 0.25 * dt) % 360.0;
+        let delta = 1.3 * dt * if self.rising { 1.0 } else { -1.0 };
+        self.storm = (self.storm + delta).clamp(-250.0, 100.0);
+        if self.storm >= 100.0 {
+            self.rising = false;
+        } else if self.storm <= -250.0 {
+            self.rising = true;
+        }
+    }
+
+    /// The parameters now.
+    pub fn params(&self) -> WeatherParams {
+        let v = self.storm;
+        let delay = if self.rising { -10.0 } else { 90.0 };
+        WeatherParams {
+            cloudiness: (v + 40.0).clamp(0.0, 90.0),
+            precipitation: v.clamp(0.0, 80.0),
+            precipitation_deposits: (v + delay).clamp(0.0, 75.0),
+            wind_intensity: (v - delay).clamp(0.0, 80.0),
+            sun_azimuth_angle: self.azimuth,
+            sun_altitude_angle: 35.0 * (self.sun_t.sin() + 1.0),
+            ..WeatherParams::default()
+        }
+    }
+}
+
+/// A condition: fixed parameters, or the dynamic cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Condition {
+    /// The same weather all episode.
+    Fixed(WeatherParams),
+    /// CARLA's dynamic weather.
+    Dynamic,
+}
+
+/// Every condition name: the built-ins, then custom ones in name order.
+pub fn condition_names(custom: &BTreeMap<String, WeatherParams>) -> Vec<String> {
+    BUILT_IN.iter().map(|s| s.to_string()).chain(custom.keys().cloned()).collect()
+}
+
+/// Resolve a condition name; an unknown one is an error listing the valid names.
+pub fn condition(name: &str, custom: &BTreeMap<String, WeatherParams>) -> Result<Condition, InvalidConfig> {
+    if name == "Dynamic" {
+        return Ok(Condition::Dynamic);
+    }
+    if let Some(p) = custom.get(name).copied().or_else(|| preset(name)) {
+        return Ok(Condition::Fixed(p));
+    }
+    Err(InvalidConfig::new(
+        "conditions",
+        format!("unknown weather `{name}`; expected one of: {}", condition_names(custom).join(", ")),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_carry_carlas_values_and_unknown_names_list_the_valid_ones() {
+        let wn = preset("WetNight").unwrap();
+        assert_eq!((wn.precipitation_deposits, wn.fog_density, wn.fog_distance, wn.wetness), (50.0, 60.0, 75.0, 60.0));
+        assert_eq!(preset("HardRainNight").unwrap().wetness, 100.0);
+        let err = condition("Foggy", &BTreeMap::new()).unwrap_err();
+        assert!(err.message.contains("ClearNoon") && err.message.contains("Dynamic"), "{err}");
+        for name in BUILT_IN {
+            assert!(condition(name, &BTreeMap::new()).is_ok(), "{name}");
+        }
+    }
+
+    #[test]
+    fn dazzling_sun_is_ahead_and_low() {
+        let s = preset("DazzlingSunlight").unwrap().sun_direction();
+        assert!(s[0] > 0.98 && s[1].abs() < 1e-4 && (s[2] - 10f32.to_radians().sin()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn dynamic_weather_follows_the_storm_ramp() {
+        let mut w = DynamicWeather::new([0.0, 0.0, 0.2]);
+        let v0 = w.storm;
+        w.advance(10.0);
+        assert!((w.storm - (v0 + 13.0)).abs() < 1e-3);
+        let p = w.params();
+        assert_eq!(p.cloudiness, (w.storm + 40.0).clamp(0.0, 90.0));
+        assert!((p.sun_azimuth_angle - 2.5).abs() < 1e-4);
+    }
+}

@@ -1,0 +1,225 @@
+//! The driving simulator end to end: determinism, weather effects on the cameras, traffic
+//! safety, impacts, and the event camera on a static scene.
+
+use mmrl::plugin::{Env, EnvConfig, ModalityConfig, ModalitySpec};
+use mmrl::plugins::env::highway::render::Surface;
+use mmrl::plugins::env::highway::traffic::Traffic;
+use mmrl::plugins::env::highway::weather::BUILT_IN;
+use mmrl::plugins::env::highway::{Highway, HighwayConfig, TICK};
+use rand::SeedableRng;
+use std::collections::hash_map::DefaultHasher;
+use std::hash::{Hash, Hasher};
+
+fn cameras(side: usize) -> Vec<ModalitySpec> {
+    let text = format!(
+        "[[m]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\nstack = 1\n\
+         [[m]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\nstack = 1\n\
+         [[m]]\nkind = \"depth\"\nheight = {side}\nwidth = {side}\nstack = 1\n"
+    );
+    let t: toml::Table = toml::from_str(&text).unwrap();
+    let mods: Vec<Box<dyn ModalityConfig>> = t["m"].clone().try_into().unwrap();
+    mods.iter().map(|m| m.spec()).collect()
+}
+
+fn config(extra: &str) -> HighwayConfig {
+    toml::from_str(extra).unwrap()
+}
+
+fn env(cfg: &HighwayConfig, condition: &str, side: usize) -> Highway {
+    cfg.build_highway(&cfg.spec(&cameras(side)).modalities, condition).unwrap()
+}
+
+fn hash(frames: &[Vec<f32>]) -> u64 {
+    let mut h = DefaultHasher::new();
+    for f in frames {
+        for v in f {
+            v.to_bits().hash(&mut h);
+        }
+    }
+    h.finish()
+}
+
+fn mean(v: &[f32]) -> f32 {
+    v.iter().sum::<f32>() / v.len() as f32
+}
+
+#[test]
+fn the_same_seed_gives_identical_frames_and_another_seed_does_not() {
+    let cfg = HighwayConfig::default();
+    let run = |seed| {
+        let mut e = env(&cfg, "HardRainNight", 48);
+        let mut hashes = vec![hash(&e.reset(seed).frames)];
+        for k in 0..15 {
+            hashes.push(hash(&e.step(&[0.05 * (k % 3) as f32 - 0.05, 0.7]).observation.frames));
+        }
+        hashes
+    };
+    assert_eq!(run(7), run(7));
+    assert_ne!(run(7), run(8));
+}
+
+#[test]
+fn every_condition_renders_a_different_image_and_night_is_darker_than_noon() {
+    let cfg = HighwayConfig::default();
+    let mut seen = Vec::new();
+    let mut brightness = std::collections::BTreeMap::new();
+    for name in BUILT_IN {
+        let mut e = env(&cfg, name, 48);
+        e.reset(3);
+        let obs = e.step(&[0.0, 0.5]).observation;
+        brightness.insert(name, mean(&obs.frames[0]));
+        let h = hash(&obs.frames[..1]);
+        assert!(!seen.contains(&h), "{name} renders the same RGB as an earlier condition");
+        seen.push(h);
+    }
+    for (night, noon) in [("ClearNight", "ClearNoon"), ("CloudyNight", "CloudyNoon"), ("WetNight", "WetNoon")] {
+        assert!(
+            brightness[night] < 0.3 * brightness[noon],
+            "{night} {} vs {noon} {}",
+            brightness[night],
+            brightness[noon]
+        );
+    }
+}
+
+#[test]
+fn dazzling_sun_saturates_rgb_near_the_sun_while_depth_is_unchanged() {
+    let cfg = config("cars = 0");
+    let mut sunny = env(&cfg, "DazzlingSunlight", 64);
+    let mut noon = env(&cfg, "ClearNoon", 64);
+    let a = sunny.reset(1);
+    let b = noon.reset(1);
+    assert_eq!(a.frames[2], b.frames[2], "depth does not depend on the weather");
+    // The sun is straight ahead 10 deg up: row = 32 - 32 * tan(10) / tan(30), column 32.
+    let row = (32.0 - 32.0 * 10f32.to_radians().tan() / 30f32.to_radians().tan()) as usize;
+    let n = 64 * 64;
+    let mut saturated = 0;
+    for dr in 0..5 {
+        for dc in 0..5 {
+            let p = (row + dr - 2) * 64 + 30 + dc;
+            if (0..3).all(|k| a.frames[0][k * n + p] >= 250.0) {
+                saturated += 1;
+            }
+        }
+    }
+    assert!(saturated >= 3, "only {saturated} saturated pixels around the sun");
+    let noon_max = (0..n).filter(|&p| (0..3).all(|k| b.frames[0][k * n + p] >= 250.0)).count();
+    assert!(noon_max < saturated.max(1) * 4, "noon has {noon_max} saturated pixels");
+}
+
+#[test]
+fn fog_lowers_contrast_with_distance() {
+    // Lane markings against asphalt: their contrast at 10 m vs at 120 m, with and without fog.
+    let fog = config("cars = 0\n[weather.Fog]\nfog_density = 60.0\nfog_distance = 5.0\nfog_falloff = 0.1\n");
+    let contrast = |condition: &str, far: bool| {
+        let mut e = env(&fog, condition, 128);
+        e.reset(2);
+        let r = e.renderer().unwrap();
+        let (lo, hi) = if far { (100.0, 140.0) } else { (8.0, 12.0) };
+        let lum: Vec<f32> = r
+            .depth
+            .iter()
+            .zip(&r.radiance)
+            .zip(&r.surfaces)
+            .filter(|((d, _), s)| **s == Surface::Ground && (lo..hi).contains(*d))
+            .map(|((_, c), _)| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
+            .collect();
+        let max = lum.iter().copied().fold(0.0f32, f32::max);
+        let min = lum.iter().copied().fold(f32::INFINITY, f32::min);
+        (max - min) / (max + min)
+    };
+    let (near, far) = (contrast("Fog", false), contrast("Fog", true));
+    let clear_far = contrast("ClearNoon", true);
+    assert!(far < 0.5 * near, "fog: near contrast {near}, far {far}");
+    assert!(far < 0.5 * clear_far, "far contrast with fog {far} vs clear {clear_far}");
+}
+
+#[test]
+fn a_static_scene_gives_zero_events() {
+    let cfg = config("cars = 0\n[dvs]\nhot_pixel_fraction = 0.0\n");
+    let mut e = env(&cfg, "ClearNoon", 48);
+    e.reset(0);
+    for _ in 0..5 {
+        let obs = e.step(&[0.0, -1.0]).observation;
+        assert!(obs.frames[1].iter().all(|&v| v == 0.0), "a stopped ego in an empty world sees no events");
+    }
+    // Driving makes events.
+    let mut moving = 0.0;
+    for _ in 0..20 {
+        moving += e.step(&[0.0, 1.0]).observation.frames[1].iter().map(|v| v.abs()).sum::<f32>();
+    }
+    assert!(moving > 0.0);
+}
+
+#[test]
+fn traffic_alone_runs_1000_steps_without_collisions_at_the_default_density() {
+    let cfg = HighwayConfig::default();
+    let road = mmrl::plugins::env::highway::road::Road::new(&cfg.road);
+    for seed in 0..3 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut t = Traffic::spawn(&road, cfg.cars, (114.0, 300.0), cfg.speed_limit, &mut rng);
+        let mut changes = 0;
+        for _ in 0..1000 {
+            let lanes: Vec<usize> = t.cars.iter().map(|c| c.lane).collect();
+            t.step(&road, TICK, &[]);
+            changes += t.cars.iter().zip(&lanes).filter(|(c, l)| c.lane != **l).count();
+            let boxes: Vec<_> = t.cars.iter().map(|c| c.footprint(&road)).collect();
+            for i in 0..boxes.len() {
+                for j in i + 1..boxes.len() {
+                    assert!(boxes[i].overlap(&boxes[j]).is_none(), "seed {seed}: cars {i} and {j} collide");
+                }
+            }
+        }
+        assert!(changes > 0, "MOBIL changed no lane in 1000 steps");
+        assert!(t.cars.iter().all(|c| c.speed > 20.0), "traffic flows at speed");
+    }
+}
+
+#[test]
+fn a_head_on_impact_yields_the_expected_impulse_and_penalty() {
+    let cfg = config("cars = 1");
+    let spec = cfg.spec(&cameras(32)[2..]).modalities;
+    let mut e = cfg.build_highway(&spec, "ClearNoon").unwrap();
+    e.reset(0);
+    // Put the one car stopped 10 m ahead of the ego in its lane; the ego at 20 m/s.
+    let (s, d, _) = e.road().locate(e.ego().x, e.ego().y);
+    {
+        let car = &mut e.traffic_mut().cars[0];
+        car.s = s + 10.0;
+        car.d = d;
+        car.speed = 0.0;
+        car.desired_speed = 0.01;
+    }
+    e.ego_mut().speed = 20.0;
+    let mut total = 0.0;
+    let mut reward = 0.0;
+    for _ in 0..10 {
+        let t = e.step(&[0.0, 1.0]);
+        total += t.info["collision"];
+        reward += t.reward;
+        if total > 0.0 {
+            break;
+        }
+    }
+    // Reduced mass 1850 * m / (1850 + m) for the 1200..2500 kg bodies, times ~20 m/s, times 1.1.
+    assert!((1.0e4..4.0e4).contains(&total), "impulse {total} N s");
+    assert!(reward < -5.0, "lambda_c * impulse dominates the step reward: {reward}");
+    assert_eq!(e.crashed_cars(), 1);
+}
+
+#[test]
+fn bad_highway_configs_are_refused_with_the_field_and_the_valid_values() {
+    let cfg = HighwayConfig::default();
+    let mut mods = cameras(64);
+    mods[2] = cameras(48)[2].clone();
+    let err = cfg.validate(&mods).unwrap_err().to_string();
+    assert!(err.contains("share one render"), "{err}");
+    let err = cfg.validate(&cameras(16)).unwrap_err().to_string();
+    assert!(err.contains("at least 32x32"), "{err}");
+    let err = cfg.build(&cameras(32), "Foggy").err().unwrap().to_string();
+    assert!(err.contains("ClearNoon") && err.contains("DazzlingSunlight"), "{err}");
+    let bad: Result<HighwayConfig, _> = toml::from_str("[dvs]\nthreshold = 0.3\n");
+    assert!(bad.unwrap_err().to_string().contains("positive_threshold"));
+    let err = config("[camera]\nfov = 0.0\n").validate(&cameras(32)).unwrap_err().to_string();
+    assert!(err.contains("camera.fov"), "{err}");
+}
