@@ -65,7 +65,8 @@ pub struct ModalitySpec {
     pub storage: FrameStorage,
     /// Settings of the modality that the env must honour when it renders the frame (the event
     /// camera's `representation`, the depth camera's `encoding`, ...); empty for most.
-    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    /// (Always serialised: replay snapshots use bincode, which cannot skip fields.)
+    #[serde(default)]
     pub options: std::collections::BTreeMap<String, String>,
 }
 
