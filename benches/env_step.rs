@@ -1,9 +1,9 @@
 //! Highway env speed: a full step (physics + render + RGB pipeline + DVS + depth) with all
-//! three cameras at 64 and 128 px, at noon and at night; the renderer alone; the event model
-//! alone. Single-threaded by construction (the env uses one core).
+//! three cameras at 64 and 128 px, at noon, at night and in hard rain; the renderer alone (a
+//! depth-only step); the event model alone. Single-threaded by construction (the env uses one core).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mmrl::plugin::{Env, EnvConfig, ModalityConfig, ModalitySpec};
+use mmrl::plugin::{EnvConfig, ModalityConfig, ModalitySpec};
 use mmrl::plugins::env::highway::HighwayConfig;
 use mmrl::plugins::env::highway::dvs::{Dvs, DvsConfig};
 use std::hint::black_box;
@@ -38,15 +38,21 @@ fn bench(c: &mut Criterion) {
             });
         }
     }
-    let mods = cfg.spec(&cameras(128)).modalities;
-    let mut hw = cfg.build_highway(&mods, "ClearNoon").unwrap();
-    hw.reset(0);
-    for _ in 0..20 {
-        hw.step(&[0.0, 0.5]);
+    // The renderer alone (plus ~6 us of physics): a depth camera needs no RGB pipeline or DVS.
+    for side in [64usize, 128] {
+        let mods = cfg.spec(&cameras(side)[2..]).modalities;
+        let mut env = cfg.build(&mods, "ClearNoon").unwrap();
+        env.reset(0);
+        c.bench_function(&format!("highway_step_depth_only_renderer_{side}px"), |b| {
+            b.iter(|| {
+                let t = env.step(&[0.0, 0.5]);
+                if t.terminated || t.truncated {
+                    env.reset(1);
+                }
+                black_box(t.reward)
+            })
+        });
     }
-    let renderer = hw.renderer().unwrap();
-    let radiance = renderer.radiance.clone();
-    let _ = radiance;
     c.bench_function("highway_physics_only_state_modality", |b| {
         let state: toml::Table = toml::from_str("[[m]]\nkind = \"state\"\n").unwrap();
         let mods: Vec<Box<dyn ModalityConfig>> = state["m"].clone().try_into().unwrap();
@@ -61,12 +67,13 @@ fn bench(c: &mut Criterion) {
             black_box(t.reward)
         })
     });
-    // The event model alone at 128 px on a moving brightness pattern.
+    // The event model alone at 128 px, worst case: every pixel's log intensity swings by up to
+    // 3 per step (several threshold crossings per pixel, ~50k events per step).
     let n = 128 * 128;
     let mut dvs = Dvs::new(&DvsConfig::default(), 128, 128);
     let grey = vec![128.0f32; n];
     let mut frames: Vec<Vec<f32>> =
-        (0..8).map(|k| (0..n).map(|p| (((p % 128) as f32 * 0.2 + k as f32).sin() * 1.5 - 2.0)).collect()).collect();
+        (0..8).map(|k| (0..n).map(|p| ((p % 128) as f32 * 0.2 + k as f32).sin() * 1.5 - 2.0).collect()).collect();
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
     let mut events = Vec::new();
     let mut i = 0usize;

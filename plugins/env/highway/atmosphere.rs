@@ -3,6 +3,7 @@
 //! units: illuminance in lux, radiance in cd/m^2 (a white Lambertian surface under E lux has
 //! E / pi cd/m^2).
 
+use super::fast_math::fast_exp;
 use super::weather::WeatherParams;
 
 /// Direct sun illuminance on a surface facing the sun (lux) in a clear sky at the zenith.
@@ -103,8 +104,9 @@ impl Atmosphere {
             self.horizon[1] + (self.zenith[1] - self.horizon[1]) * t,
             self.horizon[2] + (self.zenith[2] - self.horizon[2]) * t,
         ];
-        if self.sun_lux > 0.0 {
-            let cos = dir[0] * self.sun[0] + dir[1] * self.sun[1] + dir[2] * self.sun[2];
+        let cos = dir[0] * self.sun[0] + dir[1] * self.sun[1] + dir[2] * self.sun[2];
+        // Beyond 60 deg from the sun the halo is under 1 % of the sky; skip it there.
+        if self.sun_lux > 0.0 && cos > 0.5 {
             // Henyey-Greenstein forward lobe (g = 0.8) around the sun, scaled by Mie scattering.
             let g = 0.8f32;
             let base = 1.0 + g * g - 2.0 * g * cos;
@@ -128,11 +130,11 @@ impl Atmosphere {
         if fog_len > 0.0 {
             let z_start = z0 + dir_z * self.fog_start.min(dist);
             let b = self.fog_falloff * dir_z;
-            let base = (-self.fog_falloff * z_start.max(0.0)).exp();
-            let integral = if b.abs() < 1e-5 { fog_len } else { (1.0 - (-b * fog_len).exp()) / b };
+            let base = fast_exp(-self.fog_falloff * z_start.max(0.0));
+            let integral = if b.abs() < 1e-5 { fog_len } else { (1.0 - fast_exp(-b * fog_len)) / b };
             optical += self.fog_k * base * integral.max(0.0);
         }
-        if optical < 1e-4 { 1.0 - optical } else { (-optical).exp() }
+        if optical < 1e-4 { 1.0 - optical } else { fast_exp(-optical) }
     }
 
     /// Fog transmittance toward the sky (infinite distance) along `dir`.

@@ -8,6 +8,7 @@
 //! Shapes: in, the renderer's `height x width` buffers; out, `[3, height, width]` values in
 //! 0..=255 and the noise-free grey image `[height, width]` that CARLA's DVS reads.
 
+use super::fast_math::{fast_log2, round_positive};
 use super::render::{Renderer, Surface};
 use crate::plugin::InvalidConfig;
 use serde::{Deserialize, Serialize};
@@ -122,12 +123,6 @@ pub fn aces(x: f32) -> f32 {
     ((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)).clamp(0.0, 1.0)
 }
 
-/// `x.round()` for `x >= 0` without a libm call (`f32::round` is not an instruction on baseline x86-64).
-#[inline]
-fn round_positive(x: f32) -> f32 {
-    (x + 0.5) as u32 as f32
-}
-
 const LUT_SIZE: usize = 4096;
 const HIST_BINS: usize = 128;
 const HIST_LO: f32 = -12.0;
@@ -226,8 +221,9 @@ impl RgbCamera {
         let mut rng = FastRng::new(noise_seed);
         let mut rgb = rgb;
         let last = (LUT_SIZE - 1) as f32;
+        let has_flare = !self.flare.is_empty();
         for p in 0..n {
-            let flare = self.flare_at(w, h, p);
+            let flare = if has_flare { self.flare_at(w, h, p % w, p / w) } else { [0.0; 3] };
             let mut clean = [0.0f32; 3];
             for k in 0..3 {
                 let x = aces(self.blurred[p][k] * scale + flare[k]);
@@ -327,7 +323,7 @@ impl RgbCamera {
         let bin_of = |ev: f32| (((ev - HIST_LO) / (HIST_HI - HIST_LO) * HIST_BINS as f32) as usize).min(HIST_BINS - 1);
         for c in self.blurred.iter().step_by(2) {
             let y = luminance(*c).max(1e-6);
-            hist[bin_of((8.0 * y).log2().max(HIST_LO))] += 1;
+            hist[bin_of(fast_log2(8.0 * y).max(HIST_LO))] += 1;
             total += 1;
         }
         let (lo, hi) = (0.8 * total as f32, 0.983 * total as f32);
@@ -410,15 +406,12 @@ impl RgbCamera {
         }
     }
 
-    /// The flare at full-resolution pixel `p`, bilinearly upsampled from the quarter-res map.
+    /// The flare at full-resolution pixel `(col, row)`, bilinearly upsampled from the quarter-res map.
     #[inline]
-    fn flare_at(&self, w: usize, h: usize, p: usize) -> [f32; 3] {
-        if self.flare.is_empty() {
-            return [0.0; 3];
-        }
+    fn flare_at(&self, w: usize, h: usize, col: usize, row: usize) -> [f32; 3] {
         let (fw, fh) = (w.div_ceil(4), h.div_ceil(4));
-        let x = (((p % w) as f32 + 0.5) / 4.0 - 0.5).clamp(0.0, (fw - 1) as f32);
-        let y = (((p / w) as f32 + 0.5) / 4.0 - 0.5).clamp(0.0, (fh - 1) as f32);
+        let x = ((col as f32 + 0.5) / 4.0 - 0.5).clamp(0.0, (fw - 1) as f32);
+        let y = ((row as f32 + 0.5) / 4.0 - 0.5).clamp(0.0, (fh - 1) as f32);
         let (x0, y0) = (x as usize, y as usize);
         let (x1, y1) = ((x0 + 1).min(fw - 1), (y0 + 1).min(fh - 1));
         let (fx, fy) = (x - x0 as f32, y - y0 as f32);

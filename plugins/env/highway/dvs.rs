@@ -192,6 +192,7 @@ impl Dvs {
 
     /// Feed the log frame `log` taken at time `t1`, the previous one having been at `t0`;
     /// `grey` (0..255) sets the shot-noise rate. Appends this interval's events, sorted, to `out`.
+    #[allow(clippy::needless_range_loop)] // one index into several per-pixel buffers
     pub fn step(&mut self, log: &[f32], grey: &[f32], t0: f64, t1: f64, rng: &mut impl Rng, out: &mut Vec<Event>) {
         let start = out.len();
         if !self.initialised {

@@ -19,6 +19,7 @@ pub mod atmosphere;
 pub mod camera;
 pub mod collision;
 pub mod dvs;
+pub mod fast_math;
 pub mod render;
 pub mod road;
 pub mod scene;
@@ -511,7 +512,7 @@ impl Env for Highway {
         let r = &self.cfg.reward;
         let reward = progress * r.dt - r.collision * impulse - r.steer * steer.abs() - r.brake * brake;
         let off_road = d.abs() > self.road.half_width + self.cfg.off_road_margin;
-        let stuck = self.steps % 100 == 0 && self.ego.speed < 0.02;
+        let stuck = self.steps.is_multiple_of(100) && self.ego.speed < 0.02;
         let terminated = self.colliding_steps >= self.cfg.collision_steps_to_end || off_road || stuck;
         let truncated = !terminated && self.steps >= self.cfg.episode_length;
         let observation = self.observe(false);

@@ -10,6 +10,7 @@
 //! Shapes: every buffer is row-major `height x width` (row 0 at the top).
 
 use super::atmosphere::Atmosphere;
+use super::fast_math::{fast_floor, fast_rem};
 use super::scene::{CameraPose, Scene, SceneCar};
 
 /// Depth reported for the sky and anything beyond it (m): CARLA's far plane.
@@ -93,7 +94,7 @@ fn hash2(a: i32, b: i32) -> f32 {
 /// Smooth value noise in [0, 1) (bilinear over a hashed lattice).
 #[inline]
 fn value_noise(x: f32, y: f32) -> f32 {
-    let (xf, yf) = (x.floor(), y.floor());
+    let (xf, yf) = (fast_floor(x), fast_floor(y));
     let (i, j) = (xf as i32, yf as i32);
     let (fx, fy) = (x - xf, y - yf);
     let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
@@ -310,7 +311,7 @@ impl Renderer {
                             let pos = [cam.x + tb * dir[0], cam.y + tb * dir[1], cam.z + tb * dir[2]];
                             let (sb, _, h) = road.locate(pos[0], pos[1]);
                             let side = -d.signum();
-                            let post = (sb.rem_euclid(4.0)) < 0.25;
+                            let post = fast_rem(sb, 4.0) < 0.25;
                             let rail = pos[2] > 0.35 && pos[2] < 0.7;
                             let a = if post {
                                 0.12
@@ -336,8 +337,7 @@ impl Renderer {
                             } else {
                                 let mut a = if ad > road.half_width { 0.12 } else { 0.085 } * grain;
                                 let edge = (ad - road.half_width).abs() < 0.1;
-                                let dash =
-                                    s.rem_euclid(12.0) < 3.0 && lane_marks.iter().any(|&m| (d - m).abs() < 0.075);
+                                let dash = fast_rem(s, 12.0) < 3.0 && lane_marks.iter().any(|&m| (d - m).abs() < 0.075);
                                 if edge || dash {
                                     a = 0.6;
                                 }
@@ -434,7 +434,7 @@ impl Renderer {
                     }
                     let v = [g.pos[0] - lx, g.pos[1] - ly, g.pos[2] - lz];
                     let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-                    if d2 > LAMP_RANGE * LAMP_RANGE || d2 < 1e-4 {
+                    if !(1e-4..=LAMP_RANGE * LAMP_RANGE).contains(&d2) {
                         continue;
                     }
                     let dist = d2.sqrt();
@@ -450,6 +450,7 @@ impl Renderer {
         }
     }
 
+    #[allow(clippy::needless_range_loop)] // per-channel loops over parallel arrays
     fn resolve(&mut self, scene: &Scene, atm: &Atmosphere) {
         let cam = scene.camera;
         let prev = scene.previous_camera;
@@ -481,7 +482,9 @@ impl Renderer {
                     for k in 0..3 {
                         c[k] = g.albedo[k] * inv_pi * (e + g.lamp_lux * lamp_colour[k]) + g.emissive[k];
                     }
-                    if g.reflect > 0.0 {
+                    // Dry asphalt's faint sheen (reflect < 0.03) is left out: wet road, puddles,
+                    // glass and rails reflect the sky.
+                    if g.reflect >= 0.03 {
                         let dn = unit[0] * n[0] + unit[1] * n[1] + unit[2] * n[2];
                         let r = [unit[0] - 2.0 * dn * n[0], unit[1] - 2.0 * dn * n[1], unit[2] - 2.0 * dn * n[2]];
                         let fresnel = g.reflect + (1.0 - g.reflect) * (1.0 + dn).max(0.0).powi(5) * g.reflect.min(0.5);

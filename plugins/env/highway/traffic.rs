@@ -204,7 +204,7 @@ impl Traffic {
                 desired_speed: speed_limit * rng.gen_range(1.3..=1.6),
                 body,
                 paint: PAINTS[rng.gen_range(0..PAINTS.len())],
-                lights_on: n % 2 == 0,
+                lights_on: n.is_multiple_of(2),
                 braking: false,
                 crashed: false,
                 decide_in: rng.gen_range(0.0..1.0),
@@ -232,10 +232,11 @@ impl Traffic {
             let nearest = lanes.iter().filter_map(|&k| leader_of(i, k)).min_by(|a, b| a.0.total_cmp(&b.0));
             accel[i] = self.idm.accel(car.speed, car.desired_speed, nearest);
             let settled = (car.d - road.lane_centre(car.lane)).abs() < 0.05;
-            if settled && car.decide_in <= 0.0 {
-                if let Some(k) = self.lane_change(road, &all, i, accel[i]) {
-                    new_lane[i] = k;
-                }
+            if settled
+                && car.decide_in <= 0.0
+                && let Some(k) = self.lane_change(road, &all, i, accel[i])
+            {
+                new_lane[i] = k;
             }
         }
         for (i, car) in self.cars.iter_mut().enumerate() {
