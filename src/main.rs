@@ -80,6 +80,9 @@ enum Command {
         /// Only runs matching every key=value (`variant=HAVE,condition=ClearNight`).
         #[arg(long)]
         only: Option<String>,
+        /// Do not write the study's report at the end (array tasks: run `mmrl report` once after).
+        #[arg(long)]
+        no_report: bool,
         /// Only the I-th run of the matrix (for array jobs).
         #[arg(long)]
         index: Option<usize>,
@@ -104,6 +107,29 @@ enum Command {
         /// `cpu`, or `cuda` in a CUDA build.
         #[arg(long, default_value = "cpu")]
         device: String,
+    },
+    /// Write an sbatch array script: one task per run of the study (`mmrl run --index`).
+    Slurm {
+        /// The study file.
+        file: PathBuf,
+        /// Slurm partition.
+        #[arg(long)]
+        partition: Option<String>,
+        /// Time limit per task (e.g. 12:00:00).
+        #[arg(long)]
+        time: Option<String>,
+        /// GPUs per task (runs then use --device cuda).
+        #[arg(long)]
+        gpus_per_task: Option<usize>,
+        /// CPU cores per task (also each run's thread count).
+        #[arg(long, default_value_t = 2)]
+        cpus_per_task: usize,
+        /// Shared output root of the runs (default: the study's `output`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Where to write the script (default: <out>/<study>/slurm/array.sbatch).
+        #[arg(long)]
+        script: Option<PathBuf>,
     },
     /// Write PNGs of what an env's cameras see (and, with --sheet, one contact sheet).
     Render {
@@ -184,8 +210,28 @@ fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Run { file, jobs, only, index, placement } => {
-            run_study(&file, jobs, only.as_deref(), index, placement)
+        Command::Run { file, jobs, only, index, placement, no_report } => {
+            run_study(&file, jobs, only.as_deref(), index, placement, !no_report)
+        }
+        Command::Slurm { file, partition, time, gpus_per_task, cpus_per_task, out, script } => {
+            use mmrl::experiment::slurm::{SlurmOptions, sbatch_script};
+            let study = load_study(&file)?;
+            let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+            let opts = SlurmOptions { partition, time, gpus_per_task, cpus_per_task };
+            let exe = std::env::current_exe()?;
+            let text = sbatch_script(&study, &file, &root, &exe, &opts)?;
+            let path = script.unwrap_or_else(|| root.join(&study.settings.name).join("slurm").join("array.sbatch"));
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            }
+            mmrl::engine::checkpoint::write_atomically(&path, text.as_bytes())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            let q = mmrl::experiment::slurm::shell_quote;
+            let study_dir = std::path::absolute(root.join(&study.settings.name))?;
+            println!("wrote {} ({} array tasks)", path.display(), study.matrix().len());
+            println!("submit it:        sbatch {}", q(&std::path::absolute(&path)?.display().to_string()));
+            println!("when it finishes: mmrl report {}", q(&study_dir.display().to_string()));
+            Ok(())
         }
         Command::Render { config, env, condition, steps, seed, size, out, sheet, every_step } => {
             render(config, env, condition, RenderArgs { steps, seed, size, out, sheet, every_step })
@@ -218,6 +264,7 @@ fn run_study(
     only: Option<&str>,
     index: Option<usize>,
     Placement { steps, out, device }: Placement,
+    report: bool,
 ) -> Result<()> {
     let device = device.as_str();
     use mmrl::experiment::study_runner::{RunState, at_index, filter, plan};
@@ -318,6 +365,9 @@ fn run_study(
     }
     if !failures.is_empty() {
         bail!("{} run(s) failed:\n  {}", failures.len(), failures.join("\n  "));
+    }
+    if !report {
+        return Ok(());
     }
     let study_dir = root.join(&study.settings.name);
     match mmrl::experiment::report::write_report(&study_dir) {

@@ -10,6 +10,7 @@ pub mod evaluate;
 pub mod metrics;
 pub mod render;
 pub mod report;
+pub mod slurm;
 pub mod study_runner;
 pub mod tensorboard;
 pub mod train;
