@@ -122,6 +122,7 @@ fn a_real_slurm_array_runs_the_study_and_the_report_follows() {
     let base = dir.path();
     let host =
         String::from_utf8(Command::new("hostname").arg("-s").output().unwrap().stdout).unwrap().trim().to_string();
+    let user = String::from_utf8(Command::new("id").arg("-un").output().unwrap().stdout).unwrap().trim().to_string();
     let port = 20000 + (std::process::id() % 20000) as u16;
     for sub in ["state", "spool"] {
         std::fs::create_dir_all(base.join(sub)).unwrap();
@@ -129,7 +130,7 @@ fn a_real_slurm_array_runs_the_study_and_the_report_follows() {
     let b = base.display();
     let conf = format!(
         "ClusterName=mmrltest\nSlurmctldHost={host}(127.0.0.1)\nAuthType=auth/none\nCredType=cred/none\n\
-         SlurmUser=root\nSlurmdUser=root\nSlurmctldPort={port}\nSlurmdPort={}\nStateSaveLocation={b}/state\n\
+         SlurmUser={user}\nSlurmdUser={user}\nSlurmctldPort={port}\nSlurmdPort={}\nStateSaveLocation={b}/state\n\
          SlurmdSpoolDir={b}/spool\nSlurmctldPidFile={b}/ctld.pid\nSlurmdPidFile={b}/d.pid\n\
          SlurmctldLogFile={b}/ctld.log\nSlurmdLogFile={b}/d.log\nProctrackType=proctrack/linuxproc\n\
          TaskPlugin=task/none\nSelectType=select/cons_tres\nSelectTypeParameters=CR_CPU\nReturnToService=2\n\
