@@ -68,6 +68,9 @@ enum Command {
         /// Continue from the run directory's checkpoint (a finished run is not rerun).
         #[arg(long)]
         resume: bool,
+        /// Keep <run dir>/progress.txt current (what `mmrl run --jobs` reads for its display).
+        #[arg(long, hide = true)]
+        progress_file: bool,
     },
     /// Run every (variant, condition, seed) of a study: finished runs are skipped, partial ones
     /// resumed.
@@ -184,7 +187,15 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", describe(&study));
             Ok(())
         }
-        Command::Train { file, variant, condition, seed, placement: Placement { steps, out, device }, resume } => {
+        Command::Train {
+            file,
+            variant,
+            condition,
+            seed,
+            placement: Placement { steps, out, device },
+            resume,
+            progress_file,
+        } => {
             let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
             let study = load_study(&file)?;
             let v = pick_variant(&study, variant.as_deref())?;
@@ -197,7 +208,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let seed = seed.unwrap_or(study.settings.first_seed);
             let out_root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
-            let opts = TrainOptions { steps, out_root, device, progress: true, resume };
+            let opts = TrainOptions { steps, out_root, device, progress: true, resume, progress_file };
             let summary = train(&study, v, &condition, seed, &opts)?;
             println!(
                 "{}: final eval return {:.2} +- {:.2} over {} episodes ({} steps, {:.0} s)",
@@ -306,6 +317,7 @@ fn run_study(
                 device: torch_device.clone(),
                 progress: true,
                 resume: true,
+                progress_file: false,
             };
             if let Err(e) = train(&study, v, &p.spec.condition, p.spec.seed, &opts) {
                 eprintln!("error: {}/{}/seed-{}: {e}", p.spec.variant, p.spec.condition, p.spec.seed);
@@ -313,55 +325,16 @@ fn run_study(
             }
         }
     } else {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let threads = (cores / jobs).max(1);
         let exe = std::env::current_exe()?;
-        let mut queue = todo.iter();
-        let mut running: Vec<(std::process::Child, &mmrl::experiment::study_runner::PlannedRun)> = Vec::new();
-        let mut done = 0;
-        loop {
-            while running.len() < jobs {
-                let Some(p) = queue.next() else { break };
-                std::fs::create_dir_all(&p.dir)?;
-                let log = std::fs::File::create(p.dir.join("train.log"))?;
-                let mut cmd = std::process::Command::new(&exe);
-                cmd.arg("train").arg(file).args(["--variant", &p.spec.variant, "--condition", &p.spec.condition]);
-                cmd.args(["--seed", &p.spec.seed.to_string(), "--device", device, "--resume", "--out"]).arg(&root);
-                if let Some(s) = steps {
-                    cmd.args(["--steps", &s.to_string()]);
-                }
-                let child = cmd
-                    .env("RAYON_NUM_THREADS", threads.to_string())
-                    .stdout(std::process::Stdio::null())
-                    .stderr(log)
-                    .spawn()?;
-                running.push((child, p));
-            }
-            if running.is_empty() {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(200));
-            let mut i = 0;
-            while i < running.len() {
-                if let Some(status) = running[i].0.try_wait()? {
-                    let (_, p) = running.swap_remove(i);
-                    done += 1;
-                    let what = if status.success() { "done" } else { "FAILED (see train.log)" };
-                    eprintln!(
-                        "[{done}/{}] {} / {} / seed {}: {what}",
-                        todo.len(),
-                        p.spec.variant,
-                        p.spec.condition,
-                        p.spec.seed
-                    );
-                    if !status.success() {
-                        failures.push(p.dir.display().to_string());
-                    }
-                } else {
-                    i += 1;
-                }
-            }
-        }
+        let settings = mmrl::experiment::parallel::ChildSettings {
+            exe: &exe,
+            study_file: file,
+            root: &root,
+            steps,
+            device,
+            steps_per_run: steps.unwrap_or(study.settings.steps),
+        };
+        failures = mmrl::experiment::parallel::run_parallel(&todo, jobs, &settings)?;
     }
     if !failures.is_empty() {
         bail!("{} run(s) failed:\n  {}", failures.len(), failures.join("\n  "));

@@ -83,6 +83,7 @@ fn every_fusion_and_value_pair_trains_end_to_end() {
                 device: cpu(),
                 progress: false,
                 resume: false,
+                progress_file: false,
             };
             let summary = train(&s, &s.variants[0], "default", 0, &opts)
                 .unwrap_or_else(|e| panic!("{} + {}: {e}", f.name, v.name));
@@ -177,6 +178,7 @@ fn same_config_and_seed_give_identical_metrics() {
             device: cpu(),
             progress: false,
             resume: false,
+            progress_file: false,
         };
         let summary = train(&s, &s.variants[0], "default", 7, &opts).unwrap();
         let csv = std::fs::read_to_string(summary.dir.join("metrics.csv")).unwrap();
@@ -218,6 +220,7 @@ fn every_value_plugin_trains_with_mixed_targets() {
             device: cpu(),
             progress: false,
             resume: false,
+            progress_file: false,
         };
         let summary = train(&s, &s.variants[0], "default", 0, &opts).unwrap_or_else(|e| panic!("{}: {e}", v.name));
         assert!(summary.final_eval.mean_return.is_finite());

@@ -8,6 +8,7 @@
 pub mod checkpoint;
 pub mod evaluate;
 pub mod metrics;
+pub mod parallel;
 pub mod render;
 pub mod report;
 pub mod slurm;

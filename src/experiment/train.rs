@@ -32,6 +32,21 @@ pub struct TrainOptions {
     pub progress: bool,
     /// Continue from the run directory's checkpoint if it has one.
     pub resume: bool,
+    /// Keep `<run dir>/progress.txt` (`<step> <steps>`) current, about twice a second, for a
+    /// parent process's live display (`mmrl run --jobs`).
+    pub progress_file: bool,
+}
+
+/// Write `<step> <steps>` to `dir/progress.txt` (atomically; a reader never sees half a line).
+pub fn write_progress(dir: &std::path::Path, step: usize, steps: usize) -> std::io::Result<()> {
+    crate::engine::checkpoint::write_atomically(&dir.join("progress.txt"), format!("{step} {steps}\n").as_bytes())
+}
+
+/// Read a run's `progress.txt`: `(step, steps)`, or `None` if it has none yet.
+pub fn read_progress(dir: &std::path::Path) -> Option<(usize, usize)> {
+    let text = std::fs::read_to_string(dir.join("progress.txt")).ok()?;
+    let mut it = text.split_whitespace().map(|t| t.parse::<usize>().ok());
+    Some((it.next()??, it.next()??))
 }
 
 /// What a finished run reports (also written to `summary.json`).
@@ -196,6 +211,7 @@ pub fn train(
     let start = Instant::now();
     let elapsed = |start: &Instant| elapsed_before + start.elapsed().as_secs_f64();
     let terminal = std::io::stderr().is_terminal();
+    let mut last_progress_write = Instant::now();
     let mut next_checkpoint = ((first_step - 1) / settings.checkpoint_every + 1) * settings.checkpoint_every;
 
     for step in first_step..=steps {
@@ -287,6 +303,10 @@ pub fn train(
             let with_replay = settings.checkpoint_replay && !final_step;
             checkpoint::save(&dir, &state, &agent, with_replay.then_some(&replay)).map_err(ckpt_err)?;
         }
+        if opts.progress_file && (final_step || last_progress_write.elapsed().as_secs_f64() > 0.5) {
+            write_progress(&dir, step, steps).map_err(io(&dir))?;
+            last_progress_write = Instant::now();
+        }
         if opts.progress && (step % if terminal { 100 } else { 1000 } == 0 || final_step) {
             let sps = (step + 1 - first_step) as f64 / start.elapsed().as_secs_f64();
             let eta = (steps - step) as f64 / sps;
@@ -327,7 +347,8 @@ pub fn train(
     Ok(summary)
 }
 
-fn format_eta(seconds: f64) -> String {
+/// `1h05m` or `3m07s`.
+pub fn format_eta(seconds: f64) -> String {
     let s = seconds.max(0.0) as u64;
     if s >= 3600 { format!("{}h{:02}m", s / 3600, (s % 3600) / 60) } else { format!("{}m{:02}s", s / 60, s % 60) }
 }

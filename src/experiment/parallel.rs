@@ -1,0 +1,127 @@
+//! `mmrl run --jobs N`: N `mmrl train` child processes at a time, the cores split between them
+//! (`RAYON_NUM_THREADS`), each logging to its run's `train.log`, with one live progress display
+//! for all of them (runs done, each running run's step, an ETA from the study's throughput so
+//! far). Children read their progress into `progress.txt`; on Linux each child is told to
+//! terminate if the parent dies (`PR_SET_PDEATHSIG`), so killing `mmrl run` never leaves
+//! orphans training on (a killed run resumes from its checkpoint next time).
+
+use super::study_runner::PlannedRun;
+use super::train::{format_eta, read_progress};
+use std::io::IsTerminal;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// How the children run.
+#[derive(Clone, Debug)]
+pub struct ChildSettings<'a> {
+    /// The mmrl binary.
+    pub exe: &'a Path,
+    /// The study file.
+    pub study_file: &'a Path,
+    /// Output root.
+    pub root: &'a Path,
+    /// `--steps` override.
+    pub steps: Option<usize>,
+    /// `--device`.
+    pub device: &'a str,
+    /// Steps per run (for the display), the override or the study's.
+    pub steps_per_run: usize,
+}
+
+fn spawn(p: &PlannedRun, s: &ChildSettings, threads: usize) -> std::io::Result<Child> {
+    std::fs::create_dir_all(&p.dir)?;
+    let log = std::fs::File::create(p.dir.join("train.log"))?;
+    let mut cmd = Command::new(s.exe);
+    cmd.arg("train").arg(s.study_file).args(["--variant", &p.spec.variant, "--condition", &p.spec.condition]);
+    cmd.args(["--seed", &p.spec.seed.to_string(), "--device", s.device, "--resume", "--progress-file", "--out"]);
+    cmd.arg(s.root);
+    if let Some(n) = s.steps {
+        cmd.args(["--steps", &n.to_string()]);
+    }
+    cmd.env("RAYON_NUM_THREADS", threads.to_string()).stdout(Stdio::null()).stderr(log);
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: prctl is async-signal-safe; the closure touches no memory of the parent.
+        unsafe {
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+    }
+    cmd.spawn()
+}
+
+fn label(p: &PlannedRun) -> String {
+    format!("{}/{}/{}", p.spec.variant, p.spec.condition, p.spec.seed)
+}
+
+/// Run `todo` with `jobs` children; returns the directories of the runs that failed.
+pub fn run_parallel(todo: &[PlannedRun], jobs: usize, s: &ChildSettings) -> std::io::Result<Vec<String>> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = (cores / jobs).max(1);
+    let terminal = std::io::stderr().is_terminal();
+    let mut queue = todo.iter();
+    let mut running: Vec<(Child, &PlannedRun, usize)> = Vec::new();
+    let mut failures = Vec::new();
+    let (mut done, mut steps_done) = (0usize, 0usize);
+    let start = Instant::now();
+    let mut last_line = Instant::now() - Duration::from_secs(3600);
+    loop {
+        while running.len() < jobs {
+            let Some(p) = queue.next() else { break };
+            let first = read_progress(&p.dir).map_or(0, |(step, _)| step);
+            running.push((spawn(p, s, threads)?, p, first));
+        }
+        if running.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        let mut i = 0;
+        while i < running.len() {
+            if let Some(status) = running[i].0.try_wait()? {
+                let (_, p, first) = running.swap_remove(i);
+                done += 1;
+                steps_done += s.steps_per_run.saturating_sub(first);
+                let what = if status.success() { "done" } else { "FAILED (see train.log)" };
+                if terminal {
+                    eprint!("\r\x1b[K");
+                }
+                eprintln!("[{done}/{}] {}: {what}", todo.len(), label(p));
+                if !status.success() {
+                    failures.push(p.dir.display().to_string());
+                }
+            } else {
+                i += 1;
+            }
+        }
+        let every = if terminal { Duration::from_millis(500) } else { Duration::from_secs(30) };
+        if last_line.elapsed() >= every && !running.is_empty() {
+            last_line = Instant::now();
+            let mut now_steps = steps_done;
+            let parts: Vec<String> = running
+                .iter()
+                .map(|(_, p, first)| {
+                    let (step, total) = read_progress(&p.dir).unwrap_or((*first, s.steps_per_run));
+                    now_steps += step.saturating_sub(*first);
+                    format!("{} {step}/{total}", label(p))
+                })
+                .collect();
+            let left = (todo.len() - done) * s.steps_per_run
+                - (now_steps - steps_done).min((todo.len() - done) * s.steps_per_run);
+            let rate = now_steps as f64 / start.elapsed().as_secs_f64().max(1e-3);
+            let eta = if now_steps > 0 { format_eta(left as f64 / rate) } else { "-".into() };
+            let line = format!("runs {done}/{} done | {} | eta {eta}", todo.len(), parts.join(" | "));
+            if terminal {
+                eprint!("\r{line}\x1b[K");
+            } else {
+                eprintln!("{line}");
+            }
+        }
+    }
+    Ok(failures)
+}
