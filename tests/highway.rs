@@ -223,3 +223,82 @@ fn bad_highway_configs_are_refused_with_the_field_and_the_valid_values() {
     let err = config("[camera]\nfov = 0.0\n").validate(&cameras(32)).unwrap_err().to_string();
     assert!(err.contains("camera.fov"), "{err}");
 }
+
+#[test]
+fn every_weather_parameter_has_a_visible_effect() {
+    let base = "cloudiness = 30.0\nprecipitation = 50.0\nprecipitation_deposits = 50.0\nwind_intensity = 30.0\n\
+                sun_azimuth_angle = 200.0\nsun_altitude_angle = 30.0\nfog_density = 30.0\nfog_distance = 20.0\n\
+                fog_falloff = 0.5\nwetness = 50.0\nscattering_intensity = 1.0\nmie_scattering_scale = 0.03\n\
+                rayleigh_scattering_scale = 0.0331\n";
+    let changed = [
+        ("cloudiness", "80.0"),
+        ("precipitation", "90.0"),
+        ("precipitation_deposits", "90.0"),
+        ("wind_intensity", "90.0"),
+        ("sun_azimuth_angle", "100.0"),
+        ("sun_altitude_angle", "60.0"),
+        ("fog_density", "70.0"),
+        ("fog_distance", "60.0"),
+        ("fog_falloff", "2.0"),
+        ("wetness", "100.0"),
+        ("scattering_intensity", "0.2"),
+        ("mie_scattering_scale", "0.3"),
+        ("rayleigh_scattering_scale", "0.1"),
+    ];
+    let render = |params: &str| {
+        let cfg = config(&format!("cars = 5\n[weather.Test]\n{params}"));
+        let mut e = env(&cfg, "Test", 48);
+        e.reset(4);
+        e.step(&[0.0, 0.5]).observation.frames[0].clone()
+    };
+    let reference = render(base);
+    for (field, value) in changed {
+        let params: String =
+            base.lines()
+                .map(|l| {
+                    if l.starts_with(&format!("{field} =")) { format!("{field} = {value}\n") } else { format!("{l}\n") }
+                })
+                .collect();
+        let img = render(&params);
+        let diff: f32 = img.iter().zip(&reference).map(|(a, b)| (a - b).abs()).sum::<f32>() / img.len() as f32;
+        assert!(diff > 0.05, "changing {field} to {value} changed the RGB image by only {diff} grey levels per value");
+    }
+}
+
+#[test]
+fn the_papers_replay_buffer_fits_in_10_gib_at_the_highways_event_density() {
+    // The densest weather for events (rain streaks, puddle reflections), 128 px, stacks of 3,
+    // a lane-keeping driver; the real replay buffer, full, gives bytes per transition (its
+    // frame slack is larger at this small capacity than at 100,000, so this over-estimates).
+    let cfg = HighwayConfig::default();
+    let mut specs = cfg.spec(&cameras(128)).modalities;
+    for m in &mut specs {
+        m.stack = 3;
+    }
+    let mut e = cfg.build_highway(&specs, "HardRainNoon").unwrap();
+    let steps = 150;
+    let mut buffer = mmrl::replay::ReplayBuffer::new(&specs, 2, steps);
+    buffer.start_episode(&e.reset(0));
+    let mut nonzero = 0usize;
+    for _ in 0..steps {
+        let ego = *e.ego();
+        let (_, d, h) = e.road().locate(ego.x, ego.y);
+        let lane = e.road().lane_centre(e.road().lane_at(d).unwrap_or(1));
+        let action = [(0.08 * (d - lane) + (ego.yaw - h)).clamp(-0.3, 0.3), if ego.speed < 20.0 { 0.6 } else { 0.0 }];
+        let t = e.step(&action);
+        nonzero += t.observation.frames[1].iter().filter(|v| **v != 0.0).count();
+        buffer.push(&action, t.reward, &t.observation, t.terminated, t.truncated);
+        if t.terminated || t.truncated {
+            buffer.start_episode(&e.reset(1));
+        }
+    }
+    let per_transition = buffer.bytes_per_transition();
+    let total = 100_000.0 * per_transition;
+    eprintln!(
+        "{:.0} non-zero event values per frame; {per_transition:.0} B per transition -> {:.2} GiB for 100,000",
+        nonzero as f64 / steps as f64,
+        total / (1u64 << 30) as f64
+    );
+    assert!(nonzero > 0, "the drive produced events");
+    assert!(total < 10.0 * (1u64 << 30) as f64, "{per_transition} B per transition");
+}

@@ -61,7 +61,12 @@ impl Atmosphere {
         let ambient_lux = NIGHT_LUX + sky_lux * day;
         let blue = (w.rayleigh_scattering_scale / 0.0331).min(3.0);
         let grey = ambient_lux / std::f32::consts::PI;
-        let clear_z = [0.35 * grey, 0.55 * grey, (0.55 + 0.45 * blue.min(1.0)) * grey];
+        // Rayleigh scattering (CARLA's 0.0331 = 1) deepens the zenith's blue and takes red and green out.
+        let clear_z = [
+            0.35 * grey * (1.5 - 0.5 * blue).max(0.2),
+            0.55 * grey * (1.25 - 0.25 * blue).max(0.3),
+            (0.55 + 0.45 * blue) * grey,
+        ];
         let clear_h = [0.85 * grey, 0.9 * grey, 1.0 * grey];
         let overcast = [0.75 * grey, 0.75 * grey, 0.78 * grey];
         let mix = |a: [f32; 3], b: [f32; 3], t: f32| {
