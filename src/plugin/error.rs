@@ -28,6 +28,17 @@ impl InvalidConfig {
     }
 }
 
+/// `Ok` if every `(name, value, lo, hi)` is finite and within `lo..=hi`, else an error naming
+/// `prefix.name` and the range.
+pub fn in_ranges(prefix: &str, checks: &[(&str, f32, f32, f32)]) -> Result<(), InvalidConfig> {
+    for &(name, v, lo, hi) in checks {
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            return Err(InvalidConfig::new(format!("{prefix}.{name}"), format!("must be in {lo}..={hi}, got {v}")));
+        }
+    }
+    Ok(())
+}
+
 /// `Ok` if `value > 0`, else an error naming `field`.
 pub fn positive(field: &str, value: usize) -> Result<(), InvalidConfig> {
     if value == 0 { Err(InvalidConfig::new(field, "must be at least 1")) } else { Ok(()) }

@@ -11,6 +11,7 @@
 use super::fast_math::{fast_log2, round_positive};
 use super::render::{Renderer, Surface};
 use crate::plugin::InvalidConfig;
+use crate::plugin::error::in_ranges;
 use serde::{Deserialize, Serialize};
 
 /// Camera settings (`[env.camera]`); defaults from Table A2 and the authors' code.
@@ -99,11 +100,7 @@ impl CameraConfig {
             ("noise_read", self.noise_read, 0.0, 50.0),
             ("noise_shot", self.noise_shot, 0.0, 10.0),
         ];
-        for (name, v, lo, hi) in checks {
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(InvalidConfig::new(format!("camera.{name}"), format!("must be in {lo}..={hi}, got {v}")));
-            }
-        }
+        in_ranges("camera", &checks)?;
         if self.exposure_min_bright > self.exposure_max_bright {
             return Err(InvalidConfig::new("camera.exposure_min_bright", "must not exceed exposure_max_bright"));
         }

@@ -17,6 +17,7 @@
 //! shot noise (random-polarity events, more in the dark).
 
 use crate::plugin::InvalidConfig;
+use crate::plugin::error::in_ranges;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -94,22 +95,21 @@ impl DvsConfig {
 
     /// Reject impossible settings.
     pub fn validate(&self) -> Result<(), InvalidConfig> {
-        for (name, v, lo, hi) in [
-            ("positive_threshold", self.positive_threshold, 0.01, 10.0),
-            ("negative_threshold", self.negative_threshold, 0.01, 10.0),
-            ("sigma_positive_threshold", self.sigma_positive_threshold, 0.0, 5.0),
-            ("sigma_negative_threshold", self.sigma_negative_threshold, 0.0, 5.0),
-            ("log_eps", self.log_eps, 1e-9, 1.0),
-            ("hot_pixel_fraction", self.hot_pixel_fraction, 0.0, 1.0),
-            ("hot_pixel_rate", self.hot_pixel_rate, 0.0, 1e5),
-            ("threshold_mismatch", self.threshold_mismatch, 0.0, 5.0),
-            ("leak_rate", self.leak_rate, 0.0, 1e4),
-            ("shot_noise_rate", self.shot_noise_rate, 0.0, 1e4),
-        ] {
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(InvalidConfig::new(format!("dvs.{name}"), format!("must be in {lo}..={hi}, got {v}")));
-            }
-        }
+        in_ranges(
+            "dvs",
+            &[
+                ("positive_threshold", self.positive_threshold, 0.01, 10.0),
+                ("negative_threshold", self.negative_threshold, 0.01, 10.0),
+                ("sigma_positive_threshold", self.sigma_positive_threshold, 0.0, 5.0),
+                ("sigma_negative_threshold", self.sigma_negative_threshold, 0.0, 5.0),
+                ("log_eps", self.log_eps, 1e-9, 1.0),
+                ("hot_pixel_fraction", self.hot_pixel_fraction, 0.0, 1.0),
+                ("hot_pixel_rate", self.hot_pixel_rate, 0.0, 1e5),
+                ("threshold_mismatch", self.threshold_mismatch, 0.0, 5.0),
+                ("leak_rate", self.leak_rate, 0.0, 1e4),
+                ("shot_noise_rate", self.shot_noise_rate, 0.0, 1e4),
+            ],
+        )?;
         if !(1..=16).contains(&self.sub_frames) {
             return Err(InvalidConfig::new("dvs.sub_frames", format!("must be 1..=16, got {}", self.sub_frames)));
         }

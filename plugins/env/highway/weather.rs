@@ -7,6 +7,7 @@
 //! left (+y), 0 / 360 to the right.
 
 use crate::plugin::InvalidConfig;
+use crate::plugin::error::in_ranges;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -113,25 +114,24 @@ pub fn preset(name: &str) -> Option<WeatherParams> {
 impl WeatherParams {
     /// Reject values outside CARLA's ranges.
     pub fn validate(&self, field: &str) -> Result<(), InvalidConfig> {
-        for (name, v, lo, hi) in [
-            ("cloudiness", self.cloudiness, 0.0, 100.0),
-            ("precipitation", self.precipitation, 0.0, 100.0),
-            ("precipitation_deposits", self.precipitation_deposits, 0.0, 100.0),
-            ("wind_intensity", self.wind_intensity, 0.0, 100.0),
-            ("sun_azimuth_angle", self.sun_azimuth_angle, -360.0, 360.0),
-            ("sun_altitude_angle", self.sun_altitude_angle, -90.0, 90.0),
-            ("fog_density", self.fog_density, 0.0, 100.0),
-            ("fog_distance", self.fog_distance, 0.0, 1e5),
-            ("fog_falloff", self.fog_falloff, 0.0, 10.0),
-            ("wetness", self.wetness, 0.0, 100.0),
-            ("scattering_intensity", self.scattering_intensity, 0.0, 10.0),
-            ("mie_scattering_scale", self.mie_scattering_scale, 0.0, 5.0),
-            ("rayleigh_scattering_scale", self.rayleigh_scattering_scale, 0.0, 2.0),
-        ] {
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(InvalidConfig::new(format!("{field}.{name}"), format!("must be in {lo}..={hi}, got {v}")));
-            }
-        }
+        in_ranges(
+            field,
+            &[
+                ("cloudiness", self.cloudiness, 0.0, 100.0),
+                ("precipitation", self.precipitation, 0.0, 100.0),
+                ("precipitation_deposits", self.precipitation_deposits, 0.0, 100.0),
+                ("wind_intensity", self.wind_intensity, 0.0, 100.0),
+                ("sun_azimuth_angle", self.sun_azimuth_angle, -360.0, 360.0),
+                ("sun_altitude_angle", self.sun_altitude_angle, -90.0, 90.0),
+                ("fog_density", self.fog_density, 0.0, 100.0),
+                ("fog_distance", self.fog_distance, 0.0, 1e5),
+                ("fog_falloff", self.fog_falloff, 0.0, 10.0),
+                ("wetness", self.wetness, 0.0, 100.0),
+                ("scattering_intensity", self.scattering_intensity, 0.0, 10.0),
+                ("mie_scattering_scale", self.mie_scattering_scale, 0.0, 5.0),
+                ("rayleigh_scattering_scale", self.rayleigh_scattering_scale, 0.0, 2.0),
+            ],
+        )?;
         Ok(())
     }
 
