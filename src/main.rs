@@ -376,10 +376,10 @@ fn render(config: Option<PathBuf>, env: Option<String>, condition: Option<String
                  [[modality]]\nkind = \"depth\"\nheight = {side}\nwidth = {side}\n"
             );
             let table: toml::Table = toml::from_str(&text)?;
-            let env: Box<dyn EnvConfig> = table["env"]
-                .clone()
-                .try_into()
-                .map_err(|e| anyhow::anyhow!("--env {name}: {e}; `mmrl list` shows the env plugins"))?;
+            let env: Box<dyn EnvConfig> = table["env"].clone().try_into().map_err(|e| {
+                let e = e.to_string().replace('\n', " ");
+                anyhow::anyhow!("--env {name}: {}; `mmrl list` shows the env plugins", e.trim())
+            })?;
             let mods: Vec<Box<dyn ModalityConfig>> = table["modality"].clone().try_into()?;
             let specs: Vec<_> = mods.iter().map(|m| m.spec()).collect();
             env.validate(&specs).map_err(|e| anyhow::anyhow!("--env {name}: {e}"))?;

@@ -85,3 +85,30 @@ fn train_and_eval_round_trip_through_the_run_directory() {
     let (ok, _, err) = mmrl(&["eval", run.to_str().unwrap(), "--condition", "Foggy"]);
     assert!(!ok && err.contains("`Foggy`"), "{err}");
 }
+
+#[test]
+fn render_writes_each_cameras_png_and_a_contact_sheet_and_names_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().display().to_string();
+    let args = "render --env highway --size 32 --steps 3 --sheet --every-step --condition ClearNoon,WetNight --out";
+    let mut args: Vec<&str> = args.split(' ').collect();
+    args.push(&out);
+    let (ok, stdout, err) = mmrl(&args);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("contact sheet"), "{stdout}");
+    for condition in ["ClearNoon", "WetNight"] {
+        for step in 0..=3 {
+            for camera in ["rgb", "events", "depth"] {
+                let png = dir.path().join(format!("{condition}/step_{step:04}_{camera}.png"));
+                let bytes = std::fs::read(&png).unwrap_or_else(|_| panic!("{} missing", png.display()));
+                assert_eq!(&bytes[1..4], b"PNG");
+            }
+        }
+    }
+    assert!(std::fs::metadata(dir.path().join("sheet.png")).unwrap().len() > 1000);
+    let (ok, _, err) = mmrl(&["render", "--env", "highway", "--condition", "Foggy", "--out", &out]);
+    assert!(!ok && err.contains("unknown weather `Foggy`") && err.contains("DazzlingSunlight"), "{err}");
+    assert_eq!(err.matches("unknown weather").count(), 1, "said once: {err}");
+    let (ok, _, err) = mmrl(&["render", "--env", "nope", "--out", &out]);
+    assert!(!ok && err.contains("`highway`") && err.contains("mmrl list"), "{err}");
+}

@@ -116,7 +116,7 @@ inventory::submit! {
     PluginInfo {
         kind: PluginKind::Modality,
         name: "events",
-        summary: "event-camera voxel grid (bins per frame), standardised over non-zero entries",
+        summary: "event camera: voxel grid (bins per frame) or polarity frame, standardised over non-zero entries",
         example: "kind = \"events\"\nname = \"events\"\nheight = 128\nwidth = 128\nstack = 3\nbins = 5\nrepresentation = \"voxel\"\n",
     }
 }

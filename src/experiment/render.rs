@@ -25,7 +25,7 @@ pub struct Picture {
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     /// The env config refused.
-    #[error("{0}")]
+    #[error(transparent)]
     Config(#[from] InvalidConfig),
     /// Writing a file failed.
     #[error("cannot write {path}: {message}")]
