@@ -163,6 +163,9 @@ enum Command {
         /// Write every step's PNGs, not only the last step's.
         #[arg(long)]
         every_step: bool,
+        /// Also write <out>/<condition>/episode.gif: the cameras side by side, every step, 20 Hz.
+        #[arg(long)]
+        gif: bool,
     },
 }
 
@@ -244,8 +247,8 @@ fn run(cli: Cli) -> Result<()> {
             println!("when it finishes: mmrl report {}", q(&study_dir.display().to_string()));
             Ok(())
         }
-        Command::Render { config, env, condition, steps, seed, size, out, sheet, every_step } => {
-            render(config, env, condition, RenderArgs { steps, seed, size, out, sheet, every_step })
+        Command::Render { config, env, condition, steps, seed, size, out, sheet, every_step, gif } => {
+            render(config, env, condition, RenderArgs { steps, seed, size, out, sheet, every_step, gif })
         }
         Command::Report { dir } => {
             let files = mmrl::experiment::report::write_report(&dir).map_err(anyhow::Error::msg)?;
@@ -357,6 +360,7 @@ struct RenderArgs {
     out: PathBuf,
     sheet: bool,
     every_step: bool,
+    gif: bool,
 }
 
 fn render(config: Option<PathBuf>, env: Option<String>, condition: Option<String>, a: RenderArgs) -> Result<()> {
@@ -393,7 +397,14 @@ fn render(config: Option<PathBuf>, env: Option<String>, condition: Option<String
         None if a.sheet => env_cfg.conditions(),
         None => vec![env_cfg.default_condition()],
     };
-    let plan = RenderPlan { conditions, steps: a.steps, seed: a.seed, out: a.out.clone(), every_step: a.every_step };
+    let plan = RenderPlan {
+        conditions,
+        steps: a.steps,
+        seed: a.seed,
+        out: a.out.clone(),
+        every_step: a.every_step,
+        gif: a.gif,
+    };
     let rows = render(env_cfg.as_ref(), &modalities, &plan)?;
     for (c, _) in &rows {
         println!("{c}: {}", a.out.join(c).display());

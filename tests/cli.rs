@@ -112,3 +112,19 @@ fn render_writes_each_cameras_png_and_a_contact_sheet_and_names_bad_input() {
     let (ok, _, err) = mmrl(&["render", "--env", "nope", "--out", &out]);
     assert!(!ok && err.contains("`highway`") && err.contains("mmrl list"), "{err}");
 }
+
+#[test]
+fn render_gif_holds_one_frame_per_step_with_the_cameras_side_by_side() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().display().to_string();
+    let (ok, _, err) = mmrl(&["render", "--env", "highway", "--size", "32", "--steps", "4", "--gif", "--out", &out]);
+    assert!(ok, "{err}");
+    let bytes = std::fs::read(dir.path().join("ClearNoon/episode.gif")).unwrap();
+    assert_eq!(&bytes[..6], b"GIF89a");
+    // Logical screen: 3 cameras x 32 px wide, 32 px high (little-endian u16s).
+    assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]), 96);
+    assert_eq!(u16::from_le_bytes([bytes[8], bytes[9]]), 32);
+    // One image descriptor (0x2C after a graphic control extension 0x21 0xF9) per step 0..=4.
+    let frames = bytes.windows(3).filter(|w| w[0] == 0x21 && w[1] == 0xF9 && w[2] == 0x04).count();
+    assert_eq!(frames, 5);
+}

@@ -1,7 +1,7 @@
 //! `mmrl render`: look at what an env's cameras see. Steps an env, writes a PNG per image
 //! modality per step (RGB as is, events as red = positive / blue = negative summed over the
 //! voxel bins, depth as CARLA's log grey), and optionally one contact sheet with a row per
-//! condition and a column per sensor. The `highway` env is driven by a scripted lane-keeping
+//! condition and a column per sensor, and (`--gif`) an animated GIF of the episode. The `highway` env is driven by a scripted lane-keeping
 //! controller (through a hidden `state` modality) so the frames show driving; other envs get
 //! zero actions.
 
@@ -116,6 +116,43 @@ pub struct RenderPlan {
     pub out: PathBuf,
     /// Write every step's PNGs (else only the last step's).
     pub every_step: bool,
+    /// Also write `<condition>/episode.gif`: every step, the cameras side by side, at 20 Hz.
+    pub gif: bool,
+}
+
+/// The pictures side by side (same height), as one picture.
+pub fn side_by_side(pics: &[Picture]) -> Picture {
+    let height = pics.iter().map(|p| p.height).max().unwrap_or(0);
+    let width: usize = pics.iter().map(|p| p.width).sum();
+    let mut rgb = vec![255u8; 3 * width * height];
+    let mut x0 = 0;
+    for p in pics {
+        for y in 0..p.height {
+            let dst = 3 * (y * width + x0);
+            rgb[dst..dst + 3 * p.width].copy_from_slice(&p.rgb[3 * y * p.width..3 * (y + 1) * p.width]);
+        }
+        x0 += p.width;
+    }
+    Picture { width, height, rgb }
+}
+
+/// Encode `frames` (all the same size) as a looping GIF at `delay_cs` hundredths of a second
+/// per frame.
+pub fn encode_gif(frames: &[Picture], delay_cs: u16) -> Result<Vec<u8>, String> {
+    let first = frames.first().ok_or("no frames")?;
+    let w = u16::try_from(first.width).map_err(|e| e.to_string())?;
+    let h = u16::try_from(first.height).map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    {
+        let mut enc = gif::Encoder::new(&mut out, w, h, &[]).map_err(|e| e.to_string())?;
+        enc.set_repeat(gif::Repeat::Infinite).map_err(|e| e.to_string())?;
+        for f in frames {
+            let mut frame = gif::Frame::from_rgb_speed(w, h, &f.rgb, 10);
+            frame.delay = delay_cs;
+            enc.write_frame(&frame).map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(out)
 }
 
 /// Lane keeping from highway's state `[speed / 30, d / half width, heading error, wheel]`:
@@ -166,6 +203,7 @@ pub fn render(
         std::fs::create_dir_all(&dir)
             .map_err(|err| RenderError::Write { path: dir.clone(), message: err.to_string() })?;
         let mut obs: Observation = e.reset(plan.seed);
+        let mut movie = Vec::new();
         for step in 0..=plan.steps {
             if step > 0 {
                 let action = if scripted {
@@ -175,12 +213,28 @@ pub fn render(
                 };
                 obs = e.step(&action).observation;
             }
+            if plan.gif {
+                let pics: Vec<Picture> = spec
+                    .modalities
+                    .iter()
+                    .zip(&obs.frames)
+                    .take(image_count)
+                    .filter_map(|(m, f)| picture(m, f))
+                    .collect();
+                movie.push(side_by_side(&pics));
+            }
             if plan.every_step || step == plan.steps {
                 for (m, frame) in spec.modalities.iter().zip(&obs.frames).take(image_count) {
                     let pic = picture(m, frame).expect("image modality");
                     write_png(&pic, &dir.join(format!("step_{step:04}_{}.png", file_name(&m.name))))?;
                 }
             }
+        }
+        if plan.gif {
+            let path = dir.join("episode.gif");
+            let bytes = encode_gif(&movie, 5).map_err(|message| RenderError::Write { path: path.clone(), message })?;
+            crate::engine::checkpoint::write_atomically(&path, &bytes)
+                .map_err(|e| RenderError::Write { path: path.clone(), message: e.to_string() })?;
         }
         let pics =
             spec.modalities.iter().zip(&obs.frames).take(image_count).filter_map(|(m, f)| picture(m, f)).collect();
