@@ -302,3 +302,22 @@ fn the_papers_replay_buffer_fits_in_10_gib_at_the_highways_event_density() {
     assert!(nonzero > 0, "the drive produced events");
     assert!(total < 10.0 * (1u64 << 30) as f64, "{per_transition} B per transition");
 }
+
+#[test]
+fn dvs_sub_frames_spread_sorted_events_over_the_step() {
+    let cfg = config("cars = 10\n[dvs]\nsub_frames = 4\nhot_pixel_fraction = 0.0\n");
+    let mut e = env(&cfg, "ClearNoon", 48);
+    e.reset(5);
+    let mut seen = [false; 4];
+    for k in 1..=30 {
+        e.step(&[0.0, 1.0]);
+        let (t1, t0) = (f64::from(TICK) * (k + 5) as f64, f64::from(TICK) * (k + 4) as f64);
+        let events = e.last_events();
+        assert!(events.windows(2).all(|w| w[0].t <= w[1].t), "sorted across sub-frames");
+        for ev in events {
+            assert!(ev.t > t0 - 1e-9 && ev.t <= t1 + 1e-9, "{} outside ({t0}, {t1}]", ev.t);
+            seen[(((ev.t - t0) / f64::from(TICK) * 4.0).ceil() as usize).clamp(1, 4) - 1] = true;
+        }
+    }
+    assert_eq!(seen, [true; 4], "every quarter of the step has events");
+}

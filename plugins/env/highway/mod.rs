@@ -316,7 +316,7 @@ impl Highway {
     /// Render and develop this tick's frames (all sub-frames for the DVS) and build the observation.
     fn observe(&mut self, first: bool) -> Observation {
         self.events.clear();
-        if let Some((h, w)) = self.needs.image {
+        if self.needs.image.is_some() {
             let weather = self.weather();
             let cars = self.scene_cars();
             let subs = if self.needs.events && !first { self.cfg.dvs.sub_frames } else { 1 };
@@ -330,7 +330,8 @@ impl Highway {
                 let renderer = self.renderer.as_ref().expect("image modality");
                 if self.needs.rgb || self.needs.events {
                     let rgb = (last && self.needs.rgb).then_some(&mut self.rgb[..]);
-                    self.camera.develop(renderer, TICK / subs as f32, last, seed, rgb, &mut self.grey);
+                    // Exposure adapts once per tick, on the last sub-frame, over the whole tick.
+                    self.camera.develop(renderer, TICK, last, seed, rgb, &mut self.grey);
                 }
                 if self.needs.events {
                     match self.cfg.dvs.source {
@@ -348,7 +349,6 @@ impl Highway {
                 }
             }
             self.previous_cars = cars;
-            let _ = (h, w);
         }
         self.previous_ego = self.ego;
         let t1 = self.time;
