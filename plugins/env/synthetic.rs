@@ -8,8 +8,7 @@
 
 use crate::plugin::error::positive;
 use crate::plugin::{
-    ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, PluginInfo, PluginKind,
-    Transition,
+    ActionSpec, Env, EnvConfig, EnvSpec, InvalidConfig, ModalitySpec, Observation, PluginInfo, PluginKind, Transition,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -116,15 +115,7 @@ impl EnvConfig for SyntheticConfig {
     }
 
     fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec {
-        let modalities = modalities
-            .iter()
-            .map(|m| match m.frame {
-                FrameShape::Vector { dim: 0 } => {
-                    ModalitySpec { frame: FrameShape::Vector { dim: self.state_dim }, ..m.clone() }
-                }
-                _ => m.clone(),
-            })
-            .collect();
+        let modalities = crate::plugin::spec::fill_open_vector_dims(modalities, self.state_dim);
         EnvSpec {
             name: "synthetic".into(),
             modalities,

@@ -94,6 +94,17 @@ impl ModalitySpec {
     }
 }
 
+/// `modalities` with every vector length left open (`dim = 0`, "the env decides") set to `dim`.
+pub fn fill_open_vector_dims(modalities: &[ModalitySpec], dim: usize) -> Vec<ModalitySpec> {
+    modalities
+        .iter()
+        .map(|m| match m.frame {
+            FrameShape::Vector { dim: 0 } => ModalitySpec { frame: FrameShape::Vector { dim }, ..m.clone() },
+            _ => m.clone(),
+        })
+        .collect()
+}
+
 /// A continuous action space: one `[low, high]` interval per dimension.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ActionSpec {

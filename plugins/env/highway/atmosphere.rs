@@ -3,7 +3,7 @@
 //! units: illuminance in lux, radiance in cd/m^2 (a white Lambertian surface under E lux has
 //! E / pi cd/m^2).
 
-use super::fast_math::fast_exp;
+use super::fast_math::{fast_exp, smoothstep};
 use super::weather::WeatherParams;
 
 /// Direct sun illuminance on a surface facing the sun (lux) in a clear sky at the zenith.
@@ -38,11 +38,6 @@ pub struct Atmosphere {
     /// Cos of the half-angle a pixel subtends: the sun disc is spread over one pixel.
     sun_cos: f32,
     sun_disc: f32,
-}
-
-fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
-    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
 }
 
 impl Atmosphere {

@@ -14,6 +14,13 @@ pub fn fast_rem(x: f32, m: f32) -> f32 {
     x - m * fast_floor(x / m)
 }
 
+/// Hermite step: 0 below `e0`, 1 above `e1`, smooth between.
+#[inline]
+pub fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
 /// `x.round()` for `x >= 0`.
 #[inline]
 pub fn round_positive(x: f32) -> f32 {

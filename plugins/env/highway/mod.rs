@@ -635,15 +635,7 @@ impl EnvConfig for HighwayConfig {
     }
 
     fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec {
-        let modalities = modalities
-            .iter()
-            .map(|m| match m.frame {
-                FrameShape::Vector { dim: 0 } => {
-                    ModalitySpec { frame: FrameShape::Vector { dim: STATE_DIM }, ..m.clone() }
-                }
-                _ => m.clone(),
-            })
-            .collect();
+        let modalities = crate::plugin::spec::fill_open_vector_dims(modalities, STATE_DIM);
         EnvSpec {
             name: "highway".into(),
             modalities,

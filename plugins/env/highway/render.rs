@@ -10,7 +10,7 @@
 //! Shapes: every buffer is row-major `height x width` (row 0 at the top).
 
 use super::atmosphere::Atmosphere;
-use super::fast_math::{fast_floor, fast_rem};
+use super::fast_math::{fast_floor, fast_rem, smoothstep};
 use super::scene::{CameraPose, Scene, SceneCar};
 
 /// Depth reported for the sky and anything beyond it (m): CARLA's far plane.
@@ -103,11 +103,6 @@ fn value_noise(x: f32, y: f32) -> f32 {
     a + (b - a) * sy
 }
 
-fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
-    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
-}
-
 impl Renderer {
     /// A `width x height` camera with horizontal field of view `fov_deg`.
     pub fn new(width: usize, height: usize, fov_deg: f32) -> Self {
@@ -137,9 +132,10 @@ impl Renderer {
         (-u, -v)
     }
 
-    /// World ray direction (forward component 1) of pixel `(row, col)` for `cam`.
+    /// World ray direction (forward component 1) of pixel `(row, col)` for a camera whose yaw has
+    /// `(sin, cos)`.
     #[inline]
-    fn ray(&self, _cam: &CameraPose, (sin, cos): (f32, f32), row: usize, col: usize) -> [f32; 3] {
+    fn ray(&self, (sin, cos): (f32, f32), row: usize, col: usize) -> [f32; 3] {
         let (left, up) = self.ray_cam(row, col);
         [cos - sin * left, sin + cos * left, up]
     }
@@ -226,7 +222,7 @@ impl Renderer {
             let half = [o.half_length, o.half_width];
             for row in r0..r1 {
                 for col in c0..c1 {
-                    let d = self.ray(&cam, sc, row, col);
+                    let d = self.ray(sc, row, col);
                     let (dx, dy) = (d[0] * c + d[1] * s, -d[0] * s + d[1] * c);
                     let (mut t0, mut t1, mut face) = (0.0f32, f32::INFINITY, 255u8);
                     for (axis, (o_a, d_a, lo, hi)) in
@@ -275,7 +271,7 @@ impl Renderer {
         for row in 0..self.height {
             for col in 0..self.width {
                 let p = row * self.width + col;
-                let dir = self.ray(&cam, sc, row, col);
+                let dir = self.ray(sc, row, col);
                 let t_car = self.car_t[p];
                 let mut g = EMPTY;
                 let mut t_hit = f32::INFINITY;
@@ -462,7 +458,7 @@ impl Renderer {
             for col in 0..self.width {
                 let p = row * self.width + col;
                 let g = self.gbuf[p];
-                let dir = self.ray(&cam, sc, row, col);
+                let dir = self.ray(sc, row, col);
                 let len = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
                 let unit = [dir[0] / len, dir[1] / len, dir[2] / len];
                 let mut c;

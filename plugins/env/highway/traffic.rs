@@ -228,8 +228,10 @@ impl Traffic {
                 continue;
             }
             // Follow the nearest leader in any lane the car occupies.
-            let lanes: Vec<usize> = (0..road.lanes).filter(|&k| k == car.lane || occupies(road, &all[i], k)).collect();
-            let nearest = lanes.iter().filter_map(|&k| leader_of(i, k)).min_by(|a, b| a.0.total_cmp(&b.0));
+            let nearest = (0..road.lanes)
+                .filter(|&k| k == car.lane || occupies(road, &all[i], k))
+                .filter_map(|k| leader_of(i, k))
+                .min_by(|a, b| a.0.total_cmp(&b.0));
             accel[i] = self.idm.accel(car.speed, car.desired_speed, nearest);
             let settled = (car.d - road.lane_centre(car.lane)).abs() < 0.05;
             if settled
