@@ -373,18 +373,13 @@ fn render(config: Option<PathBuf>, env: Option<String>, condition: Option<String
             (mmrl::config::resolve::clone_config(&v.config.env), v.env.modalities.clone())
         }
         (None, Some(name)) => {
-            let side = a.size;
-            let text = format!(
-                "[env]\nkind = \"{name}\"\n[[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
-                 [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
-                 [[modality]]\nkind = \"depth\"\nheight = {side}\nwidth = {side}\n"
-            );
-            let table: toml::Table = toml::from_str(&text)?;
+            let table: toml::Table = toml::from_str(&format!("[env]\nkind = \"{name}\"\n"))?;
             let env: Box<dyn EnvConfig> = table["env"].clone().try_into().map_err(|e| {
                 let e = e.to_string().replace('\n', " ");
                 anyhow::anyhow!("--env {name}: {}; `mmrl list` shows the env plugins", e.trim())
             })?;
-            let mods: Vec<Box<dyn ModalityConfig>> = table["modality"].clone().try_into()?;
+            let cameras: toml::Table = toml::from_str(&env.preview_cameras(a.size))?;
+            let mods: Vec<Box<dyn ModalityConfig>> = cameras["modality"].clone().try_into()?;
             let specs: Vec<_> = mods.iter().map(|m| m.spec()).collect();
             env.validate(&specs).map_err(|e| anyhow::anyhow!("--env {name}: {e}"))?;
             let specs = env.spec(&specs).modalities;

@@ -99,7 +99,15 @@ impl ModalityConfig for DepthConfig {
         image::validate(self.height, self.width, self.stack)
     }
     fn spec(&self) -> ModalitySpec {
-        image::spec(&self.name, "depth", 1, (self.height, self.width, self.stack), FrameStorage::U16)
+        let mut spec = image::spec(&self.name, "depth", 1, (self.height, self.width, self.stack), FrameStorage::U16);
+        // For tools that show depth the way the agent sees it (`mmrl render`).
+        let encoding = match self.encoding {
+            DepthEncoding::Log => "log",
+            DepthEncoding::Linear => "linear",
+        };
+        spec.options.insert("encoding".into(), encoding.into());
+        spec.options.insert("max_range".into(), self.max_range.to_string());
+        spec
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
         Box::new(Depth { spec: spec.clone(), encoding: self.encoding, max_range: self.max_range })

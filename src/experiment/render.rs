@@ -1,13 +1,16 @@
 //! `mmrl render`: look at what an env's cameras see. Steps an env, writes a PNG per image
 //! modality per step (RGB as is, events as red = positive / blue = negative summed over the
-//! voxel bins, depth as CARLA's log grey), and optionally one contact sheet with a row per
+//! voxel bins, depth as grey), and optionally one contact sheet with a row per
 //! condition and a column per sensor, and (`--gif`) an animated GIF of the episode. The `highway` env is driven by a scripted lane-keeping
 //! controller (through a hidden `state` modality) so the frames show driving; other envs get
-//! zero actions.
+//! uniform random actions seeded by `--seed`. Depth is grey by the modality's own encoding
+//! (CARLA's log, or linear to `max_range`).
 
 use crate::plugin::{EnvConfig, FrameShape, FrameStorage, InvalidConfig, ModalitySpec, Observation};
 use crate::plugins::modality::depth::log_depth;
 use plotters::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 
 /// An image ready to write: `width x height` RGB bytes, row-major.
@@ -70,8 +73,11 @@ pub fn picture(spec: &ModalitySpec, frame: &[f32]) -> Option<Picture> {
             }
         }
         "depth" => {
+            let linear = spec.options.get("encoding").map(String::as_str) == Some("linear");
+            let max_range = spec.options.get("max_range").and_then(|r| r.parse::<f32>().ok()).unwrap_or(100.0);
             for p in 0..n {
-                let v = (log_depth(frame[p]) * 255.0).round() as u8;
+                let grey = if linear { (frame[p] / max_range).clamp(0.0, 1.0) } else { log_depth(frame[p]) };
+                let v = (grey * 255.0).round() as u8;
                 rgb[3 * p..3 * p + 3].copy_from_slice(&[v, v, v]);
             }
         }
@@ -203,13 +209,14 @@ pub fn render(
         std::fs::create_dir_all(&dir)
             .map_err(|err| RenderError::Write { path: dir.clone(), message: err.to_string() })?;
         let mut obs: Observation = e.reset(plan.seed);
+        let mut action_rng = ChaCha8Rng::seed_from_u64(plan.seed);
         let mut movie = Vec::new();
         for step in 0..=plan.steps {
             if step > 0 {
                 let action = if scripted {
                     drive(obs.frames.last().expect("driver state"))
                 } else {
-                    vec![0.0; spec.action.dim()]
+                    (0..spec.action.dim()).map(|_| action_rng.gen_range(-1.0f32..=1.0)).collect()
                 };
                 obs = e.step(&action).observation;
             }

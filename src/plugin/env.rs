@@ -17,6 +17,15 @@ pub trait EnvConfig: Debug + Send + Sync {
     fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec;
     /// An env rendering `modalities` under `condition` (one of [`EnvConfig::conditions`]).
     fn build(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Box<dyn Env>, InvalidConfig>;
+    /// The `[[modality]]` tables (TOML) `mmrl render --env` shows at `side` pixels: every camera
+    /// the env has, with settings that read well as pictures. Default: rgb, events and depth.
+    fn preview_cameras(&self, side: usize) -> String {
+        format!(
+            "[[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
+             [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
+             [[modality]]\nkind = \"depth\"\nheight = {side}\nwidth = {side}\n"
+        )
+    }
 }
 
 /// One frame per modality, in spec order, each row-major with raw values.
