@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fetch MuJoCo 3.17.0 (library + headers) and dm_control's cheetah / walker model files from their
 # PyPI wheels, without any of their Python dependencies, into a cache directory outside the source
-# tree. Nothing from the wheels is committed. Needs python3 with pip and unzip.
+# tree. Nothing from the wheels is committed. Needs python3 with pip.
 #
 #   scripts/setup-mujoco.sh            # installs into ${MMRL_MUJOCO_DIR:-$HOME/.cache/mmrl/mujoco-3.17.0}
 #   eval "$(scripts/setup-mujoco.sh --env)"   # the same, then exports the variables a build needs
@@ -31,7 +31,6 @@ if [ -f "$DIR/lib/libmujoco.so" ] && [ -f "$DIR/models/suite/cheetah.xml" ] && [
   say "already installed in $DIR"
 else
   command -v python3 >/dev/null || { say "python3 with pip is needed to fetch the wheels"; exit 1; }
-  command -v unzip >/dev/null || { say "unzip is needed to unpack the wheels"; exit 1; }
   mkdir -p "$(dirname "$DIR")"
   WORK="$(mktemp -d "$DIR.partial.XXXXXX")"
   trap 'rm -rf "$WORK"' EXIT
@@ -40,10 +39,23 @@ else
   python3 -m pip download --quiet --no-deps --only-binary=:all: \
     --python-version 3.11 --platform manylinux_2_28_x86_64 \
     --dest "$WORK/wheels" "mujoco==$MUJOCO_VERSION" "dm_control==$DM_CONTROL_VERSION"
-  unzip -q -o "$WORK"/wheels/mujoco-*.whl "mujoco/libmujoco.so.$MUJOCO_VERSION" "mujoco/include/*" -d "$WORK/mujoco-wheel"
-  unzip -q -o "$WORK"/wheels/dm_control-*.whl \
-    "dm_control/suite/cheetah.xml" "dm_control/suite/walker.xml" "dm_control/suite/common/*.xml" \
-    -d "$WORK/dm-wheel"
+  # Unpack only what is needed (python's zipfile, so no unzip binary is required).
+  extract() { # WHEEL DEST PATTERN...
+    python3 - "$@" <<'PY'
+import fnmatch, sys, zipfile
+wheel, dest, patterns = sys.argv[1], sys.argv[2], sys.argv[3:]
+with zipfile.ZipFile(wheel) as z:
+    names = [n for n in z.namelist() if any(fnmatch.fnmatch(n, p) for p in patterns)]
+    missing = [p for p in patterns if not any(fnmatch.fnmatch(n, p) for n in names)]
+    if missing:
+        sys.exit(f"setup-mujoco: {wheel} has no {missing}")
+    for n in names:
+        z.extract(n, dest)
+PY
+  }
+  extract "$(ls "$WORK"/wheels/mujoco-*.whl)" "$WORK/mujoco-wheel" "mujoco/libmujoco.so.$MUJOCO_VERSION" "mujoco/include/*"
+  extract "$(ls "$WORK"/wheels/dm_control-*.whl)" "$WORK/dm-wheel" \
+    "dm_control/suite/cheetah.xml" "dm_control/suite/walker.xml" "dm_control/suite/common/*.xml"
   STAGE="$WORK/stage"
   mkdir -p "$STAGE/lib" "$STAGE/models"
   mv "$WORK/mujoco-wheel/mujoco/libmujoco.so.$MUJOCO_VERSION" "$STAGE/lib/"

@@ -103,6 +103,17 @@ pub fn check(info: &PluginInfo) -> Result<(), String> {
             if !spec.conditions.contains(&cfg.default_condition()) {
                 return Err("default condition is not among its conditions".into());
             }
+            if let Some(why) = cfg.unavailable() {
+                // Compiled out: building must fail, saying why, for every condition.
+                for condition in cfg.conditions() {
+                    match cfg.build(&mods, &condition) {
+                        Ok(_) => return Err(format!("says it is unavailable ({why}) but builds")),
+                        Err(e) if e.to_string().contains(&why) => {}
+                        Err(e) => return Err(format!("unavailable, but the build error does not say why: {e}")),
+                    }
+                }
+                return Ok(());
+            }
             for condition in cfg.conditions() {
                 let mut env = cfg.build(&mods, &condition).map_err(|e| e.to_string())?;
                 let obs = env.reset(1);

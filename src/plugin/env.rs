@@ -17,6 +17,11 @@ pub trait EnvConfig: Debug + Send + Sync {
     fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec;
     /// An env rendering `modalities` under `condition` (one of [`EnvConfig::conditions`]).
     fn build(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Box<dyn Env>, InvalidConfig>;
+    /// Why this binary cannot build the env (a cargo feature it was compiled without), if so;
+    /// `build` then fails with this message. `None` (the default): it can.
+    fn unavailable(&self) -> Option<String> {
+        None
+    }
     /// The `[[modality]]` tables (TOML) `mmrl render --env` shows at `side` pixels: every camera
     /// the env has, with settings that read well as pictures. Default: rgb, events and depth.
     fn preview_cameras(&self, side: usize) -> String {

@@ -37,6 +37,10 @@ pub use task::Task;
 /// 3 m from the camera, and the floor strip runs out to the far plane (100 m).
 pub const DEPTH_PREVIEW_RANGE: f32 = 10.0;
 
+/// Why a build without the `mujoco` feature cannot build the env.
+pub const NOT_BUILT: &str = "the `dmc` env needs mmrl built with `--features mujoco` after \
+     scripts/setup-mujoco.sh (see the README's DeepMind Control section)";
+
 /// Smallest camera side the ray caster renders.
 pub const MIN_CAMERA_SIDE: usize = 8;
 
@@ -253,12 +257,12 @@ impl EnvConfig for DmcConfig {
         #[cfg(not(feature = "mujoco"))]
         {
             let _ = task;
-            Err(InvalidConfig::new(
-                "kind",
-                "the `dmc` env needs mmrl built with `--features mujoco` after scripts/setup-mujoco.sh \
-                 (see the README's DeepMind Control section)",
-            ))
+            Err(InvalidConfig::new("kind", NOT_BUILT))
         }
+    }
+
+    fn unavailable(&self) -> Option<String> {
+        if cfg!(feature = "mujoco") { None } else { Some(NOT_BUILT.into()) }
     }
 }
 

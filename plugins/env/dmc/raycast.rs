@@ -158,6 +158,9 @@ fn nearest(
             continue;
         }
         let limit = best.as_ref().map_or(t_max, |b| b.hit.t);
+        if !is_plane && !may_hit(origin, dir, (g.pos, g.bounding_radius()), limit) {
+            continue;
+        }
         if let Some(hit) = g.intersect(origin, dir, T_MIN, limit) {
             best = Some(Nearest { index, hit });
         }
