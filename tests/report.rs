@@ -63,3 +63,25 @@ fn an_empty_directory_is_a_clear_error() {
     let err = write_report(tmp.path()).unwrap_err();
     assert!(err.contains("no finished runs"), "{err}");
 }
+
+#[test]
+fn metrics_no_env_reports_are_left_out_of_the_report() {
+    // A non-driving env: its evaluations have no distances or collisions (empty lists).
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("control");
+    for (seed, r) in [(0, 300.0), (1, 500.0)] {
+        fabricate(&study, "HAVE", "cheetah-run", seed, r, 0.0);
+        let path = study.join("HAVE/cheetah-run").join(format!("seed-{seed}/summary.json"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["final_eval"]["distances"] = json!([]);
+        v["final_eval"]["collisions"] = json!([]);
+        std::fs::write(&path, v.to_string()).unwrap();
+    }
+    write_report(&study).unwrap();
+    let md = std::fs::read_to_string(study.join("report.md")).unwrap();
+    assert!(md.contains("| cheetah-run | 400.0 +- 100.0 (2) |"), "{md}");
+    assert!(!md.contains("## D (m)") && !md.contains("## collisions"), "{md}");
+    let csv = std::fs::read_to_string(study.join("report.csv")).unwrap();
+    assert!(!csv.contains("D (m),") && !csv.contains("collisions,"), "{csv}");
+}

@@ -20,9 +20,11 @@ pub struct EvalResult {
     pub mean_return: f64,
     /// Std of the returns.
     pub std_return: f64,
-    /// Each episode's summed `distance` info (driving envs; 0 elsewhere).
+    /// Each episode's summed `distance` info; empty when the env reports no `distance`
+    /// (every env but the driving one).
     pub distances: Vec<f64>,
-    /// Each episode's count of steps with a collision (`collision` info > 0).
+    /// Each episode's count of steps with a collision (`collision` info > 0); empty when the env
+    /// reports no `collision`.
     pub collisions: Vec<f64>,
 }
 
@@ -32,6 +34,7 @@ pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64
     let mut returns = Vec::new();
     let mut distances = Vec::new();
     let mut collisions = Vec::new();
+    let (mut reports_distance, mut reports_collision) = (false, false);
     for e in 0..episodes {
         let obs = env.reset(EVAL_SEED_BASE + seed * 10_007 + e as u64);
         stacker.reset(&obs);
@@ -40,8 +43,14 @@ pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64
             let unit = agent.act(&stacker, true);
             let t = env.step(&env.spec().action.scale(&unit));
             ret += f64::from(t.reward);
-            dist += t.info.get("distance").copied().unwrap_or(0.0);
-            coll += f64::from(u8::from(t.info.get("collision").copied().unwrap_or(0.0) > 0.0));
+            if let Some(d) = t.info.get("distance") {
+                dist += d;
+                reports_distance = true;
+            }
+            if let Some(&c) = t.info.get("collision") {
+                coll += f64::from(u8::from(c > 0.0));
+                reports_collision = true;
+            }
             stacker.push(&t.observation);
             if t.terminated || t.truncated {
                 break;
@@ -50,6 +59,12 @@ pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64
         returns.push(ret);
         distances.push(dist);
         collisions.push(coll);
+    }
+    if !reports_distance {
+        distances.clear();
+    }
+    if !reports_collision {
+        collisions.clear();
     }
     let (mean_return, std_return) = mean_std(&returns);
     EvalResult { step, returns, mean_return, std_return, distances, collisions }

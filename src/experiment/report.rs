@@ -142,6 +142,9 @@ pub fn render(study: &str, table: &Table) -> (String, String) {
     );
     let mut csv = String::from("metric,condition,variant,mean,std,seeds\n");
     for ((name, higher), by_condition) in METRICS.iter().zip(table) {
+        if by_condition.values().flat_map(|cells| cells.values()).all(|c| c.mean.is_nan()) {
+            continue; // no run's env reports it (distance and collisions outside driving)
+        }
         let variants: Vec<String> = {
             let mut v: Vec<String> = by_condition.values().flat_map(|m| m.keys().cloned()).collect();
             v.sort();

@@ -268,8 +268,12 @@ pub fn train(
         if step % settings.eval_every == 0 || final_step {
             let episodes = if final_step { settings.final_eval_episodes } else { settings.eval_episodes };
             let r = evaluate(&mut agent, eval_env.as_mut(), episodes, seed, step);
-            let (md, _) = super::metrics::mean_std(&r.distances);
-            let (mc, _) = super::metrics::mean_std(&r.collisions);
+            // Empty cells where the env reports no distance / collisions.
+            let cell = |v: &[f64]| {
+                let (m, _) = super::metrics::mean_std(v);
+                if m.is_nan() { String::new() } else { m.to_string() }
+            };
+            let (md, mc) = (cell(&r.distances), cell(&r.collisions));
             let _ = writeln!(eval_csv, "{step},{},{},{md},{mc},{episodes}", r.mean_return, r.std_return);
             metrics.record(step, "eval/mean_return", r.mean_return);
             let eval_path = dir.join("eval.csv");
