@@ -235,6 +235,8 @@ impl EnvConfig for DmcConfig {
                 format!("dmc has no task `{condition}`; expected one of {}", task::TASK_NAMES.join(", ")),
             )
         })?;
+        // A state vector sized for this task (already resolved) must match it too.
+        self.for_task(task).validate(modalities)?;
         let open_state = modalities.iter().any(|m| m.frame == FrameShape::Vector { dim: 0 });
         if open_state && task.state_dim() != self.state_dim() {
             return Err(InvalidConfig::new(
