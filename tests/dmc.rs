@@ -38,7 +38,7 @@ fn bad_dmc_configs_are_refused_with_the_field_and_the_allowed_values() {
     let err = parse_study(Path::new("dmc.toml"), &bad).unwrap_err().to_string();
     assert!(err.contains("hopper-hop") && err.contains("cheetah-run"), "{err}");
     let state = ModalitySpec { frame: FrameShape::Vector { dim: 5 }, ..image("state", 1, 1) };
-    let err = cfg.validate(&[state.clone()]).unwrap_err().to_string();
+    let err = cfg.validate(std::slice::from_ref(&state)).unwrap_err().to_string();
     assert!(err.contains("17 values"), "{err}");
     // A study of both tasks cannot share one state vector length.
     let open = ModalitySpec { frame: FrameShape::Vector { dim: 0 }, ..state.clone() };
