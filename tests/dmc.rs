@@ -59,7 +59,6 @@ fn without_the_feature_building_says_how_to_enable_it() {
 #[cfg(feature = "mujoco")]
 mod with_mujoco {
     use super::*;
-    use mmrl::engine::device::cpu;
     use mmrl::experiment::{TrainOptions, train};
     use mmrl::plugin::Env;
     use mmrl::plugins::env::dmc::env::Dmc;
@@ -227,14 +226,7 @@ mod with_mujoco {
             .replace("eval_every = 200", "eval_every = 60");
         let study = parse_study(Path::new("dmc-tiny.toml"), &text).unwrap_or_else(|e| panic!("{e}"));
         let dir = tempfile::tempdir().unwrap();
-        let opts = TrainOptions {
-            steps: None,
-            out_root: dir.path().to_path_buf(),
-            device: cpu(),
-            progress: false,
-            resume: false,
-            progress_file: false,
-        };
+        let opts = TrainOptions::quiet(dir.path());
         for task in ["cheetah-run", "walker-walk"] {
             let summary = train(&study, &study.variants[0], task, 0, &opts).unwrap_or_else(|e| panic!("{task}: {e}"));
             assert_eq!(summary.updates, 30, "{task}");

@@ -77,14 +77,7 @@ fn every_fusion_and_value_pair_trains_end_to_end() {
     for f in plugins_of(PluginKind::Fusion) {
         for v in plugins_of(PluginKind::Value) {
             let s = study(&tiny_pixels(f.example, &small_value(v.example), ""));
-            let opts = TrainOptions {
-                steps: None,
-                out_root: dir.path().to_path_buf(),
-                device: cpu(),
-                progress: false,
-                resume: false,
-                progress_file: false,
-            };
+            let opts = TrainOptions::quiet(dir.path());
             let summary = train(&s, &s.variants[0], "default", 0, &opts)
                 .unwrap_or_else(|e| panic!("{} + {}: {e}", f.name, v.name));
             assert!(summary.final_eval.mean_return.is_finite(), "{} + {}", f.name, v.name);
@@ -172,14 +165,7 @@ fn same_config_and_seed_give_identical_metrics() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum-tiny.toml")).unwrap();
     let s = study(&text);
     let run = |root: &Path| {
-        let opts = TrainOptions {
-            steps: Some(500),
-            out_root: root.to_path_buf(),
-            device: cpu(),
-            progress: false,
-            resume: false,
-            progress_file: false,
-        };
+        let opts = TrainOptions { steps: Some(500), ..TrainOptions::quiet(root) };
         let summary = train(&s, &s.variants[0], "default", 7, &opts).unwrap();
         let csv = std::fs::read_to_string(summary.dir.join("metrics.csv")).unwrap();
         let lines: Vec<String> = csv.lines().filter(|l| !l.contains(",perf/")).map(String::from).collect();
@@ -214,14 +200,7 @@ fn every_value_plugin_trains_with_mixed_targets() {
     let dir = tempfile::tempdir().unwrap();
     for v in plugins_of(PluginKind::Value) {
         let s = study(&tiny_pixels("kind = \"concat\"", &small_value(v.example), "critic_target = \"mixed-targets\""));
-        let opts = TrainOptions {
-            steps: Some(60),
-            out_root: dir.path().to_path_buf(),
-            device: cpu(),
-            progress: false,
-            resume: false,
-            progress_file: false,
-        };
+        let opts = TrainOptions { steps: Some(60), ..TrainOptions::quiet(dir.path()) };
         let summary = train(&s, &s.variants[0], "default", 0, &opts).unwrap_or_else(|e| panic!("{}: {e}", v.name));
         assert!(summary.final_eval.mean_return.is_finite());
     }

@@ -37,6 +37,21 @@ pub struct TrainOptions {
     pub progress_file: bool,
 }
 
+impl TrainOptions {
+    /// A run on the CPU into `out_root` with the study's budget, no terminal output, no resume and
+    /// no progress file: what a library caller or a test wants.
+    pub fn quiet(out_root: impl Into<PathBuf>) -> Self {
+        Self {
+            steps: None,
+            out_root: out_root.into(),
+            device: crate::engine::device::cpu(),
+            progress: false,
+            resume: false,
+            progress_file: false,
+        }
+    }
+}
+
 /// Write `<step> <steps>` to `dir/progress.txt` (atomically; a reader never sees half a line).
 pub fn write_progress(dir: &std::path::Path, step: usize, steps: usize) -> std::io::Result<()> {
     crate::engine::checkpoint::write_atomically(&dir.join("progress.txt"), format!("{step} {steps}\n").as_bytes())
