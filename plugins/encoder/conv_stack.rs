@@ -1,13 +1,13 @@
 //! The pieces the convolutional encoders share: an unpadded conv stack with ReLU after every
 //! layer, and the projection head (flatten -> FC -> LayerNorm).
 
+use crate::engine::conv::Conv2dLayer;
 use crate::engine::layers::conv_output_size;
 use crate::engine::{InitRng, Net, conv2d, layer_norm, linear};
 use crate::plugin::{
     BuildContext, EncodedSpec, EncoderModule, FrameShape, InvalidConfig, ModalitySpec, Projection, ProjectionModule,
 };
 use burn::module::Module;
-use burn::nn::conv::Conv2d;
 use burn::nn::{LayerNorm, Linear};
 use burn::tensor::{Device, Tensor, activation::relu};
 
@@ -80,7 +80,7 @@ impl ProjectionModule for LatentHead {
 /// A conv stack plus its critic head.
 #[derive(Module, Debug)]
 pub struct ConvEncoder {
-    convs: Vec<Conv2d>,
+    convs: Vec<Conv2dLayer>,
     head: LatentHead,
     #[module(skip)]
     spec: EncodedSpec,

@@ -1,8 +1,8 @@
 //! Layer constructors with the paper's initialisation, activations and an MLP builder.
 
+use super::conv::Conv2dLayer;
 use super::init::{InitRng, RELU_GAIN, delta_orthogonal, orthogonal};
 use burn::module::{Module, Param, ParamId};
-use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use serde::{Deserialize, Serialize};
@@ -33,12 +33,16 @@ pub fn linear(d_in: usize, d_out: usize, rng: &mut InitRng, device: &Device) -> 
 /// and zero bias.
 ///
 /// Forward: `[B, c_in, H, W] -> [B, c_out, (H - k) / stride + 1, (W - k) / stride + 1]`.
-pub fn conv2d(c_in: usize, c_out: usize, kernel: usize, stride: usize, rng: &mut InitRng, device: &Device) -> Conv2d {
+pub fn conv2d(
+    c_in: usize,
+    c_out: usize,
+    kernel: usize,
+    stride: usize,
+    rng: &mut InitRng,
+    device: &Device,
+) -> Conv2dLayer {
     let w = delta_orthogonal(c_out, c_in, [kernel, kernel], RELU_GAIN, rng);
-    let mut layer = Conv2dConfig::new([c_in, c_out], [kernel, kernel]).with_stride([stride, stride]).init(device);
-    layer.weight = param(w, [c_out, c_in, kernel, kernel], device);
-    layer.bias = Some(param(vec![0.0; c_out], [c_out], device));
-    layer
+    Conv2dLayer::new(param(w, [c_out, c_in, kernel, kernel], device), param(vec![0.0; c_out], [c_out], device), stride)
 }
 
 /// The output side of an unpadded convolution, or `None` when the map vanishes.

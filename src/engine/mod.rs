@@ -2,12 +2,14 @@
 //!
 //! - [`device`]: run-time device choice (`cpu`, `cuda`) with clear errors.
 //! - [`init`]: seeded initialisers (orthogonal, delta-orthogonal) so runs are reproducible.
+//! - [`conv`]: the encoders' conv layer (im2col + gemm on the CPU, forward and gradients).
 //! - [`layers`]: Linear / Conv2d / LayerNorm constructors with the paper's init, activations, MLP.
 //! - [`net`]: [`Net`], the one wrapper that makes any burn module trainable behind `Box<dyn ...>`
 //!   (own Adam, soft update toward an online twin, named parameters).
 //! - [`checkpoint`]: named parameters to and from safetensors files, atomically.
 
 pub mod checkpoint;
+pub mod conv;
 pub mod device;
 pub mod init;
 pub mod layers;

@@ -1,0 +1,102 @@
+//! The convolution as one node of burn's autodiff graph on the flex CPU backend: the forward and
+//! the backward step both call [`super::kernels`].
+
+use super::kernels::{self, ConvShape};
+use burn::backend::TensorMetadata;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::FlexTensor;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Autodiff, Flex};
+use burn::tensor::{DType, TensorData};
+
+/// An autodiff-tracked flex tensor.
+pub type TrackedTensor = FloatTensor<Autodiff<Flex>>;
+
+/// `t`'s values, row-major (copied only when `t` is a strided view).
+pub fn contiguous(t: &FlexTensor) -> FlexTensor {
+    if t.as_slice::<f32>().is_some() { t.clone() } else { t.to_contiguous() }
+}
+
+/// The `f32` values of a contiguous tensor made by [`contiguous`].
+pub fn values(t: &FlexTensor) -> &[f32] {
+    t.as_slice::<f32>().expect("contiguous f32 tensor")
+}
+
+/// A flex tensor owning `values` with `shape`.
+pub fn flex_tensor<const D: usize>(values: Vec<f32>, shape: [usize; D]) -> FlexTensor {
+    FlexTensor::from_data(TensorData::new(values, shape))
+}
+
+/// Whether every tensor is `f32` (the kernels' only type).
+pub fn all_f32(tensors: &[&FlexTensor]) -> bool {
+    tensors.iter().all(|t| t.dtype() == DType::F32)
+}
+
+/// The forward pass on flex tensors: `[B, C, H, W]` x `[C_out, C, k, k]` + `[C_out]` ->
+/// `[B, C_out, oh, ow]`.
+pub fn forward_flex(x: &FlexTensor, weight: &FlexTensor, bias: &FlexTensor, stride: usize) -> FlexTensor {
+    let shape = conv_shape(x, weight, stride);
+    let (x, weight, bias) = (contiguous(x), contiguous(weight), contiguous(bias));
+    let y = kernels::forward(&shape, values(&x), values(&weight), values(&bias));
+    flex_tensor(y, [shape.batch, shape.c_out, shape.out_h, shape.out_w])
+}
+
+fn conv_shape(x: &FlexTensor, weight: &FlexTensor, stride: usize) -> ConvShape {
+    let dims = |t: &FlexTensor| -> [usize; 4] {
+        let shape = t.shape();
+        assert_eq!(shape.num_dims(), 4, "conv2d takes rank-4 input and weight");
+        shape.dims::<4>()
+    };
+    ConvShape::new(dims(x), dims(weight), stride)
+}
+
+/// What the backward step needs: the input and the weight (shared storage, not copies).
+#[derive(Clone, Debug)]
+pub struct ConvState {
+    x: FlexTensor,
+    weight: FlexTensor,
+    shape: ConvShape,
+}
+
+/// The backward step of [`conv2d_tracked`].
+#[derive(Debug)]
+struct ConvBackward;
+
+impl Backward<Flex, 3> for ConvBackward {
+    type State = ConvState;
+
+    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let [node_x, node_weight, node_bias] = ops.parents;
+        let gy = contiguous(&grads.consume::<Flex>(&ops.node));
+        let ConvState { x, weight, shape } = ops.state;
+        if let Some(node) = node_x {
+            let gx = kernels::backward_input(&shape, values(&contiguous(&weight)), values(&gy));
+            grads.register::<Flex>(node.id, flex_tensor(gx, [shape.batch, shape.c_in, shape.height, shape.width]));
+        }
+        if node_weight.is_some() || node_bias.is_some() {
+            let (gw, gb) = kernels::backward_params(&shape, values(&contiguous(&x)), values(&gy));
+            if let Some(node) = node_weight {
+                grads.register::<Flex>(node.id, flex_tensor(gw, [shape.c_out, shape.c_in, shape.kernel, shape.kernel]));
+            }
+            if let Some(node) = node_bias {
+                grads.register::<Flex>(node.id, flex_tensor(gb, [shape.c_out]));
+            }
+        }
+    }
+}
+
+/// The convolution as a graph node: forward now, gradients for whichever inputs require them.
+pub fn conv2d_tracked(x: TrackedTensor, weight: TrackedTensor, bias: TrackedTensor, stride: usize) -> TrackedTensor {
+    let shape = conv_shape(x.primitive(), weight.primitive(), stride);
+    let y = forward_flex(x.primitive(), weight.primitive(), bias.primitive(), stride);
+    match ConvBackward.prepare::<NoCheckpointing>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
+        OpsKind::Tracked(prep) => {
+            let state = ConvState { x: x.primitive().clone(), weight: weight.primitive().clone(), shape };
+            prep.finish(state, y)
+        }
+        OpsKind::UnTracked(prep) => prep.finish(y),
+    }
+}

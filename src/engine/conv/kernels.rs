@@ -1,0 +1,399 @@
+//! The CPU convolution kernels on plain `f32` slices: im2col + gemm for the forward pass, the
+//! input gradient (gemm + col2im) and the weight / bias gradients (im2col + gemm).
+//!
+//! All tensors are row-major and contiguous: input `[B, C, H, W]`, weight `[C_out, C, k, k]`,
+//! output `[B, C_out, oh, ow]`. The patch matrix of one batch item is `[C * k * k, oh * ow]`
+//! (row `(c * k + i) * k + j`, column `y * ow + x`), so the weight is already its left factor.
+//! Items are grouped so that every gemm has at least [`GEMM_COLUMNS`] columns (small late-layer
+//! maps would otherwise re-pack the weight per item), groups run on rayon's threads, and every
+//! reduction over the batch runs in a fixed order: results do not depend on the thread count.
+
+use gemm::{Parallelism, gemm};
+use rayon::prelude::*;
+
+/// The fewest gemm columns (batch items x output positions) one call gets, where the batch allows.
+pub const GEMM_COLUMNS: usize = 512;
+
+/// The weight / bias gradient is summed over this many contiguous batch parts, in order.
+const GRADIENT_PARTS: usize = 8;
+
+/// The sizes of one convolution: unpadded, square kernel and stride, no dilation, one group.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConvShape {
+    /// Batch size B.
+    pub batch: usize,
+    /// Input channels C.
+    pub c_in: usize,
+    /// Input height H.
+    pub height: usize,
+    /// Input width W.
+    pub width: usize,
+    /// Output channels C_out.
+    pub c_out: usize,
+    /// Kernel side k.
+    pub kernel: usize,
+    /// Stride.
+    pub stride: usize,
+    /// Output height `(H - k) / stride + 1`.
+    pub out_h: usize,
+    /// Output width `(W - k) / stride + 1`.
+    pub out_w: usize,
+}
+
+impl ConvShape {
+    /// The shape of `conv(x, weight)` for an input of `x` dims and a weight of `weight` dims.
+    ///
+    /// # Panics
+    /// When the channels disagree, the kernel is not square, the stride is 0 or the map vanishes
+    /// (the encoders check these at config validation, so this is a programming error).
+    pub fn new(x: [usize; 4], weight: [usize; 4], stride: usize) -> Self {
+        let [batch, c_in, height, width] = x;
+        let [c_out, w_in, kernel, kernel_w] = weight;
+        assert_eq!(c_in, w_in, "conv2d: input has {c_in} channels, the weight expects {w_in}");
+        assert_eq!(kernel, kernel_w, "conv2d: only square kernels ({kernel}x{kernel_w} given)");
+        assert!(stride > 0, "conv2d: stride must be positive");
+        assert!(
+            height >= kernel && width >= kernel && kernel > 0,
+            "conv2d: a {kernel}x{kernel} kernel does not fit a {height}x{width} map"
+        );
+        let out_h = (height - kernel) / stride + 1;
+        let out_w = (width - kernel) / stride + 1;
+        Self { batch, c_in, height, width, c_out, kernel, stride, out_h, out_w }
+    }
+
+    /// Rows of the patch matrix: `C * k * k`.
+    pub fn patch_len(&self) -> usize {
+        self.c_in * self.kernel * self.kernel
+    }
+
+    /// Output positions per item: `oh * ow`.
+    pub fn positions(&self) -> usize {
+        self.out_h * self.out_w
+    }
+
+    /// Values of one input item: `C * H * W`.
+    pub fn input_len(&self) -> usize {
+        self.c_in * self.height * self.width
+    }
+
+    /// Values of one output item: `C_out * oh * ow`.
+    pub fn output_len(&self) -> usize {
+        self.c_out * self.positions()
+    }
+
+    /// Multiply-adds x 2 of the forward pass (each gradient costs the same).
+    pub fn flop(&self) -> f64 {
+        2.0 * (self.batch * self.output_len() * self.patch_len()) as f64
+    }
+
+    /// Batch items per gemm.
+    fn group(&self) -> usize {
+        GEMM_COLUMNS.div_ceil(self.positions()).clamp(1, self.batch.max(1))
+    }
+}
+
+/// Writes item `x`'s patches into columns `offset..offset + oh * ow` of `cols` (rows `columns` long).
+fn im2col(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: usize) {
+    let (k, ow, plane) = (s.kernel, s.out_w, s.height * s.width);
+    for c in 0..s.c_in {
+        for i in 0..k {
+            for j in 0..k {
+                let row = &mut cols[((c * k + i) * k + j) * columns + offset..][..s.positions()];
+                for (y, dst) in row.chunks_exact_mut(ow).enumerate() {
+                    let src = &x[c * plane + (y * s.stride + i) * s.width + j..];
+                    if s.stride == 1 {
+                        dst.copy_from_slice(&src[..ow]);
+                    } else {
+                        for (d, v) in dst.iter_mut().zip(src.iter().step_by(s.stride)) {
+                            *d = *v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Adds columns `offset..offset + oh * ow` of `cols` back onto the input positions they came from.
+fn col2im_add(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &mut [f32]) {
+    let (k, ow, plane) = (s.kernel, s.out_w, s.height * s.width);
+    for c in 0..s.c_in {
+        for i in 0..k {
+            for j in 0..k {
+                let row = &cols[((c * k + i) * k + j) * columns + offset..][..s.positions()];
+                for (y, src) in row.chunks_exact(ow).enumerate() {
+                    let dst = &mut gx[c * plane + (y * s.stride + i) * s.width + j..];
+                    if s.stride == 1 {
+                        for (d, v) in dst[..ow].iter_mut().zip(src) {
+                            *d += *v;
+                        }
+                    } else {
+                        for (d, v) in dst.iter_mut().step_by(s.stride).zip(src) {
+                            *d += *v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `dst[m x n] = (accumulate ? dst : 0) + lhs[m x k] * rhs[k x n]`, each given by (row, column)
+/// strides, on the calling thread.
+#[allow(clippy::too_many_arguments)]
+fn matmul(
+    [m, n, k]: [usize; 3],
+    dst: &mut [f32],
+    dst_rs: usize,
+    accumulate: bool,
+    lhs: &[f32],
+    [lhs_rs, lhs_cs]: [usize; 2],
+    rhs: &[f32],
+    [rhs_rs, rhs_cs]: [usize; 2],
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    assert!(dst.len() >= (m - 1) * dst_rs + n, "gemm destination too small");
+    assert!(k == 0 || lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs, "gemm lhs too small");
+    assert!(k == 0 || rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs, "gemm rhs too small");
+    // SAFETY: the asserts above keep every index the strides reach inside the three slices, and
+    // `dst` is borrowed mutably so it cannot alias `lhs` or `rhs`.
+    unsafe {
+        gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            dst_rs as isize,
+            accumulate,
+            lhs.as_ptr(),
+            lhs_cs as isize,
+            lhs_rs as isize,
+            rhs.as_ptr(),
+            rhs_cs as isize,
+            rhs_rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            Parallelism::None,
+        );
+    }
+}
+
+/// Copies the output-gradient items of one group into a `[C_out, items * oh * ow]` matrix.
+fn gather_items(s: &ConvShape, items: &[f32], out: &mut [f32]) {
+    let (l, n) = (s.positions(), items.len() / s.output_len() * s.positions());
+    for (g, item) in items.chunks_exact(s.output_len()).enumerate() {
+        for (co, row) in item.chunks_exact(l).enumerate() {
+            out[co * n + g * l..][..l].copy_from_slice(row);
+        }
+    }
+}
+
+/// Forward: `y = conv(x, weight) + bias`, `[B, C, H, W] -> [B, C_out, oh, ow]`.
+pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f32> {
+    check_lengths(s, x, weight, bias);
+    let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
+    let mut y = vec![0f32; s.batch * s.output_len()];
+    y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
+        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
+        |(cols, scratch), (y_group, x_group)| {
+            let n = x_group.len() / s.input_len() * l;
+            for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
+                im2col(s, x_item, cols, n, g * l);
+            }
+            let out: &mut [f32] = if n == l { y_group } else { scratch };
+            for (row, b) in out.chunks_exact_mut(n).zip(bias) {
+                row.fill(*b);
+            }
+            matmul([s.c_out, n, kk], out, n, true, weight, [kk, 1], cols, [n, 1]);
+            if n != l {
+                for (g, item) in y_group.chunks_exact_mut(s.output_len()).enumerate() {
+                    for (co, row) in item.chunks_exact_mut(l).enumerate() {
+                        row.copy_from_slice(&scratch[co * n + g * l..][..l]);
+                    }
+                }
+            }
+        },
+    );
+    y
+}
+
+/// Input gradient: `dL/dx` `[B, C, H, W]` from the output gradient `gy` `[B, C_out, oh, ow]`.
+pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
+    assert_eq!(weight.len(), s.c_out * s.patch_len(), "conv2d weight length");
+    assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
+    let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
+    let mut gx = vec![0f32; s.batch * s.input_len()];
+    gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
+        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
+        |(cols, scratch), (gx_group, gy_group)| {
+            let n = gy_group.len() / s.output_len() * l;
+            let gy_matrix: &[f32] = if n == l {
+                gy_group
+            } else {
+                gather_items(s, gy_group, scratch);
+                scratch
+            };
+            // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
+            matmul([kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
+            for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
+                col2im_add(s, cols, n, g * l, gx_item);
+            }
+        },
+    );
+    gx
+}
+
+/// Weight and bias gradients, `[C_out, C, k, k]` and `[C_out]`, summed over the batch.
+pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    assert_eq!(x.len(), s.batch * s.input_len(), "conv2d input length");
+    assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
+    let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
+    let groups = s.batch.div_ceil(group);
+    let parts = groups.clamp(1, GRADIENT_PARTS);
+    let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..parts)
+        .into_par_iter()
+        .map(|part| {
+            let (mut gw, mut gb) = (vec![0f32; s.c_out * kk], vec![0f32; s.c_out]);
+            let (mut cols, mut scratch) = (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]);
+            for grp in part * groups / parts..(part + 1) * groups / parts {
+                let first = grp * group;
+                let items = group.min(s.batch - first);
+                let n = items * l;
+                let x_group = &x[first * s.input_len()..][..items * s.input_len()];
+                let gy_group = &gy[first * s.output_len()..][..items * s.output_len()];
+                for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
+                    im2col(s, x_item, &mut cols, n, g * l);
+                }
+                let gy_matrix: &[f32] = if n == l {
+                    gy_group
+                } else {
+                    gather_items(s, gy_group, &mut scratch);
+                    &scratch
+                };
+                // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
+                matmul([s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], &cols, [1, n]);
+                for (b, row) in gb.iter_mut().zip(gy_matrix.chunks_exact(n)) {
+                    *b += row.iter().sum::<f32>();
+                }
+            }
+            (gw, gb)
+        })
+        .collect();
+    let mut iter = partials.into_iter();
+    let (mut gw, mut gb) = iter.next().expect("at least one part");
+    for (pw, pb) in iter {
+        gw.iter_mut().zip(pw).for_each(|(a, b)| *a += b);
+        gb.iter_mut().zip(pb).for_each(|(a, b)| *a += b);
+    }
+    (gw, gb)
+}
+
+fn check_lengths(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) {
+    assert_eq!(x.len(), s.batch * s.input_len(), "conv2d input length");
+    assert_eq!(weight.len(), s.c_out * s.patch_len(), "conv2d weight length");
+    assert_eq!(bias.len(), s.c_out, "conv2d bias length");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The definition, one multiply-add at a time.
+    fn naive(s: &ConvShape, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
+        let mut y = vec![0f32; s.batch * s.output_len()];
+        for n in 0..s.batch {
+            for co in 0..s.c_out {
+                for oy in 0..s.out_h {
+                    for ox in 0..s.out_w {
+                        let mut acc = b[co] as f64;
+                        for c in 0..s.c_in {
+                            for i in 0..s.kernel {
+                                for j in 0..s.kernel {
+                                    let xv = x[((n * s.c_in + c) * s.height + oy * s.stride + i) * s.width
+                                        + ox * s.stride
+                                        + j];
+                                    let wv = w[((co * s.c_in + c) * s.kernel + i) * s.kernel + j];
+                                    acc += (xv * wv) as f64;
+                                }
+                            }
+                        }
+                        y[((n * s.c_out + co) * s.out_h + oy) * s.out_w + ox] = acc as f32;
+                    }
+                }
+            }
+        }
+        y
+    }
+
+    fn values(n: usize, seed: u32) -> Vec<f32> {
+        (0..n).map(|i| ((i as u32).wrapping_mul(2654435761).wrapping_add(seed) % 1000) as f32 / 500.0 - 1.0).collect()
+    }
+
+    fn close(a: &[f32], b: &[f32], tol: f32) {
+        assert_eq!(a.len(), b.len());
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!((x - y).abs() <= tol * (1.0 + y.abs()), "index {i}: {x} vs {y}");
+        }
+    }
+
+    /// Shapes that exercise stride 1 and 2, grouping (small maps) and a ragged last group.
+    const SHAPES: [([usize; 4], [usize; 4], usize); 4] = [
+        ([3, 2, 9, 11], [4, 2, 3, 3], 1),
+        ([5, 3, 12, 12], [6, 3, 5, 5], 2),
+        ([70, 2, 5, 5], [3, 2, 3, 3], 2),
+        ([2, 1, 4, 4], [1, 1, 4, 4], 1),
+    ];
+
+    #[test]
+    fn forward_matches_the_definition() {
+        for (xd, wd, stride) in SHAPES {
+            let s = ConvShape::new(xd, wd, stride);
+            let (x, w, b) = (values(xd.iter().product(), 1), values(wd.iter().product(), 2), values(wd[0], 3));
+            close(&forward(&s, &x, &w, &b), &naive(&s, &x, &w, &b), 1e-4);
+        }
+    }
+
+    /// Gradients of L = sum(y * r) against the adjoint identities: for the input,
+    /// <dL/dx, v> = <conv(v, w, 0), r>; for the weight, dL/dw[o] = sum over positions of r * patch.
+    #[test]
+    fn gradients_match_the_definition() {
+        for (xd, wd, stride) in SHAPES {
+            let s = ConvShape::new(xd, wd, stride);
+            let (x, w) = (values(xd.iter().product(), 4), values(wd.iter().product(), 5));
+            let r = values(s.batch * s.output_len(), 6);
+            let zero = vec![0f32; wd[0]];
+            // Input gradient: exact for every unit direction e_p, checked through the naive conv.
+            let gx = backward_input(&s, &w, &r);
+            for p in (0..x.len()).step_by(7) {
+                let mut e = vec![0f32; x.len()];
+                e[p] = 1.0;
+                let want: f32 = naive(&s, &e, &w, &zero).iter().zip(&r).map(|(a, b)| a * b).sum();
+                assert!((gx[p] - want).abs() < 1e-3 * (1.0 + want.abs()), "dx[{p}] {} vs {want}", gx[p]);
+            }
+            // Weight gradient: the same with unit weights.
+            let (gw, gb) = backward_params(&s, &x, &r);
+            for q in 0..w.len() {
+                let mut e = vec![0f32; w.len()];
+                e[q] = 1.0;
+                let want: f32 = naive(&s, &x, &e, &zero).iter().zip(&r).map(|(a, b)| a * b).sum();
+                assert!((gw[q] - want).abs() < 1e-3 * (1.0 + want.abs()), "dw[{q}] {} vs {want}", gw[q]);
+            }
+            for (co, g) in gb.iter().enumerate() {
+                let want: f32 = r.chunks(s.positions()).skip(co).step_by(s.c_out).flatten().sum();
+                assert!((g - want).abs() < 1e-3 * (1.0 + want.abs()), "db[{co}] {g} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "does not fit")]
+    fn a_kernel_larger_than_the_map_is_refused() {
+        ConvShape::new([1, 1, 2, 2], [1, 1, 3, 3], 1);
+    }
+}
