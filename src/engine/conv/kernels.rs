@@ -92,6 +92,38 @@ impl ConvShape {
     }
 }
 
+/// `dst[t] = src[t * stride]`; strides 1, 2 and 3 get loops the compiler vectorises.
+#[inline]
+fn gather(dst: &mut [f32], src: &[f32], stride: usize) {
+    fn fixed<const S: usize>(dst: &mut [f32], src: &[f32]) {
+        for (d, v) in dst.iter_mut().zip(src.chunks(S)) {
+            *d = v[0];
+        }
+    }
+    match stride {
+        1 => dst.copy_from_slice(&src[..dst.len()]),
+        2 => fixed::<2>(dst, src),
+        3 => fixed::<3>(dst, src),
+        _ => dst.iter_mut().zip(src.iter().step_by(stride)).for_each(|(d, v)| *d = *v),
+    }
+}
+
+/// `dst[t * stride] += src[t]`.
+#[inline]
+fn scatter_add(dst: &mut [f32], src: &[f32], stride: usize) {
+    fn fixed<const S: usize>(dst: &mut [f32], src: &[f32]) {
+        for (d, v) in dst.chunks_mut(S).zip(src) {
+            d[0] += *v;
+        }
+    }
+    match stride {
+        1 => dst.iter_mut().zip(src).for_each(|(d, v)| *d += *v),
+        2 => fixed::<2>(dst, src),
+        3 => fixed::<3>(dst, src),
+        _ => dst.iter_mut().step_by(stride).zip(src).for_each(|(d, v)| *d += *v),
+    }
+}
+
 /// Writes item `x`'s patches into columns `offset..offset + oh * ow` of `cols` (rows `columns` long).
 fn im2col(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: usize) {
     let (k, ow, plane) = (s.kernel, s.out_w, s.height * s.width);
@@ -101,13 +133,7 @@ fn im2col(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: us
                 let row = &mut cols[((c * k + i) * k + j) * columns + offset..][..s.positions()];
                 for (y, dst) in row.chunks_exact_mut(ow).enumerate() {
                     let src = &x[c * plane + (y * s.stride + i) * s.width + j..];
-                    if s.stride == 1 {
-                        dst.copy_from_slice(&src[..ow]);
-                    } else {
-                        for (d, v) in dst.iter_mut().zip(src.iter().step_by(s.stride)) {
-                            *d = *v;
-                        }
-                    }
+                    gather(dst, src, s.stride);
                 }
             }
         }
@@ -123,15 +149,7 @@ fn col2im_add(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &m
                 let row = &cols[((c * k + i) * k + j) * columns + offset..][..s.positions()];
                 for (y, src) in row.chunks_exact(ow).enumerate() {
                     let dst = &mut gx[c * plane + (y * s.stride + i) * s.width + j..];
-                    if s.stride == 1 {
-                        for (d, v) in dst[..ow].iter_mut().zip(src) {
-                            *d += *v;
-                        }
-                    } else {
-                        for (d, v) in dst.iter_mut().step_by(s.stride).zip(src) {
-                            *d += *v;
-                        }
-                    }
+                    scatter_add(dst, src, s.stride);
                 }
             }
         }
