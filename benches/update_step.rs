@@ -50,8 +50,34 @@ fn conv_gflop(channels_in: usize, side: usize, b: usize) -> f64 {
 /// This implementation runs each modality's encoder forward 3 times per update (observations
 /// with gradient, next observations online, next observations target) and backward once
 /// (about 2 forwards): 5 forward-equivalents. Value heads and mixers are < 1 % and not counted.
-fn update_gflop(side: usize) -> f64 {
-    5.0 * (conv_gflop(9, side, 128) + conv_gflop(15, side, 128))
+fn update_gflop(side: usize, fusion: &str) -> f64 {
+    5.0 * (conv_gflop(9, side, 128) + conv_gflop(15, side, 128)) + 9.0 * fusion_gflop(fusion, side, 128)
+}
+
+/// Matmul FLOPs of one forward of the attention fusions at their defaults (2 modalities of
+/// C = 256 channels), batch `b`; `concat` has none. A fusion runs 5 forwards per update (actor
+/// fusion on s' and s, target fusion on s', critic fusion on s and, for the global transition
+/// loss, on s') and 2 backwards (critic and actor losses, ~2 forwards each): 9 forward-equivalents.
+///
+/// - transfuser: T = 2 x 8^2 = 128 tokens, 2 blocks of q/k/v/out projections (8 T C^2), scores
+///   and weighted sum (4 T^2 C) and an MLP of expansion 2 (8 T C^2);
+/// - efnet: one EICA block on the N = h x w positions of the last map: projections (8 N C^2),
+///   channel attention of 4 heads (4 N C^2 / 4) and an MLP of expansion 4 (16 N C^2).
+fn fusion_gflop(fusion: &str, side: usize, b: usize) -> f64 {
+    let c = LAYERS[LAYERS.len() - 1].channels as f64;
+    let per_sample = match fusion {
+        "transfuser" => {
+            let t = 2.0 * 64.0;
+            2.0 * (16.0 * t * c * c + 4.0 * t * t * c)
+        }
+        "efnet" => {
+            let s = LAYERS.iter().fold(side, |s, l| conv_output_size(s, l.kernel, l.stride).unwrap());
+            let n = (s * s) as f64;
+            n * c * c * (8.0 + 1.0 + 16.0)
+        }
+        _ => 0.0,
+    };
+    per_sample * b as f64 / 1e9
 }
 
 fn filled(s: &Study) -> ReplayBuffer {
@@ -80,8 +106,8 @@ fn benches(c: &mut Criterion) {
         bench.iter(|| a.clone().matmul(b.clone()).into_data())
     });
     for side in [64, 128] {
-        println!("update at {side}px: {:.0} GFLOP counted", update_gflop(side));
         for (name, fusion, value) in METHODS {
+            println!("update {name} at {side}px: {:.0} GFLOP counted", update_gflop(side, fusion));
             let s = study(side, fusion, value);
             let mut agent = Agent::new(&s.variants[0], 0, &device).unwrap();
             let buffer = filled(&s);
