@@ -219,6 +219,8 @@ impl RgbCamera {
         let mut rgb = rgb;
         let last = (LUT_SIZE - 1) as f32;
         let has_flare = !self.flare.is_empty();
+        // Noise std per clean grey level (levels are whole numbers 0..=255).
+        let sigma: Vec<f32> = (0..256).map(|v| self.cfg.noise_read + self.cfg.noise_shot * (v as f32).sqrt()).collect();
         for p in 0..n {
             let flare = if has_flare { self.flare_at(w, h, p % w, p / w) } else { [0.0; 3] };
             let mut clean = [0.0f32; 3];
@@ -229,7 +231,7 @@ impl RgbCamera {
             grey[p] = 0.2989 * clean[0] + 0.587 * clean[1] + 0.114 * clean[2];
             if let Some(out) = rgb.as_deref_mut() {
                 for (k, &v) in clean.iter().enumerate() {
-                    let sigma = self.cfg.noise_read + self.cfg.noise_shot * v.sqrt();
+                    let sigma = sigma[v as usize];
                     let noisy = if sigma > 0.0 { v + sigma * rng.normal() } else { v };
                     out[k * n + p] = round_positive(noisy.clamp(0.0, 255.0));
                 }

@@ -69,6 +69,8 @@ pub struct Renderer {
     tan_y: f32,
     /// Radians one pixel subtends horizontally.
     pub pixel_angle: f32,
+    /// Per pixel, the camera-space ray `(left, up)` per metre forward, its length and 1 / length.
+    rays: Vec<[f32; 4]>,
     gbuf: Vec<GPixel>,
     car_t: Vec<f32>,
     car_hit: Vec<(u16, u8)>,
@@ -108,12 +110,22 @@ impl Renderer {
     pub fn new(width: usize, height: usize, fov_deg: f32) -> Self {
         let tan_x = (fov_deg.to_radians() * 0.5).tan();
         let n = width * height;
+        let tan_y = tan_x * height as f32 / width as f32;
+        let rays = (0..n)
+            .map(|p| {
+                let left = -(2.0 * ((p % width) as f32 + 0.5) / width as f32 - 1.0) * tan_x;
+                let up = -(2.0 * ((p / width) as f32 + 0.5) / height as f32 - 1.0) * tan_y;
+                let len = (1.0 + left * left + up * up).sqrt();
+                [left, up, len, 1.0 / len]
+            })
+            .collect();
         Self {
             width,
             height,
             tan_x,
-            tan_y: tan_x * height as f32 / width as f32,
+            tan_y,
             pixel_angle: fov_deg.to_radians() / width as f32,
+            rays,
             gbuf: vec![EMPTY; n],
             car_t: vec![f32::INFINITY; n],
             car_hit: vec![(0, 0); n],
@@ -124,19 +136,11 @@ impl Renderer {
         }
     }
 
-    /// The ray through pixel `(row, col)` in camera coordinates `(left, up)` per metre forward.
-    #[inline]
-    fn ray_cam(&self, row: usize, col: usize) -> (f32, f32) {
-        let u = (2.0 * (col as f32 + 0.5) / self.width as f32 - 1.0) * self.tan_x;
-        let v = (2.0 * (row as f32 + 0.5) / self.height as f32 - 1.0) * self.tan_y;
-        (-u, -v)
-    }
-
     /// World ray direction (forward component 1) of pixel `(row, col)` for a camera whose yaw has
     /// `(sin, cos)`.
     #[inline]
     fn ray(&self, (sin, cos): (f32, f32), row: usize, col: usize) -> [f32; 3] {
-        let (left, up) = self.ray_cam(row, col);
+        let [left, up, ..] = self.rays[row * self.width + col];
         [cos - sin * left, sin + cos * left, up]
     }
 
@@ -459,8 +463,8 @@ impl Renderer {
                 let p = row * self.width + col;
                 let g = self.gbuf[p];
                 let dir = self.ray(sc, row, col);
-                let len = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
-                let unit = [dir[0] / len, dir[1] / len, dir[2] / len];
+                let [_, _, len, inv_len] = self.rays[p];
+                let unit = [dir[0] * inv_len, dir[1] * inv_len, dir[2] * inv_len];
                 let mut c;
                 let mut world_motion = (0.0, 0.0);
                 if g.surface == Surface::Sky {
