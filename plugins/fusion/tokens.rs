@@ -1,10 +1,11 @@
 //! Moving between feature maps and token sequences, and the attention pieces the attention
 //! fusions share.
 
+use crate::engine::gelu::gelu;
 use crate::engine::{InitRng, layer_norm, linear, stable_softmax};
 use burn::module::Module;
 use burn::nn::{LayerNorm, Linear};
-use burn::tensor::{Device, Tensor, activation::gelu};
+use burn::tensor::{Device, Tensor};
 
 /// `[B, C, H, W] -> [B, H * W, C]`.
 pub fn to_tokens(map: Tensor<4>) -> Tensor<3> {

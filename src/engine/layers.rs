@@ -66,7 +66,7 @@ pub enum Activation {
     Relu,
     /// x for x > 0, exp(x) - 1 otherwise (alpha 1).
     Elu,
-    /// The exact (erf) GELU.
+    /// GELU in its erf form (`engine::gelu`).
     Gelu,
 }
 
@@ -76,7 +76,7 @@ impl Activation {
         match self {
             Self::Relu => activation::relu(x),
             Self::Elu => activation::elu(x, 1.0),
-            Self::Gelu => activation::gelu(x),
+            Self::Gelu => super::gelu::gelu(x),
         }
     }
 }
