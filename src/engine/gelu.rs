@@ -5,7 +5,7 @@
 //! then a few f32 ulps) and a Cephes-style exp (relative error < 3e-7). burn flex's own gelu calls libm's scalar `erff` per element (~7 % of a Transfuser
 //! fusion step in a profile). On other backends or dtypes this calls burn's `gelu`.
 
-use super::conv::autodiff::{all_f32, contiguous, values};
+use super::flex::{all_f32, contiguous, values};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
 use burn::backend::autodiff::grads::Gradients;

@@ -3,6 +3,7 @@
 //! - [`device`]: run-time device choice (`cpu`, `cuda`) with clear errors.
 //! - [`init`]: seeded initialisers (orthogonal, delta-orthogonal) so runs are reproducible.
 //! - [`conv`]: the encoders' conv layer (im2col + gemm on the CPU, forward and gradients).
+//! - [`flex`]: contiguous f32 views of burn flex tensors for the CPU kernels.
 //! - [`gelu`]: GELU (erf form) as one vectorised autodiff node on the CPU.
 //! - [`layers`]: Linear / Conv2d / LayerNorm constructors with the paper's init, activations, MLP.
 //! - [`net`]: [`Net`], the one wrapper that makes any burn module trainable behind `Box<dyn ...>`
@@ -12,6 +13,7 @@
 pub mod checkpoint;
 pub mod conv;
 pub mod device;
+pub mod flex;
 pub mod gelu;
 pub mod init;
 pub mod layers;

@@ -2,38 +2,14 @@
 //! the backward step both call [`super::kernels`].
 
 use super::kernels::{self, ConvShape};
+use crate::engine::flex::{TrackedTensor, contiguous, flex_tensor, values};
+use burn::backend::Flex;
 use burn::backend::TensorMetadata;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
-use burn::backend::tensor::FloatTensor;
-use burn::backend::{Autodiff, Flex};
-use burn::tensor::{DType, TensorData};
-
-/// An autodiff-tracked flex tensor.
-pub type TrackedTensor = FloatTensor<Autodiff<Flex>>;
-
-/// `t`'s values, row-major (copied only when `t` is a strided view).
-pub fn contiguous(t: &FlexTensor) -> FlexTensor {
-    if t.as_slice::<f32>().is_some() { t.clone() } else { t.to_contiguous() }
-}
-
-/// The `f32` values of a contiguous tensor made by [`contiguous`].
-pub fn values(t: &FlexTensor) -> &[f32] {
-    t.as_slice::<f32>().expect("contiguous f32 tensor")
-}
-
-/// A flex tensor owning `values` with `shape`.
-pub fn flex_tensor<const D: usize>(values: Vec<f32>, shape: [usize; D]) -> FlexTensor {
-    FlexTensor::from_data(TensorData::new(values, shape))
-}
-
-/// Whether every tensor is `f32` (the kernels' only type).
-pub fn all_f32(tensors: &[&FlexTensor]) -> bool {
-    tensors.iter().all(|t| t.dtype() == DType::F32)
-}
 
 /// The forward pass on flex tensors: `[B, C, H, W]` x `[C_out, C, k, k]` + `[C_out]` ->
 /// `[B, C_out, oh, ow]`.

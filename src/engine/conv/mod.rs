@@ -10,7 +10,8 @@
 pub mod autodiff;
 pub mod kernels;
 
-use autodiff::{TrackedTensor, all_f32, conv2d_tracked, forward_flex};
+use crate::engine::flex::{TrackedTensor, all_f32};
+use autodiff::{conv2d_tracked, forward_flex};
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Flex};
 use burn::module::{Module, Param};
