@@ -202,12 +202,27 @@ fn matmul(
     }
 }
 
-/// Copies the output-gradient items of one group into a `[C_out, items * oh * ow]` matrix.
-fn gather_items(s: &ConvShape, items: &[f32], out: &mut [f32]) {
+/// One group's output-side items `[items, C_out, oh * ow]` as a `[C_out, items * oh * ow]`
+/// matrix: the items themselves when there is one, else gathered into `scratch`.
+fn items_as_matrix<'a>(s: &ConvShape, items: &'a [f32], scratch: &'a mut [f32]) -> &'a [f32] {
     let (l, n) = (s.positions(), items.len() / s.output_len() * s.positions());
+    if n == l {
+        return items;
+    }
     for (g, item) in items.chunks_exact(s.output_len()).enumerate() {
         for (co, row) in item.chunks_exact(l).enumerate() {
-            out[co * n + g * l..][..l].copy_from_slice(row);
+            scratch[co * n + g * l..][..l].copy_from_slice(row);
+        }
+    }
+    scratch
+}
+
+/// The inverse of [`items_as_matrix`]: a `[C_out, items * oh * ow]` matrix back into items.
+fn matrix_to_items(s: &ConvShape, matrix: &[f32], items: &mut [f32]) {
+    let (l, n) = (s.positions(), items.len() / s.output_len() * s.positions());
+    for (g, item) in items.chunks_exact_mut(s.output_len()).enumerate() {
+        for (co, row) in item.chunks_exact_mut(l).enumerate() {
+            row.copy_from_slice(&matrix[co * n + g * l..][..l]);
         }
     }
 }
@@ -230,11 +245,7 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
             }
             matmul([s.c_out, n, kk], out, n, true, weight, [kk, 1], cols, [n, 1]);
             if n != l {
-                for (g, item) in y_group.chunks_exact_mut(s.output_len()).enumerate() {
-                    for (co, row) in item.chunks_exact_mut(l).enumerate() {
-                        row.copy_from_slice(&scratch[co * n + g * l..][..l]);
-                    }
-                }
+                matrix_to_items(s, scratch, y_group);
             }
         },
     );
@@ -251,12 +262,7 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
         || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
         |(cols, scratch), (gx_group, gy_group)| {
             let n = gy_group.len() / s.output_len() * l;
-            let gy_matrix: &[f32] = if n == l {
-                gy_group
-            } else {
-                gather_items(s, gy_group, scratch);
-                scratch
-            };
+            let gy_matrix = items_as_matrix(s, gy_group, scratch);
             // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
             matmul([kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
             for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
@@ -288,12 +294,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
                 for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
                     im2col(s, x_item, &mut cols, n, g * l);
                 }
-                let gy_matrix: &[f32] = if n == l {
-                    gy_group
-                } else {
-                    gather_items(s, gy_group, &mut scratch);
-                    &scratch
-                };
+                let gy_matrix = items_as_matrix(s, gy_group, &mut scratch);
                 // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
                 matmul([s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], &cols, [1, n]);
                 for (b, row) in gb.iter_mut().zip(gy_matrix.chunks_exact(n)) {
