@@ -8,8 +8,8 @@
 //! Shapes: in, the renderer's `height x width` buffers; out, `[3, height, width]` values in
 //! 0..=255 and the noise-free grey image `[height, width]` that CARLA's DVS reads.
 
-use super::fast_math::{fast_log2, round_positive};
-use super::render::{Renderer, Surface};
+use super::fast_math::{fast_log2, round_positive, wide_kernel};
+use super::render::Renderer;
 use crate::plugin::InvalidConfig;
 use crate::plugin::error::in_ranges;
 use serde::{Deserialize, Serialize};
@@ -117,9 +117,12 @@ pub fn luminance(c: [f32; 3]) -> f32 {
 /// ACES filmic tonemap (Narkowicz's fit), display-linear in [0, 1].
 #[inline]
 pub fn aces(x: f32) -> f32 {
-    ((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)).clamp(0.0, 1.0)
+    // max / min rather than clamp: a NaN becomes 0 (the tone loop relies on a value in [0, 1]).
+    #[allow(clippy::manual_clamp)]
+    ((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)).max(0.0).min(1.0)
 }
 
+/// Entries of the gamma LUT (a power of two).
 const LUT_SIZE: usize = 4096;
 const HIST_BINS: usize = 128;
 const HIST_LO: f32 = -12.0;
@@ -129,55 +132,54 @@ const HIST_HI: f32 = 24.0;
 pub struct RgbCamera {
     cfg: CameraConfig,
     ev: Option<f32>,
-    gamma_lut: Vec<f32>,
-    blurred: Vec<[f32; 3]>,
-    scratch: Vec<[f32; 3]>,
+    /// Display-linear [0, 1] in LUT_SIZE steps -> gamma-encoded grey level, rounded.
+    gamma_lut: Box<[f32; LUT_SIZE]>,
+    /// The renderer's radiance and its blurred version, planar `[3, H, W]`.
+    source: Vec<f32>,
+    blurred: Vec<f32>,
+    /// Exposed HDR values and their 8-bit levels, planar `[3, H, W]`.
+    exposed: Vec<f32>,
+    clean: Vec<f32>,
+    scratch: Vec<f32>,
+    /// Motion-blur sample positions, `[2, H, W]` (x, then y).
+    samples: Vec<f32>,
     flare: Vec<[f32; 3]>,
     /// The exposure (EV100) the last frame used.
     pub last_ev: f32,
 }
 
-/// A xorshift64* stream for per-pixel noise.
-pub struct FastRng(u64);
-
-impl FastRng {
-    /// Seeded stream (any seed).
-    pub fn new(seed: u64) -> Self {
-        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-    /// Next 32 random bits.
-    #[inline]
-    pub fn next_u32(&mut self) -> u32 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 32) as u32
-    }
-    /// Uniform in [0, 1).
-    #[inline]
-    pub fn uniform(&mut self) -> f32 {
-        (self.next_u32() >> 8) as f32 / (1u32 << 24) as f32
-    }
-    /// Approximately standard normal (Irwin-Hall sum of four uniform bytes).
-    #[inline]
-    pub fn normal(&mut self) -> f32 {
-        let r = self.next_u32();
-        let s = (r & 255) + ((r >> 8) & 255) + ((r >> 16) & 255) + (r >> 24);
-        (s as f32 - 510.0) / 147.8
-    }
+/// Approximately standard normal noise for counter `index` of stream `seed`: four bytes of a
+/// 32-bit integer hash (Wellons' lowbias32) summed (Irwin-Hall, std 147.8 before scaling). A pure
+/// function of its inputs, so a frame's noise loop has no carried state and vectorises.
+#[inline]
+pub fn hashed_normal(seed: u64, index: u32) -> f32 {
+    let mut x = index.wrapping_mul(0x9E37_79B9) ^ seed as u32;
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7FEB_352D);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846C_A68B);
+    x ^= x >> 16;
+    x ^= (seed >> 32) as u32;
+    let s = (x & 255) + ((x >> 8) & 255) + ((x >> 16) & 255) + (x >> 24);
+    (s as i32 as f32 - 510.0) / 147.8
 }
 
 impl RgbCamera {
     /// A camera with `cfg`; exposure adapts from the first frame.
     pub fn new(cfg: &CameraConfig) -> Self {
-        let gamma_lut =
-            (0..LUT_SIZE).map(|i| 255.0 * (i as f32 / (LUT_SIZE - 1) as f32).powf(1.0 / cfg.gamma)).collect();
+        let gamma_lut = Box::new(std::array::from_fn(|i| {
+            round_positive(255.0 * (i as f32 / (LUT_SIZE - 1) as f32).powf(1.0 / cfg.gamma))
+        }));
         Self {
             cfg: cfg.clone(),
             ev: None,
             gamma_lut,
+            source: Vec::new(),
             blurred: Vec::new(),
+            exposed: Vec::new(),
+            clean: Vec::new(),
             scratch: Vec::new(),
+            samples: Vec::new(),
             flare: Vec::new(),
             last_ev: 0.0,
         }
@@ -215,103 +217,56 @@ impl RgbCamera {
         self.last_ev = ev;
         let scale = 0.18 / (2f32.powf(ev) / 8.0);
         self.lens_flare(w, h, scale);
-        let mut rng = FastRng::new(noise_seed);
-        let mut rgb = rgb;
-        let last = (LUT_SIZE - 1) as f32;
-        let has_flare = !self.flare.is_empty();
-        // Noise std per clean grey level (levels are whole numbers 0..=255).
-        let sigma: Vec<f32> = (0..256).map(|v| self.cfg.noise_read + self.cfg.noise_shot * (v as f32).sqrt()).collect();
-        for p in 0..n {
-            let flare = if has_flare { self.flare_at(w, h, p % w, p / w) } else { [0.0; 3] };
-            let mut clean = [0.0f32; 3];
-            for k in 0..3 {
-                let x = aces(self.blurred[p][k] * scale + flare[k]);
-                clean[k] = round_positive(self.gamma_lut[(x * last) as usize]);
-            }
-            grey[p] = 0.2989 * clean[0] + 0.587 * clean[1] + 0.114 * clean[2];
-            if let Some(out) = rgb.as_deref_mut() {
-                for (k, &v) in clean.iter().enumerate() {
-                    let sigma = sigma[v as usize];
-                    let noisy = if sigma > 0.0 { v + sigma * rng.normal() } else { v };
-                    out[k * n + p] = round_positive(noisy.clamp(0.0, 255.0));
+        self.clean.resize(3 * n, 0.0);
+        if self.flare.is_empty() {
+            tone(&self.blurred, scale, &self.gamma_lut, &mut self.clean);
+        } else {
+            self.exposed.resize(3 * n, 0.0);
+            for p in 0..n {
+                let flare = self.flare_at(w, h, p % w, p / w);
+                for (k, f) in flare.into_iter().enumerate() {
+                    self.exposed[k * n + p] = self.blurred[k * n + p] * scale + f;
                 }
             }
+            tone(&self.exposed, 1.0, &self.gamma_lut, &mut self.clean);
+        }
+        luma(&self.clean, grey);
+        if let Some(out) = rgb {
+            add_sensor_noise(&self.clean, self.cfg.noise_read, self.cfg.noise_shot, noise_seed, out);
         }
     }
 
+    /// Motion blur, then depth-of-field blur, of the renderer's radiance into `self.blurred`.
     fn motion_and_focus_blur(&mut self, r: &Renderer) {
         let (w, h) = (r.width, r.height);
+        let n = w * h;
         let cfg = &self.cfg;
-        self.blurred.clear();
-        self.blurred.extend_from_slice(&r.radiance);
+        self.source.resize(3 * n, 0.0);
+        self.blurred.resize(3 * n, 0.0);
+        to_planes(&r.radiance, &mut self.source);
         let fraction = cfg.motion_blur_intensity * (1.0 / cfg.shutter_speed) / 0.05;
         let cap = cfg.motion_blur_max_distortion / 100.0 * w as f32;
         let min_size = cfg.motion_blur_min_object_screen_size / 100.0;
         let tan_x = (cfg.fov.to_radians() * 0.5).tan();
-        let sample = |x: f32, y: f32| -> [f32; 3] {
-            let x = x.clamp(0.0, (w - 1) as f32);
-            let y = y.clamp(0.0, (h - 1) as f32);
-            let (x0, y0) = (x as usize, y as usize);
-            let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-            let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-            let (a, b, c, d) =
-                (r.radiance[y0 * w + x0], r.radiance[y0 * w + x1], r.radiance[y1 * w + x0], r.radiance[y1 * w + x1]);
-            let mut o = [0.0; 3];
-            for k in 0..3 {
-                o[k] = (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy;
-            }
-            o
-        };
         if fraction > 0.0 && cap > 0.0 {
-            for row in 0..h {
-                for col in 0..w {
-                    let p = row * w + col;
-                    if let Surface::Car(_) = r.surfaces[p] {
-                        // A car is about 1.9 m wide: its screen fraction at this depth.
-                        if 1.9 / (r.depth[p] * 2.0 * tan_x) < min_size {
-                            continue;
-                        }
-                    }
-                    let [mx, my] = r.motion[p];
-                    let (mut bx, mut by) = (mx * fraction, my * fraction);
-                    let len = (bx * bx + by * by).sqrt();
-                    if len < 0.05 {
-                        continue;
-                    }
-                    if len > cap {
-                        (bx, by) = (bx * cap / len, by * cap / len);
-                    }
-                    // Midpoint rule over the blur segment [-b, 0] (at most ~1 px at Table A2's cap).
-                    self.blurred[p] = sample(col as f32 - 0.5 * bx, row as f32 - 0.5 * by);
-                }
+            let blur = MotionBlur { fraction, cap, small_car_depth: 1.9 / (2.0 * tan_x * min_size) };
+            self.samples.resize(2 * n, 0.0);
+            let (xs, ys) = self.samples.split_at_mut(n);
+            blur_samples(&r.motion, &r.depth, &r.car_pixels, w, blur, xs, ys);
+            for (source, out) in self.source.chunks_exact(n).zip(self.blurred.chunks_exact_mut(n)) {
+                motion_blur(source, xs, ys, w, cap < 2.0, out);
             }
+        } else {
+            self.blurred.copy_from_slice(&self.source);
         }
         if cfg.blur_amount > 0.0 {
             // 3x3 box blur, separable, blended in by the circle of confusion 2 * blur_amount / depth (px).
-            self.scratch.clear();
-            self.scratch.resize(w * h, [0.0; 3]);
-            for row in 0..h {
-                let line = &self.blurred[row * w..(row + 1) * w];
-                let out = &mut self.scratch[row * w..(row + 1) * w];
-                for col in 0..w {
-                    let (a, b, c) = (line[col.saturating_sub(1)], line[col], line[(col + 1).min(w - 1)]);
-                    out[col] = [a[0] + b[0] + c[0], a[1] + b[1] + c[1], a[2] + b[2] + c[2]];
-                }
+            self.scratch.resize(3 * n, 0.0);
+            for (plane, sums) in self.blurred.chunks_exact(n).zip(self.scratch.chunks_exact_mut(n)) {
+                row_sums_of_three(plane, w, sums);
             }
-            for row in 0..h {
-                let (up, down) = (row.saturating_sub(1), (row + 1).min(h - 1));
-                for col in 0..w {
-                    let p = row * w + col;
-                    let wgt = (2.0 * cfg.blur_amount / r.depth[p]).min(1.0);
-                    if wgt < 0.05 {
-                        continue;
-                    }
-                    let (a, b, c) = (self.scratch[up * w + col], self.scratch[p], self.scratch[down * w + col]);
-                    let px = &mut self.blurred[p];
-                    for k in 0..3 {
-                        px[k] = px[k] * (1.0 - wgt) + (a[k] + b[k] + c[k]) / 9.0 * wgt;
-                    }
-                }
+            for (plane, sums) in self.blurred.chunks_exact_mut(n).zip(self.scratch.chunks_exact(n)) {
+                blend_box_by_depth(sums, &r.depth, w, cfg.blur_amount, plane);
             }
         }
     }
@@ -320,8 +275,9 @@ impl RgbCamera {
         let mut hist = [0u32; HIST_BINS];
         let mut total = 0u32;
         let bin_of = |ev: f32| (((ev - HIST_LO) / (HIST_HI - HIST_LO) * HIST_BINS as f32) as usize).min(HIST_BINS - 1);
-        for c in self.blurred.iter().step_by(2) {
-            let y = luminance(*c).max(1e-6);
+        let n = self.blurred.len() / 3;
+        for p in (0..n).step_by(2) {
+            let y = luminance(self.pixel(p)).max(1e-6);
             hist[bin_of(fast_log2(8.0 * y).max(HIST_LO))] += 1;
             total += 1;
         }
@@ -351,7 +307,7 @@ impl RgbCamera {
         let mut any = false;
         for row in 0..h {
             for col in 0..w {
-                let c = self.blurred[row * w + col];
+                let c = self.pixel(row * w + col);
                 let y = luminance(c) * scale;
                 if y > 1.0 {
                     let f = ((y - 1.0).min(1000.0) / y) * scale / 16.0;
@@ -405,6 +361,13 @@ impl RgbCamera {
         }
     }
 
+    /// Blurred radiance of pixel `p`.
+    #[inline]
+    fn pixel(&self, p: usize) -> [f32; 3] {
+        let n = self.blurred.len() / 3;
+        [self.blurred[p], self.blurred[n + p], self.blurred[2 * n + p]]
+    }
+
     /// The flare at full-resolution pixel `(col, row)`, bilinearly upsampled from the quarter-res map.
     #[inline]
     fn flare_at(&self, w: usize, h: usize, col: usize, row: usize) -> [f32; 3] {
@@ -421,6 +384,196 @@ impl RgbCamera {
             o[k] = (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy;
         }
         o
+    }
+}
+
+/// Motion-blur settings in pixels.
+#[derive(Clone, Copy, Debug)]
+struct MotionBlur {
+    /// Fraction of a frame's screen motion blurred (the shutter's share of the frame time).
+    fraction: f32,
+    /// Longest blur (px).
+    cap: f32,
+    /// Depth (m) beyond which a car is narrower than the minimum object size: no blur there.
+    small_car_depth: f32,
+}
+
+impl MotionBlur {
+    /// Where pixel `(col, row)` samples (clamped to `[0, x_max] x [0, y_max]`): the midpoint of
+    /// its blur segment `[-b, 0]`, `b` = `motion` times `fraction` capped at `cap`; pixels moving
+    /// under 0.05 px and cars at a `depth` beyond `small_car_depth` sample themselves.
+    #[inline(always)]
+    fn sample_at(
+        self,
+        (col, row): (usize, usize),
+        motion: [f32; 2],
+        depth: f32,
+        car: bool,
+        (x_max, y_max): (f32, f32),
+    ) -> (f32, f32) {
+        let (mut bx, mut by) = (motion[0] * self.fraction, motion[1] * self.fraction);
+        let len = (bx * bx + by * by).sqrt();
+        if len > self.cap {
+            (bx, by) = (bx * self.cap / len, by * self.cap / len);
+        }
+        let still = (len < 0.05) | (car & (depth > self.small_car_depth));
+        let (bx, by) = if still { (0.0, 0.0) } else { (bx, by) };
+        ((col as i32 as f32 - 0.5 * bx).max(0.0).min(x_max), (row as i32 as f32 - 0.5 * by).max(0.0).min(y_max))
+    }
+}
+
+/// Bilinear sample of `plane` (rows of `width`) at `(x, y)`, inside the image.
+#[inline(always)]
+fn bilinear(plane: &[f32], width: usize, x: f32, y: f32) -> f32 {
+    let height = plane.len() / width;
+    let (x0, y0) = (x as usize, y as usize);
+    let (x1, y1) = ((x0 + 1).min(width - 1), (y0 + 1).min(height - 1));
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let (a, b, c, d) = (plane[y0 * width + x0], plane[y0 * width + x1], plane[y1 * width + x0], plane[y1 * width + x1]);
+    (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
+}
+
+/// Weights of the three taps `[-1, 0, +1]` around pixel `at` that a bilinear sample at `x`
+/// (within one pixel of `at`) puts on them: the same products as [`bilinear`]'s, zeros elsewhere.
+#[inline(always)]
+fn tap_weights(x: f32, at: usize) -> [f32; 3] {
+    // SAFETY: x is clamped to the image (non-negative, far below 2^31).
+    let x0 = unsafe { x.to_int_unchecked::<i32>() } as f32;
+    let f = x - x0;
+    if x0 < at as i32 as f32 { [1.0 - f, f, 0.0] } else { [0.0, 1.0 - f, f] }
+}
+
+wide_kernel! {
+    /// Where each pixel's motion-blur sample lies ([`MotionBlur::sample_at`]), into `xs`, `ys`
+    /// (`[H, W]`).
+    fn blur_samples(motion: &[[f32; 2]], depth: &[f32], car: &[bool], width: usize, blur: MotionBlur, xs: &mut [f32], ys: &mut [f32]) {
+        let height = motion.len() / width;
+        let (x_max, y_max) = ((width - 1) as f32, (height - 1) as f32);
+        for row in 0..height {
+            let span = row * width..(row + 1) * width;
+            let (motion, depth, car) = (&motion[span.clone()], &depth[span.clone()], &car[span.clone()]);
+            let (xs, ys) = (&mut xs[span.clone()], &mut ys[span]);
+            for col in 0..width {
+                (xs[col], ys[col]) = blur.sample_at((col, row), motion[col], depth[col], car[col], (x_max, y_max));
+            }
+        }
+    }
+}
+
+wide_kernel! {
+    /// Motion blur of one plane (`[H, W]`, rows of `width`) into `out`: the bilinear sample at
+    /// `(xs, ys)` per pixel. Where every sample lies within one pixel of its own (`near`: blurs
+    /// under two pixels; Table A2's cap is 0.8 % of the width, ~1 px) the inside of the image is
+    /// a 3x3 stencil with per-pixel weights over contiguous loads; the border, and all pixels
+    /// otherwise, take the sample directly. Both give the bilinear value bit for bit.
+    fn motion_blur(plane: &[f32], xs: &[f32], ys: &[f32], width: usize, near: bool, out: &mut [f32]) {
+        let height = plane.len() / width;
+        let stencil = near && width >= 3 && height >= 3;
+        for row in 0..height {
+            let line = row * width;
+            let inner = stencil && row > 0 && row < height - 1;
+            let direct = |out: &mut [f32], col: usize| {
+                out[line + col] = bilinear(plane, width, xs[line + col], ys[line + col]);
+            };
+            if !inner {
+                (0..width).for_each(|col| direct(out, col));
+                continue;
+            }
+            direct(out, 0);
+            direct(out, width - 1);
+            let (above, here, below) = (&plane[line - width..line], &plane[line..line + width], &plane[line + width..line + 2 * width]);
+            let (xs, ys, out) = (&xs[line..line + width], &ys[line..line + width], &mut out[line..line + width]);
+            for col in 1..width - 1 {
+                let (wx, wy) = (tap_weights(xs[col], col), tap_weights(ys[col], row));
+                let across = |r: &[f32]| r[col - 1] * wx[0] + r[col] * wx[1] + r[col + 1] * wx[2];
+                out[col] = across(above) * wy[0] + across(here) * wy[1] + across(below) * wy[2];
+            }
+        }
+    }
+}
+
+wide_kernel! {
+    /// Horizontal sums of three neighbours (edges repeated) of a plane `[H, W]` into `sums`.
+    fn row_sums_of_three(plane: &[f32], width: usize, sums: &mut [f32]) {
+        for (line, out) in plane.chunks_exact(width).zip(sums.chunks_exact_mut(width)) {
+            out[0] = line[0] + line[0] + line[1.min(width - 1)];
+            for col in 1..width - 1 {
+                out[col] = line[col - 1] + line[col] + line[col + 1];
+            }
+            if width > 1 {
+                out[width - 1] = line[width - 2] + line[width - 1] + line[width - 1];
+            }
+        }
+    }
+}
+
+wide_kernel! {
+    /// Depth-of-field blur of a plane: blends in the 3x3 box mean (from the row sums `sums`) by
+    /// the circle of confusion `2 * amount / depth` px, capped at 1; under 0.05 nothing changes.
+    fn blend_box_by_depth(sums: &[f32], depth: &[f32], width: usize, amount: f32, plane: &mut [f32]) {
+        let height = plane.len() / width;
+        for row in 0..height {
+            let (up, down) = (row.saturating_sub(1) * width, (row + 1).min(height - 1) * width);
+            let here = row * width;
+            let (above, centre, below) = (&sums[up..up + width], &sums[here..here + width], &sums[down..down + width]);
+            let (depth, out) = (&depth[here..here + width], &mut plane[here..here + width]);
+            for col in 0..width {
+                let wgt = (2.0 * amount / depth[col]).min(1.0);
+                let wgt = if wgt < 0.05 { 0.0 } else { wgt };
+                out[col] = out[col] * (1.0 - wgt) + (above[col] + centre[col] + below[col]) / 9.0 * wgt;
+            }
+        }
+    }
+}
+
+wide_kernel! {
+    /// Interleaved radiance `[H W][3]` as planes `[3, H W]`.
+    fn to_planes(radiance: &[[f32; 3]], out: &mut [f32]) {
+        let n = radiance.len();
+        for (k, plane) in out.chunks_exact_mut(n).enumerate() {
+            for (o, c) in plane.iter_mut().zip(radiance) {
+                *o = c[k];
+            }
+        }
+    }
+}
+
+wide_kernel! {
+    /// 8-bit levels (whole numbers 0..=255) of exposed values (times `scale`): ACES tonemap, then the rounded
+    /// gamma LUT (`LUT_SIZE` entries over display-linear [0, 1]).
+    fn tone(exposed: &[f32], scale: f32, gamma_lut: &[f32; LUT_SIZE], levels: &mut [f32]) {
+        let last = (LUT_SIZE - 1) as f32;
+        for (level, &x) in levels.iter_mut().zip(exposed) {
+            let a = aces(x * scale) * last;
+            // SAFETY: aces is in [0, 1] (never NaN), so `a` is in [0, LUT_SIZE - 1]: the cast is in
+            // range, and the mask (LUT_SIZE is a power of two) changes nothing but drops the bounds check.
+            let i = unsafe { a.to_int_unchecked::<i32>() } as usize;
+            *level = gamma_lut[i & (LUT_SIZE - 1)];
+        }
+    }
+}
+
+wide_kernel! {
+    /// CARLA's grey `0.2989 R + 0.587 G + 0.114 B` of planar levels `[3, H W]` into `grey` `[H W]`.
+    fn luma(levels: &[f32], grey: &mut [f32]) {
+        let n = grey.len();
+        let (red, rest) = levels.split_at(n);
+        let (green, blue) = rest.split_at(n);
+        for (((g, &r), &gr), &b) in grey.iter_mut().zip(red).zip(green).zip(blue) {
+            *g = 0.2989 * r + 0.587 * gr + 0.114 * b;
+        }
+    }
+}
+
+wide_kernel! {
+    /// Read + shot noise (std `read + shot sqrt(level)` grey levels) on clean levels, rounded and
+    /// clipped to 0..=255 again; element `i` draws `hashed_normal(seed, i)`.
+    fn add_sensor_noise(levels: &[f32], read: f32, shot: f32, seed: u64, out: &mut [f32]) {
+        for (i, (o, &v)) in out.iter_mut().zip(levels).enumerate() {
+            let sigma = read + shot * v.sqrt();
+            let noisy = v + sigma * hashed_normal(seed, i as u32);
+            *o = round_positive(noisy.clamp(0.0, 255.0));
+        }
     }
 }
 
@@ -441,11 +594,42 @@ mod tests {
     }
 
     #[test]
-    fn fast_normal_has_unit_variance() {
-        let mut rng = FastRng::new(7);
-        let xs: Vec<f32> = (0..20_000).map(|_| rng.normal()).collect();
-        let mean = xs.iter().sum::<f32>() / xs.len() as f32;
-        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / xs.len() as f32;
-        assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05, "{mean} {var}");
+    fn hashed_normal_has_unit_variance_and_neighbours_are_uncorrelated() {
+        for seed in [7u64, 0xDEAD_BEEF_0000_0001] {
+            let xs: Vec<f32> = (0..20_000).map(|i| hashed_normal(seed, i)).collect();
+            let mean = xs.iter().sum::<f32>() / xs.len() as f32;
+            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / xs.len() as f32;
+            let lag1 = xs.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f32>() / (xs.len() - 1) as f32 / var;
+            assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05 && lag1.abs() < 0.03, "{mean} {var} {lag1}");
+        }
+        let other: Vec<f32> = (0..1000).map(|i| hashed_normal(8, i)).collect();
+        let same: Vec<f32> = (0..1000).map(|i| hashed_normal(7, i)).collect();
+        assert_ne!(other, same, "another seed gives other noise");
+    }
+
+    #[test]
+    fn stencil_motion_blur_equals_the_direct_bilinear_sample_bit_for_bit() {
+        let (w, h) = (9usize, 7usize);
+        let rng = |i: usize| hashed_normal(3, i as u32);
+        let plane: Vec<f32> = (0..w * h).map(|i| 100.0 * rng(i).abs()).collect();
+        // Samples within one pixel of their own, clamped to the image as the camera's are.
+        let xs: Vec<f32> = (0..w * h)
+            .map(|p| ((p % w) as f32 + (0.45 * rng(1000 + p)).clamp(-0.99, 0.99)).clamp(0.0, (w - 1) as f32))
+            .collect();
+        let ys: Vec<f32> = (0..w * h)
+            .map(|p| ((p / w) as f32 + (0.45 * rng(2000 + p)).clamp(-0.99, 0.99)).clamp(0.0, (h - 1) as f32))
+            .collect();
+        let (mut stencil, mut direct) = (vec![0.0; w * h], vec![0.0; w * h]);
+        motion_blur(&plane, &xs, &ys, w, true, &mut stencil);
+        motion_blur(&plane, &xs, &ys, w, false, &mut direct);
+        assert_eq!(stencil, direct);
+        for p in 0..w * h {
+            assert_eq!(direct[p], bilinear(&plane, w, xs[p], ys[p]));
+        }
+        // A sample at the pixel itself is exactly its value.
+        let at: (Vec<f32>, Vec<f32>) =
+            ((0..w * h).map(|p| (p % w) as f32).collect(), (0..w * h).map(|p| (p / w) as f32).collect());
+        motion_blur(&plane, &at.0, &at.1, w, true, &mut stencil);
+        assert_eq!(stencil, plane);
     }
 }

@@ -1,6 +1,47 @@
 //! Per-pixel arithmetic without libm calls: on baseline x86-64, `floor`, `round`, `exp` and `log2`
 //! are function calls, and the renderer and camera evaluate them for every pixel.
 
+/// Whether this CPU runs the AVX2 + FMA versions of the [`wide_kernel!`] kernels (detected once).
+#[inline]
+pub fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Defines a per-pixel kernel compiled twice: for baseline x86-64 (4 f32 lanes) and with AVX2 +
+/// FMA (8 lanes), the latter chosen at run time where the CPU has it. The kernels are plain loops
+/// the compiler vectorises; results are bit-identical either way (Rust never fuses a multiply and
+/// an add on its own, and vectorising keeps each element's operations and their order).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! wide_kernel {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            fn body($($arg: $ty),*) $body
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma")]
+            fn avx2($($arg: $ty),*) {
+                body($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            if $crate::plugins::env::highway::fast_math::has_avx2() {
+                // SAFETY: the CPU has the features `avx2` was compiled for.
+                return unsafe { avx2($($arg),*) };
+            }
+            body($($arg),*)
+        }
+    };
+}
+pub use wide_kernel;
+
 /// `x.floor()` for |x| < 2^31.
 #[inline]
 pub fn fast_floor(x: f32) -> f32 {
@@ -21,10 +62,15 @@ pub fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
     t * t * (3.0 - 2.0 * t)
 }
 
-/// `x.round()` for `x >= 0`.
+/// `x.round()` for `0 <= x < 2^22`, in float arithmetic (a float-to-int cast with Rust's
+/// saturation would keep a loop from vectorising): adding and taking away 2^23 rounds to the
+/// nearest integer, a compare corrects that to the floor of `x + 0.5`.
 #[inline]
 pub fn round_positive(x: f32) -> f32 {
-    (x + 0.5) as u32 as f32
+    const TWO_23: f32 = 8_388_608.0;
+    let y = x + 0.5;
+    let t = (y + TWO_23) - TWO_23;
+    if t > y { t - 1.0 } else { t }
 }
 
 /// `e^x` for `x <= 0` to about 2e-4 relative error, without a libm call (fog is evaluated per pixel).
@@ -66,6 +112,7 @@ mod tests {
             } else {
                 assert!((fast_log2(x) - x.log2()).abs() < 0.02, "{x}");
                 assert_eq!(round_positive(x), x.round());
+                assert_eq!(round_positive(x.floor() + 0.5), x.floor() + 1.0, "halves round up");
             }
         }
     }

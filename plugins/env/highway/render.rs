@@ -82,6 +82,8 @@ pub struct Renderer {
     pub motion: Vec<[f32; 2]>,
     /// Which surface each pixel shows.
     pub surfaces: Vec<Surface>,
+    /// Whether each pixel shows a car (the camera's motion blur skips distant ones).
+    pub car_pixels: Vec<bool>,
 }
 
 #[inline]
@@ -133,6 +135,7 @@ impl Renderer {
             depth: vec![FAR; n],
             motion: vec![[0.0; 2]; n],
             surfaces: vec![Surface::Sky; n],
+            car_pixels: vec![false; n],
         }
     }
 
@@ -369,6 +372,7 @@ impl Renderer {
                     g.pos = [cam.x + FAR * dir[0], cam.y + FAR * dir[1], cam.z + FAR * dir[2]];
                 }
                 self.surfaces[p] = g.surface;
+                self.car_pixels[p] = matches!(g.surface, Surface::Car(_));
                 self.gbuf[p] = g;
             }
         }
