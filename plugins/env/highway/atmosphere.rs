@@ -13,8 +13,11 @@ const SKY_ZENITH_LUX: f32 = 20_000.0;
 /// Night-sky illuminance (lux): starlight and airglow, no moon.
 const NIGHT_LUX: f32 = 0.002;
 
+/// The warm tint of sunlight in the sky (per channel).
+pub const SUN_TINT: [f32; 3] = [1.0, 0.92, 0.8];
+
 /// The lighting of one weather state, precomputed once per frame.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Atmosphere {
     /// Unit vector toward the sun.
     pub sun: [f32; 3],
@@ -97,28 +100,42 @@ impl Atmosphere {
     /// Radiance of the sky seen along unit direction `dir`.
     #[inline]
     pub fn sky(&self, dir: [f32; 3]) -> [f32; 3] {
-        let up = dir[2].max(0.0);
-        let t = up.sqrt();
-        let mut c = [
-            self.horizon[0] + (self.zenith[0] - self.horizon[0]) * t,
-            self.horizon[1] + (self.zenith[1] - self.horizon[1]) * t,
-            self.horizon[2] + (self.zenith[2] - self.horizon[2]) * t,
-        ];
-        let cos = dir[0] * self.sun[0] + dir[1] * self.sun[1] + dir[2] * self.sun[2];
-        // Beyond 60 deg from the sun the halo is under 1 % of the sky; skip it there.
-        if self.sun_lux > 0.0 && cos > 0.5 {
-            // Henyey-Greenstein forward lobe (g = 0.8) around the sun, scaled by Mie scattering.
-            let g = 0.8f32;
-            let base = 1.0 + g * g - 2.0 * g * cos;
-            let hg = (1.0 - g * g) / (4.0 * std::f32::consts::PI * base * base.sqrt());
-            let halo = self.sun_lux * 0.02 * self.mie * hg;
-            let disc = if cos >= self.sun_cos { self.sun_disc } else { 0.0 };
-            let warm = [1.0, 0.92, 0.8];
+        let mut c = self.sky_gradient(dir[2]);
+        let glow = self.sun_glow(dir[0] * self.sun[0] + dir[1] * self.sun[1] + dir[2] * self.sun[2]);
+        if glow > 0.0 {
             for k in 0..3 {
-                c[k] += (halo + disc) * warm[k];
+                c[k] += glow * SUN_TINT[k];
             }
         }
         c
+    }
+
+    /// The sky's gradient from the horizon to the zenith for a direction whose up component is
+    /// `up` (cd/m^2 per channel); below the horizon, the horizon's colour.
+    #[inline]
+    pub fn sky_gradient(&self, up: f32) -> [f32; 3] {
+        let t = up.max(0.0).sqrt();
+        [
+            self.horizon[0] + (self.zenith[0] - self.horizon[0]) * t,
+            self.horizon[1] + (self.zenith[1] - self.horizon[1]) * t,
+            self.horizon[2] + (self.zenith[2] - self.horizon[2]) * t,
+        ]
+    }
+
+    /// The sun's light around a direction at `cos` to it (cd/m^2, times [`SUN_TINT`]): the Mie
+    /// halo (a Henyey-Greenstein forward lobe, g = 0.8) and, inside the pixel-sized cone, the
+    /// disc. Zero at night and beyond 60 deg from the sun (where the halo is under 1 % of the sky).
+    #[inline]
+    pub fn sun_glow(&self, cos: f32) -> f32 {
+        if self.sun_lux <= 0.0 || cos <= 0.5 {
+            return 0.0;
+        }
+        let g = 0.8f32;
+        let base = 1.0 + g * g - 2.0 * g * cos;
+        let hg = (1.0 - g * g) / (4.0 * std::f32::consts::PI * base * base.sqrt());
+        let halo = self.sun_lux * 0.02 * self.mie * hg;
+        let disc = if cos >= self.sun_cos { self.sun_disc } else { 0.0 };
+        halo + disc
     }
 
     /// Fraction of light surviving from a point at distance `dist` along unit `dir` from a camera

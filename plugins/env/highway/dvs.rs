@@ -16,6 +16,7 @@
 //! events at a fixed rate; a fixed per-pixel threshold mismatch; leak events (ON at a rate);
 //! shot noise (random-polarity events, more in the dark).
 
+use super::fast_math::{fast_ln, wide_kernel};
 use crate::plugin::InvalidConfig;
 use crate::plugin::error::in_ranges;
 use rand::Rng;
@@ -178,16 +179,12 @@ impl Dvs {
 
     /// Log intensity of 8-bit grey values: `ln(log_eps + I / 255)`.
     pub fn log_of_grey(&self, grey: &[f32], out: &mut [f32]) {
-        for (o, &g) in out.iter_mut().zip(grey) {
-            *o = (self.cfg.log_eps + g / 255.0).ln();
-        }
+        log_of(grey, 1.0 / 255.0, self.cfg.log_eps, out);
     }
 
     /// Log intensity of HDR luminance (cd/m^2): `ln(log_eps + Y)`.
     pub fn log_of_luminance(&self, lum: &[f32], out: &mut [f32]) {
-        for (o, &y) in out.iter_mut().zip(lum) {
-            *o = (self.cfg.log_eps + y).ln();
-        }
+        log_of(lum, 1.0, self.cfg.log_eps, out);
     }
 
     /// Feed the log frame `log` taken at time `t1`, the previous one having been at `t0`;
@@ -277,6 +274,15 @@ impl Dvs {
                 }
                 p += 1;
             }
+        }
+    }
+}
+
+wide_kernel! {
+    /// `ln(eps + scale v)` of each value (to within 3e-7, [`fast_ln`]).
+    fn log_of(values: &[f32], scale: f32, eps: f32, out: &mut [f32]) {
+        for (o, &v) in out.iter_mut().zip(values) {
+            *o = fast_ln(eps + v * scale);
         }
     }
 }

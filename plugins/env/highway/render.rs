@@ -9,7 +9,7 @@
 //!
 //! Shapes: every buffer is row-major `height x width` (row 0 at the top).
 
-use super::atmosphere::Atmosphere;
+use super::atmosphere::{Atmosphere, SUN_TINT};
 use super::fast_math::{fast_floor, fast_rem, smoothstep};
 use super::scene::{CameraPose, Scene, SceneCar};
 
@@ -59,6 +59,18 @@ const EMPTY: GPixel = GPixel {
     lamp_lux: 0.0,
 };
 
+/// A pixel's light that depends only on its ray's up component, the camera's height and the
+/// weather, not on where the camera is or which way it faces (it only yaws): cached per pixel.
+#[derive(Clone, Copy, Debug, Default)]
+struct RayLight {
+    /// The sky's gradient seen through the fog (cd/m^2 per channel).
+    sky: [f32; 3],
+    /// Fog transmittance toward the sky.
+    sky_transmittance: f32,
+    /// Transmittance to the flat ground this ray meets (1 for rays above the horizon).
+    ground_transmittance: f32,
+}
+
 /// A renderer for one resolution and field of view; it keeps its buffers between frames.
 pub struct Renderer {
     /// Columns.
@@ -72,6 +84,9 @@ pub struct Renderer {
     /// Per pixel, the camera-space ray `(left, up)` per metre forward, its length and 1 / length.
     rays: Vec<[f32; 4]>,
     gbuf: Vec<GPixel>,
+    ray_light: Vec<RayLight>,
+    /// The camera height and atmosphere `ray_light` was computed for.
+    ray_light_key: Option<(f32, Atmosphere)>,
     car_t: Vec<f32>,
     car_hit: Vec<(u16, u8)>,
     /// HDR radiance per pixel (cd/m^2, linear RGB).
@@ -129,6 +144,8 @@ impl Renderer {
             pixel_angle: fov_deg.to_radians() / width as f32,
             rays,
             gbuf: vec![EMPTY; n],
+            ray_light: vec![RayLight::default(); n],
+            ray_light_key: None,
             car_t: vec![f32::INFINITY; n],
             car_hit: vec![(0, 0); n],
             radiance: vec![[0.0; 3]; n],
@@ -454,9 +471,33 @@ impl Renderer {
         }
     }
 
+    /// Recompute the per-pixel [`RayLight`] when the camera height or the weather changed.
+    fn refresh_ray_light(&mut self, z: f32, atm: &Atmosphere) {
+        if self.ray_light_key == Some((z, *atm)) {
+            return;
+        }
+        for (light, &[_, up, len, inv_len]) in self.ray_light.iter_mut().zip(&self.rays) {
+            let unit_up = up * inv_len;
+            let t = atm.sky_transmittance(z, unit_up);
+            let gradient = atm.sky_gradient(unit_up);
+            light.sky = std::array::from_fn(|k| gradient[k] * t + atm.fog_colour[k] * (1.0 - t));
+            light.sky_transmittance = t;
+            // The ground's depth as `trace_world` finds it (planar, capped at FAR), so the
+            // distance and transmittance are the ones it would compute.
+            light.ground_transmittance = if up < -1e-6 {
+                let depth = (-z / up).min(GROUND_FAR).min(FAR);
+                atm.transmittance(z, unit_up, depth * len)
+            } else {
+                1.0
+            };
+        }
+        self.ray_light_key = Some((z, *atm));
+    }
+
     #[allow(clippy::needless_range_loop)] // per-channel loops over parallel arrays
     fn resolve(&mut self, scene: &Scene, atm: &Atmosphere) {
         let cam = scene.camera;
+        self.refresh_ray_light(cam.z, atm);
         let prev = scene.previous_camera;
         let prev_sc = prev.yaw.sin_cos();
         let sc = cam.yaw.sin_cos();
@@ -471,11 +512,14 @@ impl Renderer {
                 let unit = [dir[0] * inv_len, dir[1] * inv_len, dir[2] * inv_len];
                 let mut c;
                 let mut world_motion = (0.0, 0.0);
+                let light = self.ray_light[p];
                 if g.surface == Surface::Sky {
-                    c = atm.sky(unit);
-                    let t = atm.sky_transmittance(cam.z, unit[2]);
-                    for k in 0..3 {
-                        c[k] = c[k] * t + atm.fog_colour[k] * (1.0 - t);
+                    c = light.sky;
+                    let glow = atm.sun_glow(unit[0] * atm.sun[0] + unit[1] * atm.sun[1] + unit[2] * atm.sun[2]);
+                    if glow > 0.0 {
+                        for k in 0..3 {
+                            c[k] += glow * SUN_TINT[k] * light.sky_transmittance;
+                        }
                     }
                 } else {
                     let n = g.normal;
@@ -497,8 +541,11 @@ impl Renderer {
                             c[k] = c[k] * (1.0 - fresnel * 0.5) + s[k] * fresnel;
                         }
                     }
-                    let dist = self.depth[p] * len;
-                    let t = atm.transmittance(cam.z, unit[2], dist);
+                    let t = if g.surface == Surface::Ground {
+                        light.ground_transmittance
+                    } else {
+                        atm.transmittance(cam.z, unit[2], self.depth[p] * len)
+                    };
                     for k in 0..3 {
                         c[k] = c[k] * t + atm.fog_colour[k] * (1.0 - t);
                     }
