@@ -124,6 +124,7 @@ pub fn aces(x: f32) -> f32 {
 
 /// Entries of the gamma LUT (a power of two).
 const LUT_SIZE: usize = 4096;
+/// Bins of the exposure histogram (a power of two).
 const HIST_BINS: usize = 128;
 const HIST_LO: f32 = -12.0;
 const HIST_HI: f32 = 24.0;
@@ -141,6 +142,8 @@ pub struct RgbCamera {
     exposed: Vec<f32>,
     clean: Vec<f32>,
     scratch: Vec<f32>,
+    /// Every second pixel's exposure-histogram bin (scratch).
+    bins: std::cell::RefCell<Vec<u32>>,
     /// Motion-blur sample positions, `[2, H, W]` (x, then y).
     samples: Vec<f32>,
     flare: Vec<[f32; 3]>,
@@ -180,6 +183,7 @@ impl RgbCamera {
             clean: Vec::new(),
             scratch: Vec::new(),
             samples: Vec::new(),
+            bins: Default::default(),
             flare: Vec::new(),
             last_ev: 0.0,
         }
@@ -273,14 +277,13 @@ impl RgbCamera {
 
     fn exposure_target(&self) -> f32 {
         let mut hist = [0u32; HIST_BINS];
-        let mut total = 0u32;
-        let bin_of = |ev: f32| (((ev - HIST_LO) / (HIST_HI - HIST_LO) * HIST_BINS as f32) as usize).min(HIST_BINS - 1);
-        let n = self.blurred.len() / 3;
-        for p in (0..n).step_by(2) {
-            let y = luminance(self.pixel(p)).max(1e-6);
-            hist[bin_of(fast_log2(8.0 * y).max(HIST_LO))] += 1;
-            total += 1;
+        let mut bins = std::mem::take(&mut *self.bins.borrow_mut());
+        exposure_bins(&self.blurred, &mut bins);
+        for &b in &bins {
+            hist[b as usize & (HIST_BINS - 1)] += 1;
         }
+        let total = bins.len() as u32;
+        *self.bins.borrow_mut() = bins;
         let (lo, hi) = (0.8 * total as f32, 0.983 * total as f32);
         let (mut seen, mut sum, mut weight) = (0.0f32, 0.0f32, 0.0f32);
         for (b, &count) in hist.iter().enumerate() {
@@ -524,6 +527,35 @@ wide_kernel! {
             }
         }
     }
+}
+
+wide_kernel! {
+    /// Exposure-histogram bins (`HIST_BINS` over EV100 `[HIST_LO, HIST_HI)`) of every second
+    /// pixel of planar radiance `[3, H W]`, into `bins` (resized to match).
+    fn exposure_bins(planes: &[f32], bins: &mut Vec<u32>) {
+        let n = planes.len() / 3;
+        let (red, rest) = planes.split_at(n);
+        let (green, blue) = rest.split_at(n);
+        bins.resize(n.div_ceil(2), 0);
+        // Whole pairs here, the odd last pixel (if any) below.
+        let whole = n / 2;
+        let (r2, g2, b2) = (red.chunks_exact(2), green.chunks_exact(2), blue.chunks_exact(2));
+        for (((bin, r), g), b) in bins[..whole].iter_mut().zip(r2).zip(g2).zip(b2) {
+            *bin = exposure_bin(luminance([r[0], g[0], b[0]]));
+        }
+        if n % 2 == 1 {
+            bins[whole] = exposure_bin(luminance([red[n - 1], green[n - 1], blue[n - 1]]));
+        }
+    }
+}
+
+/// The exposure-histogram bin of luminance `y` (cd/m^2).
+#[inline(always)]
+fn exposure_bin(y: f32) -> u32 {
+    let per_ev = HIST_BINS as f32 / (HIST_HI - HIST_LO);
+    let b = ((fast_log2(8.0 * y.max(1e-6)).max(HIST_LO) - HIST_LO) * per_ev).min((HIST_BINS - 1) as f32);
+    // SAFETY: b is in [0, HIST_BINS - 1] (never NaN: the luminance is floored at 1e-6).
+    unsafe { b.to_int_unchecked::<i32>() as u32 }
 }
 
 wide_kernel! {

@@ -77,8 +77,8 @@ pub struct Renderer {
     pub width: usize,
     /// Rows.
     pub height: usize,
-    tan_x: f32,
-    tan_y: f32,
+    inv_tan_x: f32,
+    inv_tan_y: f32,
     /// Radians one pixel subtends horizontally.
     pub pixel_angle: f32,
     /// Per pixel, the camera-space ray `(left, up)` per metre forward, its length and 1 / length.
@@ -139,8 +139,8 @@ impl Renderer {
         Self {
             width,
             height,
-            tan_x,
-            tan_y,
+            inv_tan_x: 1.0 / tan_x,
+            inv_tan_y: 1.0 / tan_y,
             pixel_angle: fov_deg.to_radians() / width as f32,
             rays,
             gbuf: vec![EMPTY; n],
@@ -176,9 +176,9 @@ impl Renderer {
         let (rx, ry, rz) = (p[0] - cam.x, p[1] - cam.y, p[2] - cam.z);
         let fwd = rx * cos + ry * sin;
         let left = -rx * sin + ry * cos;
-        let f = fwd.max(1e-3);
-        let col = (1.0 - left / (f * self.tan_x)) * 0.5 * self.width as f32;
-        let row = (1.0 - rz / (f * self.tan_y)) * 0.5 * self.height as f32;
+        let inv_f = 1.0 / fwd.max(1e-3);
+        let col = (1.0 - left * inv_f * self.inv_tan_x) * 0.5 * self.width as f32;
+        let row = (1.0 - rz * inv_f * self.inv_tan_y) * 0.5 * self.height as f32;
         (col, row, fwd)
     }
 
