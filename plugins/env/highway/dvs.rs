@@ -16,7 +16,7 @@
 //! events at a fixed rate; a fixed per-pixel threshold mismatch; leak events (ON at a rate);
 //! shot noise (random-polarity events, more in the dark).
 
-use super::fast_math::{fast_ln, wide_kernel};
+use super::fast_math::{PixelRng, fast_ln, wide_kernel};
 use crate::plugin::InvalidConfig;
 use crate::plugin::error::in_ranges;
 use rand::Rng;
@@ -203,6 +203,9 @@ impl Dvs {
         let (cp, cn) = (self.cfg.positive_threshold, self.cfg.negative_threshold);
         let (sp, sn) = (self.cfg.sigma_positive_threshold, self.cfg.sigma_negative_threshold);
         let w = self.width;
+        // Threshold noise from a per-frame generator seeded by `rng` (one ChaCha draw a frame,
+        // not one per changed pixel).
+        let mut pixel_rng = PixelRng::new(rng.r#gen());
         for p in 0..log.len() {
             let (l0, l1) = (self.previous[p], log[p]);
             let delta = l1 - l0;
@@ -211,7 +214,8 @@ impl Dvs {
                 let pol: f32 = if positive { 1.0 } else { -1.0 };
                 let (base, sigma) = if positive { (cp, sp) } else { (cn, sn) };
                 let offset = self.mismatch.get(p).map_or(0.0, |m| if positive { m.0 } else { m.1 });
-                let noise = if sigma > 0.0 { sigma * rng.sample::<f32, _>(rand_distr::StandardNormal) } else { 0.0 };
+                let noise =
+                    if sigma > 0.0 { sigma * pixel_rng.sample::<f32, _>(rand_distr::StandardNormal) } else { 0.0 };
                 let c = (base + offset + noise).max(0.01);
                 let mut cross = self.reference[p];
                 loop {

@@ -42,6 +42,59 @@ macro_rules! wide_kernel {
 }
 pub use wide_kernel;
 
+/// xoshiro256++ (Blackman & Vigna): a small, fast generator for per-pixel draws inside one
+/// frame, seeded from the env's ChaCha stream so runs stay reproducible.
+pub struct PixelRng([u64; 4]);
+
+impl PixelRng {
+    /// A generator whose state is expanded from `seed` by SplitMix64.
+    pub fn new(seed: u64) -> Self {
+        let mut z = seed;
+        Self(std::array::from_fn(|_| {
+            z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut x = z;
+            x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            x ^ (x >> 31)
+        }))
+    }
+}
+
+impl rand::RngCore for PixelRng {
+    #[inline]
+    fn next_u64(&mut self) -> u64 {
+        let s = &mut self.0;
+        let out = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        out
+    }
+    #[inline]
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        rand_core_fill(self, dest);
+    }
+    fn try_fill_bytes(&mut self, dest: &mut [u8]) -> Result<(), rand::Error> {
+        rand_core_fill(self, dest);
+        Ok(())
+    }
+}
+
+fn rand_core_fill(rng: &mut PixelRng, dest: &mut [u8]) {
+    use rand::RngCore;
+    for chunk in dest.chunks_mut(8) {
+        let bytes = rng.next_u64().to_le_bytes();
+        chunk.copy_from_slice(&bytes[..chunk.len()]);
+    }
+}
+
 /// `x.floor()` for |x| < 2^31.
 #[inline]
 pub fn fast_floor(x: f32) -> f32 {
@@ -116,6 +169,17 @@ pub fn fast_log2(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pixel_rng_is_xoshiro256_plus_plus() {
+        use rand::RngCore;
+        // The reference sequence for the state [1, 2, 3, 4].
+        let mut rng = PixelRng([1, 2, 3, 4]);
+        assert_eq!([rng.next_u64(), rng.next_u64(), rng.next_u64()], [41_943_041, 58_720_359, 3_588_806_011_781_223]);
+        let (a, b) = (PixelRng::new(5).next_u64(), PixelRng::new(6).next_u64());
+        assert_ne!(a, b);
+        assert_eq!(a, PixelRng::new(5).next_u64());
+    }
 
     #[test]
     fn fast_ln_is_within_3e7_of_libm_over_the_dvs_range() {
