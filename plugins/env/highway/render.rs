@@ -11,6 +11,7 @@
 
 use super::atmosphere::{Atmosphere, SUN_TINT};
 use super::fast_math::{fast_floor, fast_rem, smoothstep};
+use super::road::RowCoordinates;
 use super::scene::{CameraPose, Scene, SceneCar};
 
 /// Depth reported for the sky and anything beyond it (m): CARLA's far plane.
@@ -85,6 +86,8 @@ pub struct Renderer {
     rays: Vec<[f32; 4]>,
     gbuf: Vec<GPixel>,
     ray_light: Vec<RayLight>,
+    /// One row's ground rays and points (`[dx, dy, x, y, s, d]`, each `width` long).
+    ground_row: [Vec<f32>; 6],
     /// The camera height and atmosphere `ray_light` was computed for.
     ray_light_key: Option<(f32, Atmosphere)>,
     car_t: Vec<f32>,
@@ -145,6 +148,7 @@ impl Renderer {
             rays,
             gbuf: vec![EMPTY; n],
             ray_light: vec![RayLight::default(); n],
+            ground_row: std::array::from_fn(|_| vec![0.0; width]),
             ray_light_key: None,
             car_t: vec![f32::INFINITY; n],
             car_hit: vec![(0, 0); n],
@@ -292,9 +296,23 @@ impl Renderer {
         let wet = w.wetness / 100.0;
         let puddle_cut = 1.0 - 0.5 * w.precipitation_deposits / 100.0;
         let lane_marks: Vec<f32> = (1..road.lanes).map(|k| -road.half_width + road.lane_width * k as f32).collect();
+        let w = self.width;
         for row in 0..self.height {
-            for col in 0..self.width {
-                let p = row * self.width + col;
+            // Every ray of a row has the same up component, so the same distance to the ground:
+            // the row's ground points and their road coordinates come from one vectorised pass.
+            let up = self.rays[row * w][1];
+            if up < -1e-6 {
+                let tg = (-cam.z / up).min(GROUND_FAR);
+                let ground = &mut self.ground_row;
+                let rays = &self.rays[row * w..(row + 1) * w];
+                for (k, &[left, ..]) in rays.iter().enumerate() {
+                    (ground[0][k], ground[1][k]) = (sc.1 - sc.0 * left, sc.0 + sc.1 * left);
+                }
+                let [dx, dy, x, y, s, d] = ground;
+                road.locate_row((cam.x, cam.y, tg), dx, dy, RowCoordinates { x, y, s, d });
+            }
+            for col in 0..w {
+                let p = row * w + col;
                 let dir = self.ray(sc, row, col);
                 let t_car = self.car_t[p];
                 let mut g = EMPTY;
@@ -302,8 +320,8 @@ impl Renderer {
                 if dir[2] < -1e-6 {
                     let tg = (-cam.z / dir[2]).min(GROUND_FAR);
                     if tg < t_car {
-                        let (gx, gy) = (cam.x + tg * dir[0], cam.y + tg * dir[1]);
-                        let (s, d) = road.locate_fast(gx, gy);
+                        let [_, _, xs, ys, ss, ds] = &self.ground_row;
+                        let (gx, gy, s, d) = (xs[col], ys[col], ss[col], ds[col]);
                         let mut barrier = None;
                         if d.abs() > road.barrier_offset && d_cam.abs() < road.barrier_offset {
                             // Secant steps for the crossing of |d| = barrier_offset along the ray.

@@ -8,6 +8,7 @@
 //! point is located with one table look-up (no search), exact for straight road and within
 //! `d^2 * curvature / 2` otherwise (under 2 cm for the default profile).
 
+use super::fast_math::wide_kernel;
 use crate::plugin::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
@@ -250,6 +251,13 @@ impl Road {
         Self::project(a, b, f, y)
     }
 
+    /// [`Road::locate_fast`] of the ground points `(x0 + t dx[i], y0 + t dy[i])` along one
+    /// image row (`t` the row's ray length to the ground), into `xs`, `ys`, `s`, `d`; bit for bit
+    /// the per-point results, in a loop the compiler vectorises.
+    pub fn locate_row(&self, (x0, y0, t): (f32, f32, f32), dx: &[f32], dy: &[f32], out: RowCoordinates<'_>) {
+        locate_row(&self.by_x, self.x0, (x0, y0, t), dx, dy, out);
+    }
+
     #[inline]
     fn x_cell(&self, x: f32) -> ([f32; 5], [f32; 5], f32) {
         let u = ((x - self.x0) / STEP).max(0.0);
@@ -287,6 +295,39 @@ impl Road {
     }
 }
 
+/// Where [`Road::locate_row`] writes: world `x`, `y` and road `s`, `d` per point of a row.
+pub struct RowCoordinates<'a> {
+    /// World x (m).
+    pub x: &'a mut [f32],
+    /// World y (m).
+    pub y: &'a mut [f32],
+    /// Arc length along the centreline (m).
+    pub s: &'a mut [f32],
+    /// Lateral offset from the centreline (m, left positive).
+    pub d: &'a mut [f32],
+}
+
+wide_kernel! {
+    /// The body of [`Road::locate_row`] over the centreline table `by_x` (from `x_start`).
+    fn locate_row(by_x: &[[f32; 5]], x_start: f32, origin: (f32, f32, f32), dx: &[f32], dy: &[f32], out: RowCoordinates<'_>) {
+        let (x0, y0, t) = origin;
+        let last = (by_x.len() - 2) as f32;
+        let n = dx.len().min(dy.len()).min(out.x.len()).min(out.y.len()).min(out.s.len()).min(out.d.len());
+        for i in 0..n {
+            let (x, y) = (x0 + t * dx[i], y0 + t * dy[i]);
+            // As `x_cell`: the cell index clamped to the table (max first, so NaN gives 0).
+            let u = ((x - x_start) / STEP).max(0.0);
+            // SAFETY: min(u, last) is in [0, len - 2] (u >= 0, never NaN), so the cast is in
+            // range and both cells exist.
+            let cell = unsafe { u.min(last).to_int_unchecked::<i32>() } as usize;
+            let f = (u - cell as i32 as f32).min(1.5);
+            let (a, b) = unsafe { (*by_x.get_unchecked(cell), *by_x.get_unchecked(cell + 1)) };
+            let (s, d) = Road::project(a, b, f, y);
+            (out.x[i], out.y[i], out.s[i], out.d[i]) = (x, y, s, d);
+        }
+    }
+}
+
 fn curvature_at(curves: &[Curve], s: f32) -> f32 {
     curves.iter().filter(|c| s >= c.start && s < c.start + c.length).map(|c| c.curvature).sum()
 }
@@ -319,5 +360,28 @@ mod tests {
         assert_eq!(road.lane_at(7.1), None);
         let sharp = RoadConfig { curves: vec![Curve { start: 0.0, length: 400.0, curvature: 0.01 }], ..cfg };
         assert!(sharp.validate().unwrap_err().message.contains("below 1 rad"));
+    }
+
+    #[test]
+    fn locate_row_equals_locate_fast_point_by_point() {
+        let road = Road::new(&RoadConfig::default());
+        // A fan of ground rays from a camera on the road, reaching past both ends of the table.
+        for &(x0, y0, t) in
+            &[(100.0f32, 1.75f32, 12.0f32), (2500.0, -3.0, 400.0), (0.0, 0.0, 3000.0), (-50.0, 2.0, 5.0)]
+        {
+            let n = 37;
+            let dx: Vec<f32> = (0..n)
+                .map(|i| (0.3 * (i as f32 / n as f32 - 0.5)).cos() * if i % 5 == 0 { -1.0 } else { 1.0 })
+                .collect();
+            let dy: Vec<f32> = (0..n).map(|i| (0.3 * (i as f32 / n as f32 - 0.5)).sin()).collect();
+            let mut bufs = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            let [x, y, s, d] = &mut bufs;
+            road.locate_row((x0, y0, t), &dx, &dy, RowCoordinates { x, y, s, d });
+            for i in 0..n {
+                let (px, py) = (x0 + t * dx[i], y0 + t * dy[i]);
+                assert_eq!((bufs[0][i], bufs[1][i]), (px, py));
+                assert_eq!((bufs[2][i], bufs[3][i]), road.locate_fast(px, py), "point {i} of ({x0}, {y0}, {t})");
+            }
+        }
     }
 }
