@@ -10,7 +10,7 @@
 //! Shapes: every buffer is row-major `height x width` (row 0 at the top).
 
 use super::atmosphere::{Atmosphere, SUN_TINT};
-use super::fast_math::{fast_floor, fast_rem, smoothstep};
+use super::fast_math::{fast_floor, fast_rem, smoothstep, wide_kernel};
 use super::road::RowCoordinates;
 use super::scene::{CameraPose, Scene, SceneCar};
 
@@ -86,8 +86,9 @@ pub struct Renderer {
     rays: Vec<[f32; 4]>,
     gbuf: Vec<GPixel>,
     ray_light: Vec<RayLight>,
-    /// One row's ground rays and points (`[dx, dy, x, y, s, d]`, each `width` long).
-    ground_row: [Vec<f32>; 6],
+    /// One row's ground rays, points and asphalt grain (`[dx, dy, x, y, s, d, grain]`, each
+    /// `width` long).
+    ground_row: [Vec<f32>; 7],
     /// The camera height and atmosphere `ray_light` was computed for.
     ray_light_key: Option<(f32, Atmosphere)>,
     car_t: Vec<f32>,
@@ -111,6 +112,17 @@ fn hash2(a: i32, b: i32) -> f32 {
     h = h.wrapping_mul(0x2C1B_3C6D);
     h ^= h >> 12;
     (h & 0xFFFF) as f32 / 65536.0
+}
+
+wide_kernel! {
+    /// The asphalt's grain, `0.85 + 0.3 hash` of the 25 cm cell `(s, d)` lies in, per point.
+    fn ground_grain(s: &[f32], d: &[f32], grain: &mut [f32]) {
+        for ((g, &s), &d) in grain.iter_mut().zip(s).zip(d) {
+            // Truncation toward zero as `as i32`, without its saturation (kept in range by the clamp).
+            let cell = |v: f32| unsafe { (v * 4.0).max(-1e9).min(1e9).to_int_unchecked::<i32>() };
+            *g = 0.85 + 0.3 * hash2(cell(s), cell(d));
+        }
+    }
 }
 
 /// Smooth value noise in [0, 1) (bilinear over a hashed lattice).
@@ -301,15 +313,17 @@ impl Renderer {
             // Every ray of a row has the same up component, so the same distance to the ground:
             // the row's ground points and their road coordinates come from one vectorised pass.
             let up = self.rays[row * w][1];
+            let row_tg = (-cam.z / up).min(GROUND_FAR);
             if up < -1e-6 {
-                let tg = (-cam.z / up).min(GROUND_FAR);
+                let tg = row_tg;
                 let ground = &mut self.ground_row;
                 let rays = &self.rays[row * w..(row + 1) * w];
                 for (k, &[left, ..]) in rays.iter().enumerate() {
                     (ground[0][k], ground[1][k]) = (sc.1 - sc.0 * left, sc.0 + sc.1 * left);
                 }
-                let [dx, dy, x, y, s, d] = ground;
+                let [dx, dy, x, y, s, d, grain] = ground;
                 road.locate_row((cam.x, cam.y, tg), dx, dy, RowCoordinates { x, y, s, d });
+                ground_grain(s, d, grain);
             }
             for col in 0..w {
                 let p = row * w + col;
@@ -318,10 +332,10 @@ impl Renderer {
                 let mut g = EMPTY;
                 let mut t_hit = f32::INFINITY;
                 if dir[2] < -1e-6 {
-                    let tg = (-cam.z / dir[2]).min(GROUND_FAR);
+                    let tg = row_tg;
                     if tg < t_car {
-                        let [_, _, xs, ys, ss, ds] = &self.ground_row;
-                        let (gx, gy, s, d) = (xs[col], ys[col], ss[col], ds[col]);
+                        let [_, _, xs, ys, ss, ds, grains] = &self.ground_row;
+                        let (gx, gy, s, d, grain) = (xs[col], ys[col], ss[col], ds[col], grains[col]);
                         let mut barrier = None;
                         if d.abs() > road.barrier_offset && d_cam.abs() < road.barrier_offset {
                             // Secant steps for the crossing of |d| = barrier_offset along the ray.
@@ -368,7 +382,6 @@ impl Renderer {
                             g.surface = Surface::Ground;
                             g.pos = [gx, gy, 0.0];
                             let ad = d.abs();
-                            let grain = 0.85 + 0.3 * hash2((s * 4.0) as i32, (d * 4.0) as i32);
                             if ad > road.barrier_offset {
                                 let n = value_noise(s * 0.2, d * 0.2);
                                 g.albedo = [0.06 * grain * (0.7 + 0.6 * n), 0.11 * grain, 0.04 * grain];
