@@ -118,7 +118,10 @@ wide_kernel! {
     /// The asphalt's grain, `0.85 + 0.3 hash` of the 25 cm cell `(s, d)` lies in, per point.
     fn ground_grain(s: &[f32], d: &[f32], grain: &mut [f32]) {
         for ((g, &s), &d) in grain.iter_mut().zip(s).zip(d) {
-            // Truncation toward zero as `as i32`, without its saturation (kept in range by the clamp).
+            // Truncation toward zero as `as i32`, without its saturation. max / min rather than
+            // clamp: a NaN becomes -1e9.
+            #[allow(clippy::manual_clamp)]
+            // SAFETY: the value is in [-1e9, 1e9], inside i32.
             let cell = |v: f32| unsafe { (v * 4.0).max(-1e9).min(1e9).to_int_unchecked::<i32>() };
             *g = 0.85 + 0.3 * hash2(cell(s), cell(d));
         }
