@@ -143,7 +143,7 @@ pub struct RgbCamera {
     clean: Vec<f32>,
     scratch: Vec<f32>,
     /// Every second pixel's exposure-histogram bin (scratch).
-    bins: std::cell::RefCell<Vec<u32>>,
+    bins: Vec<u32>,
     /// Motion-blur sample positions, `[2, H, W]` (x, then y).
     samples: Vec<f32>,
     flare: Vec<[f32; 3]>,
@@ -183,7 +183,7 @@ impl RgbCamera {
             clean: Vec::new(),
             scratch: Vec::new(),
             samples: Vec::new(),
-            bins: Default::default(),
+            bins: Vec::new(),
             flare: Vec::new(),
             last_ev: 0.0,
         }
@@ -275,15 +275,13 @@ impl RgbCamera {
         }
     }
 
-    fn exposure_target(&self) -> f32 {
+    fn exposure_target(&mut self) -> f32 {
         let mut hist = [0u32; HIST_BINS];
-        let mut bins = std::mem::take(&mut *self.bins.borrow_mut());
-        exposure_bins(&self.blurred, &mut bins);
-        for &b in &bins {
+        exposure_bins(&self.blurred, &mut self.bins);
+        for &b in &self.bins {
             hist[b as usize & (HIST_BINS - 1)] += 1;
         }
-        let total = bins.len() as u32;
-        *self.bins.borrow_mut() = bins;
+        let total = self.bins.len() as u32;
         let (lo, hi) = (0.8 * total as f32, 0.983 * total as f32);
         let (mut seen, mut sum, mut weight) = (0.0f32, 0.0f32, 0.0f32);
         for (b, &count) in hist.iter().enumerate() {

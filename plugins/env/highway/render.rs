@@ -85,6 +85,7 @@ pub struct Renderer {
     /// Per pixel, the camera-space ray `(left, up)` per metre forward, its length and 1 / length.
     rays: Vec<[f32; 4]>,
     gbuf: Vec<GPixel>,
+    /// Per pixel, the light that only the weather and camera height change.
     ray_light: Vec<RayLight>,
     /// One row's ground rays, points and asphalt grain (`[dx, dy, x, y, s, d, grain]`, each
     /// `width` long).
@@ -318,14 +319,13 @@ impl Renderer {
             let up = self.rays[row * w][1];
             let row_tg = (-cam.z / up).min(GROUND_FAR);
             if up < -1e-6 {
-                let tg = row_tg;
                 let ground = &mut self.ground_row;
                 let rays = &self.rays[row * w..(row + 1) * w];
                 for (k, &[left, ..]) in rays.iter().enumerate() {
                     (ground[0][k], ground[1][k]) = (sc.1 - sc.0 * left, sc.0 + sc.1 * left);
                 }
                 let [dx, dy, x, y, s, d, grain] = ground;
-                road.locate_row((cam.x, cam.y, tg), dx, dy, RowCoordinates { x, y, s, d });
+                road.locate_row((cam.x, cam.y, row_tg), dx, dy, RowCoordinates { x, y, s, d });
                 ground_grain(s, d, grain);
             }
             for col in 0..w {
