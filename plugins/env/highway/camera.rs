@@ -365,8 +365,7 @@ impl RgbCamera {
     /// Blurred radiance of pixel `p`.
     #[inline]
     fn pixel(&self, p: usize) -> [f32; 3] {
-        let n = self.blurred.len() / 3;
-        [self.blurred[p], self.blurred[n + p], self.blurred[2 * n + p]]
+        rgb_planes(&self.blurred).map(|plane| plane[p])
     }
 
     /// The flare at full-resolution pixel `(col, row)`, bilinearly upsampled from the quarter-res map.
@@ -531,9 +530,8 @@ wide_kernel! {
     /// Exposure-histogram bins (`HIST_BINS` over EV100 `[HIST_LO, HIST_HI)`) of every second
     /// pixel of planar radiance `[3, H W]`, into `bins` (resized to match).
     fn exposure_bins(planes: &[f32], bins: &mut Vec<u32>) {
-        let n = planes.len() / 3;
-        let (red, rest) = planes.split_at(n);
-        let (green, blue) = rest.split_at(n);
+        let [red, green, blue] = rgb_planes(planes);
+        let n = red.len();
         bins.resize(n.div_ceil(2), 0);
         // Whole pairs here, the odd last pixel (if any) below.
         let whole = n / 2;
@@ -545,6 +543,13 @@ wide_kernel! {
             bins[whole] = exposure_bin(luminance([red[n - 1], green[n - 1], blue[n - 1]]));
         }
     }
+}
+
+/// The red, green and blue planes of a planar `[3, H W]` buffer.
+#[inline(always)]
+fn rgb_planes(planes: &[f32]) -> [&[f32]; 3] {
+    let n = planes.len() / 3;
+    [&planes[..n], &planes[n..2 * n], &planes[2 * n..3 * n]]
 }
 
 /// The exposure-histogram bin of luminance `y` (cd/m^2).
@@ -586,9 +591,7 @@ wide_kernel! {
 wide_kernel! {
     /// CARLA's grey `0.2989 R + 0.587 G + 0.114 B` of planar levels `[3, H W]` into `grey` `[H W]`.
     fn luma(levels: &[f32], grey: &mut [f32]) {
-        let n = grey.len();
-        let (red, rest) = levels.split_at(n);
-        let (green, blue) = rest.split_at(n);
+        let [red, green, blue] = rgb_planes(levels);
         for (((g, &r), &gr), &b) in grey.iter_mut().zip(red).zip(green).zip(blue) {
             *g = 0.2989 * r + 0.587 * gr + 0.114 * b;
         }
