@@ -152,12 +152,12 @@ fn a_static_scene_gives_zero_events() {
 }
 
 #[test]
-fn traffic_alone_runs_1000_steps_without_collisions_at_the_default_density() {
+fn released_traffic_alone_runs_1000_steps_without_collisions() {
     let cfg = HighwayConfig::default();
     let road = mmrl::plugins::env::highway::road::Road::new(&cfg.road);
     for seed in 0..3 {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let mut t = Traffic::spawn(&road, cfg.cars, (114.0, 300.0), cfg.speed_limit, &mut rng);
+        let mut t = Traffic::spawn(&road, 20, (114.0, 300.0), cfg.speed_limit, [1.3, 1.6], &mut rng);
         let mut changes = 0;
         for _ in 0..1000 {
             let lanes: Vec<usize> = t.cars.iter().map(|c| c.lane).collect();

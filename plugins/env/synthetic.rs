@@ -103,6 +103,9 @@ impl EnvConfig for SyntheticConfig {
         if modalities.is_empty() {
             return Err(InvalidConfig::new("", "needs at least one modality"));
         }
+        for m in modalities {
+            crate::plugins::modality::state::refuse_vehicles(m, "synthetic")?;
+        }
         Ok(())
     }
 

@@ -1,5 +1,7 @@
 //! `state`: a low-dimensional state vector (e.g. pendulum's [cos, sin, velocity]), passed
-//! through unchanged. Its length comes from the env unless `dim` pins it.
+//! through unchanged. Its length comes from the env unless `dim` pins it. On the driving env,
+//! `vehicles = N` adds the N nearest cars (relative position and velocity, with a presence
+//! flag): the privileged state of reference agents.
 //!
 //! Shapes: `[B, dim * stack, 1, 1] -> [B, dim * stack, 1, 1]`.
 
@@ -23,6 +25,9 @@ pub struct StateConfig {
     /// Vectors stacked per observation.
     #[serde(default = "default_stack")]
     pub stack: usize,
+    /// Other vehicles the env appends to the vector (the driving env only; unset: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicles: Option<usize>,
 }
 
 fn default_name() -> String {
@@ -30,6 +35,17 @@ fn default_name() -> String {
 }
 fn default_stack() -> usize {
     1
+}
+
+/// For envs without other vehicles: refuse a `state` modality that asks for them.
+pub fn refuse_vehicles(m: &ModalitySpec, env: &str) -> Result<(), InvalidConfig> {
+    if m.kind == "state" && m.options.contains_key("vehicles") {
+        return Err(InvalidConfig::new(
+            format!("modality `{}`.vehicles", m.name),
+            format!("`{env}` has no other vehicles; `vehicles` applies to the `highway` env only"),
+        ));
+    }
+    Ok(())
 }
 
 /// The runtime `state` modality.
@@ -53,13 +69,17 @@ impl ModalityConfig for StateConfig {
         positive("stack", self.stack)
     }
     fn spec(&self) -> ModalitySpec {
+        let mut options = std::collections::BTreeMap::new();
+        if let Some(n) = self.vehicles {
+            options.insert("vehicles".to_string(), n.to_string());
+        }
         ModalitySpec {
             name: self.name.clone(),
             kind: "state".into(),
             frame: FrameShape::Vector { dim: self.dim.unwrap_or(0) },
             stack: self.stack,
             storage: FrameStorage::F32,
-            options: Default::default(),
+            options,
         }
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
@@ -71,7 +91,7 @@ inventory::submit! {
     PluginInfo {
         kind: PluginKind::Modality,
         name: "state",
-        summary: "low-dimensional state vector from the env, unchanged",
+        summary: "low-dimensional state vector from the env, unchanged (highway: `vehicles = N` adds the N nearest cars)",
         example: "kind = \"state\"\nname = \"state\"\nstack = 1\n",
     }
 }

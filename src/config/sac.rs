@@ -15,6 +15,18 @@ pub enum CriticTarget {
     MixedTargets,
 }
 
+/// What acts in the env.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Policy {
+    /// The SAC actor, trained by the updates.
+    #[default]
+    Sac,
+    /// Uniform random actions in training and evaluation, and no updates: the floor a
+    /// calibration study compares against.
+    Random,
+}
+
 /// Which auxiliary (DeepMDP-style) losses run, and their model width.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -83,6 +95,8 @@ pub struct SacConfig {
     pub critic_target: CriticTarget,
     /// Auxiliary losses.
     pub aux: AuxConfig,
+    /// `sac` (default) or `random` (acts uniformly at random, never updates).
+    pub policy: Policy,
 }
 
 impl Default for SacConfig {
@@ -110,6 +124,7 @@ impl Default for SacConfig {
             actor_hidden: vec![256, 256],
             critic_target: CriticTarget::Standard,
             aux: AuxConfig::default(),
+            policy: Policy::Sac,
         }
     }
 }

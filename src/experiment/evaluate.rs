@@ -1,13 +1,21 @@
-//! Evaluation with the deterministic mean action on fixed seeds distinct from training seeds.
+//! Evaluation with the deterministic mean action on fixed seeds distinct from training seeds
+//! (a `random` policy draws uniform actions from a generator seeded by the evaluation seed).
 
 use super::metrics::mean_std;
 use crate::plugin::Env;
 use crate::replay::FrameStacker;
 use crate::sac::Agent;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// Evaluation seeds live far from training seeds (training uses `seed * 1_000_003 + episode`).
 pub const EVAL_SEED_BASE: u64 = 0x8000_0000_0000_0000;
+
+/// Steps after which a collision counts as late (10 s at the driving env's 20 Hz): collisions
+/// spread over an episode, not just its first seconds, show that the task needs perception
+/// all the way.
+pub const LATE_AFTER_STEPS: usize = 200;
 
 /// The outcome of one evaluation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -26,6 +34,10 @@ pub struct EvalResult {
     /// Each episode's count of steps with a collision (`collision` info > 0); empty when the env
     /// reports no `collision`.
     pub collisions: Vec<f64>,
+    /// Each episode's count of collision steps after the first [`LATE_AFTER_STEPS`] steps;
+    /// empty when the env reports no `collision` (and in summaries written before it existed).
+    #[serde(default)]
+    pub late_collisions: Vec<f64>,
 }
 
 /// Run `episodes` deterministic episodes seeded from `seed`.
@@ -34,21 +46,33 @@ pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64
     let mut returns = Vec::new();
     let mut distances = Vec::new();
     let mut collisions = Vec::new();
+    let mut late_collisions = Vec::new();
     let (mut reports_distance, mut reports_collision) = (false, false);
     for e in 0..episodes {
-        let obs = env.reset(EVAL_SEED_BASE + seed * 10_007 + e as u64);
+        let episode_seed = EVAL_SEED_BASE + seed * 10_007 + e as u64;
+        let obs = env.reset(episode_seed);
         stacker.reset(&obs);
-        let (mut ret, mut dist, mut coll) = (0.0, 0.0, 0.0);
+        let mut random = agent.is_random().then(|| ChaCha8Rng::seed_from_u64(episode_seed ^ 0x6576_616c));
+        let (mut ret, mut dist, mut coll, mut late) = (0.0, 0.0, 0.0, 0.0);
+        let mut steps = 0usize;
         loop {
-            let unit = agent.act(&stacker, true);
+            let unit = match random.as_mut() {
+                Some(rng) => (0..env.spec().action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect(),
+                None => agent.act(&stacker, true),
+            };
             let t = env.step(&env.spec().action.scale(&unit));
+            steps += 1;
             ret += f64::from(t.reward);
             if let Some(d) = t.info.get("distance") {
                 dist += d;
                 reports_distance = true;
             }
             if let Some(&c) = t.info.get("collision") {
-                coll += f64::from(u8::from(c > 0.0));
+                let hit = f64::from(u8::from(c > 0.0));
+                coll += hit;
+                if steps > LATE_AFTER_STEPS {
+                    late += hit;
+                }
                 reports_collision = true;
             }
             stacker.push(&t.observation);
@@ -59,13 +83,15 @@ pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64
         returns.push(ret);
         distances.push(dist);
         collisions.push(coll);
+        late_collisions.push(late);
     }
     if !reports_distance {
         distances.clear();
     }
     if !reports_collision {
         collisions.clear();
+        late_collisions.clear();
     }
     let (mean_return, std_return) = mean_std(&returns);
-    EvalResult { step, returns, mean_return, std_return, distances, collisions }
+    EvalResult { step, returns, mean_return, std_return, distances, collisions, late_collisions }
 }

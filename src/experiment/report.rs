@@ -22,16 +22,25 @@ pub struct RunRecord {
     pub condition: String,
     /// Seed.
     pub seed: u64,
-    /// Final-evaluation means: episode return, distance, collisions.
-    pub final_metrics: [f64; 3],
+    /// Final-evaluation values, in [`METRICS`]' order: mean episode return, mean distance, mean
+    /// collision steps, and the share (%) of collision steps after the first 10 s (NaN without
+    /// collisions).
+    pub final_metrics: [f64; 4],
     /// (step, mean eval return) of every evaluation.
     pub curve: Vec<(f64, f64)>,
     /// Modality name -> (step, mean weight) over training.
     pub weights: BTreeMap<String, Vec<(f64, f64)>>,
 }
 
-/// The report's metrics: name, whether higher is better.
-pub const METRICS: [(&str, bool); 3] = [("ER", true), ("D (m)", true), ("collisions", false)];
+/// The report's metrics: name, and whether higher is better (`None`: a diagnostic, no best).
+pub const METRICS: [(&str, Option<bool>); 4] =
+    [("ER", Some(true)), ("D (m)", Some(true)), ("collisions", Some(false)), ("collision steps after 10 s (%)", None)];
+
+/// The share (%) of `late` among `all` collision steps, NaN when there were none.
+fn late_share(late: &[f64], all: &[f64]) -> f64 {
+    let total: f64 = all.iter().sum();
+    if late.is_empty() || total == 0.0 { f64::NAN } else { 100.0 * late.iter().sum::<f64>() / total }
+}
 
 /// Read every finished run under `study_dir` (`<variant>/<condition>/seed-<n>/summary.json`).
 pub fn collect(study_dir: &Path) -> std::io::Result<Vec<RunRecord>> {
@@ -42,7 +51,12 @@ pub fn collect(study_dir: &Path) -> std::io::Result<Vec<RunRecord>> {
                 let Ok(text) = std::fs::read_to_string(run.join("summary.json")) else { continue };
                 let Ok(s) = serde_json::from_str::<RunSummary>(&text) else { continue };
                 let e = &s.final_eval;
-                let final_metrics = [e.mean_return, mean_std(&e.distances).0, mean_std(&e.collisions).0];
+                let final_metrics = [
+                    e.mean_return,
+                    mean_std(&e.distances).0,
+                    mean_std(&e.collisions).0,
+                    late_share(&e.late_collisions, &e.collisions),
+                ];
                 out.push(RunRecord {
                     variant: s.variant,
                     condition: s.condition,
@@ -105,7 +119,7 @@ pub struct Cell {
 /// metric index -> condition -> variant -> cell.
 pub type Table = Vec<BTreeMap<String, BTreeMap<String, Cell>>>;
 
-/// Aggregate final metrics over seeds.
+/// Aggregate final metrics over seeds (a seed without a value, NaN, is left out of its cell).
 pub fn aggregate(runs: &[RunRecord]) -> Table {
     (0..METRICS.len())
         .map(|m| {
@@ -116,7 +130,7 @@ pub fn aggregate(runs: &[RunRecord]) -> Table {
                     .or_default()
                     .entry(r.variant.clone())
                     .or_default()
-                    .push(r.final_metrics[m]);
+                    .extend(Some(r.final_metrics[m]).filter(|v| !v.is_nan()));
             }
             groups
                 .into_iter()
@@ -124,7 +138,7 @@ pub fn aggregate(runs: &[RunRecord]) -> Table {
                     let cells = vs
                         .into_iter()
                         .map(|(v, xs)| {
-                            let (mean, std) = mean_std(&xs);
+                            let (mean, std) = if xs.is_empty() { (f64::NAN, f64::NAN) } else { mean_std(&xs) };
                             (v, Cell { mean, std, n: xs.len() })
                         })
                         .collect();
@@ -158,22 +172,24 @@ pub fn render(study: &str, table: &Table) -> (String, String) {
             "---|".repeat(variants.len())
         );
         for (condition, cells) in by_condition {
-            let best =
-                cells.values().map(|c| c.mean).fold(if *higher { f64::NEG_INFINITY } else { f64::INFINITY }, |a, b| {
-                    if *higher { a.max(b) } else { a.min(b) }
-                });
+            let best = higher.map(|higher| {
+                cells.values().map(|c| c.mean).fold(if higher { f64::NEG_INFINITY } else { f64::INFINITY }, |a, b| {
+                    if higher { a.max(b) } else { a.min(b) }
+                })
+            });
             let row: Vec<String> = variants
                 .iter()
                 .map(|v| match cells.get(v) {
                     None => "-".into(),
+                    Some(c) if c.n == 0 => "-".into(),
                     Some(c) => {
                         let text = format!("{:.1} +- {:.1} ({})", c.mean, c.std, c.n);
-                        if c.mean == best && cells.len() > 1 { format!("**{text}**") } else { text }
+                        if Some(c.mean) == best && cells.len() > 1 { format!("**{text}**") } else { text }
                     }
                 })
                 .collect();
             let _ = writeln!(md, "| {condition} | {} |", row.join(" | "));
-            for (v, c) in cells {
+            for (v, c) in cells.iter().filter(|(_, c)| c.n > 0) {
                 let _ = writeln!(csv, "{name},{condition},{v},{},{},{}", c.mean, c.std, c.n);
             }
         }

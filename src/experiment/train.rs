@@ -229,8 +229,9 @@ pub fn train(
     let mut last_progress_write = Instant::now();
     let mut next_checkpoint = ((first_step - 1) / settings.checkpoint_every + 1) * settings.checkpoint_every;
 
+    let random_policy = agent.is_random();
     for step in first_step..=steps {
-        let unit: Vec<f32> = if step <= sac.init_steps {
+        let unit: Vec<f32> = if step <= sac.init_steps || random_policy {
             (0..env_spec.action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect()
         } else {
             agent.act(&stacker, false)
@@ -254,7 +255,7 @@ pub fn train(
             (ep_return, ep_len, ep_distance) = (0.0, 0, 0.0);
         }
 
-        if step > sac.init_steps {
+        if step > sac.init_steps && !random_policy {
             for _ in 0..sac.updates_per_step {
                 let batch = replay.sample(sac.batch_size, &mut rng);
                 let t0 = Instant::now();

@@ -221,6 +221,11 @@ impl Agent {
         self.actor_fusion.fuse(&maps, &latents)
     }
 
+    /// Whether this agent acts uniformly at random and never learns (`[sac] policy = "random"`).
+    pub fn is_random(&self) -> bool {
+        self.cfg.policy == crate::config::sac::Policy::Random
+    }
+
     /// An action in `[-1, 1]^|A|` for the current stacks: the mean when `deterministic`, else a
     /// sample. Scale it with the env's [`ActionSpec::scale`].
     pub fn act(&mut self, stacker: &FrameStacker, deterministic: bool) -> Vec<f32> {

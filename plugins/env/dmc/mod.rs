@@ -180,6 +180,7 @@ impl EnvConfig for DmcConfig {
                     }
                 }
                 ("state", FrameShape::Vector { dim }) => {
+                    crate::plugins::modality::state::refuse_vehicles(m, "dmc")?;
                     if *dim != 0 && *dim != self.state_dim() {
                         return Err(InvalidConfig::new(
                             at,

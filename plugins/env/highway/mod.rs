@@ -2,12 +2,21 @@
 //! highway. A four-lane one-way road with gentle bends, IDM / MOBIL traffic, a kinematic-bicycle
 //! ego, CARLA's weather presets and dynamic weather, and physically modelled cameras (`rgb`,
 //! `events`, `depth`) rendered by a software ray caster; a `state` modality gives
-//! `[speed / 30, lane offset / half width, heading error, wheel angle]`.
+//! `[speed / 30, lane offset / half width, heading error, wheel angle]` (the "blind" state),
+//! and with `vehicles = N` also the N nearest cars relative to the ego (the privileged state,
+//! highway-env's Kinematics observation in road coordinates): per car `[present, ds / 100 m,
+//! dd / lane width, dv_s / 30, dv_d / 30]`, nearest first by |ds|, zero-padded.
+//!
+//! Traffic (`[env.traffic]`, see `traffic_config`): by default a density kept in a window
+//! around the ego all episode, re-spawned unseen at the window's ends; the `released` preset
+//! is the authors' (cars at rest ahead of the ego, gone after the first seconds).
 //!
 //! Episode (supplement C.2): reset(seed) is deterministic; 5 warm-up ticks with zero control;
 //! 20 Hz; action `[steer, throttle_brake]` in [-1, 1] with throttle = max(a1, 0), brake =
 //! max(-a1, 0); reward `v . u_highway * dt - lambda_c * impulse - lambda_s |steer| - lambda_b
-//! brake`; termination on 20 consecutive colliding steps, leaving the road, or being stuck
+//! brake`; termination on a crash (a step's collision impulse >= `crash_impulse`), 20
+//! consecutive colliding steps, leaving the road (the ego's centre
+//! beyond the outer lane lines, plus `off_road_margin`), or being stuck
 //! (speed < 0.02 m/s at a 100-step check); truncation at the horizon. Info per step: `distance`
 //! (v . u x the real 0.05 s tick), `collision` (impulse, N s), `steer`, `brake`, `speed`,
 //! `lane_offset`.
@@ -24,6 +33,7 @@ pub mod render;
 pub mod road;
 pub mod scene;
 pub mod traffic;
+pub mod traffic_config;
 pub mod vehicle;
 pub mod weather;
 
@@ -44,14 +54,19 @@ use road::{Road, RoadConfig};
 use scene::{CameraPose, Scene, SceneCar, SpotLight};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use traffic::{Obstacle, Traffic};
+use traffic::{Obstacle, Traffic, TrafficWindow};
+use traffic_config::{TrafficConfig, TrafficPlan};
 use vehicle::{Ego, Limits};
 use weather::{Condition, DynamicWeather, WeatherParams};
 
 /// The smallest image side the driving cameras render.
 pub const MIN_CAMERA_SIDE: usize = 32;
-/// Length of the `state` modality's vector.
+/// Length of the `state` modality's vector without other vehicles (the blind state).
 pub const STATE_DIM: usize = 4;
+/// Values per vehicle in the privileged state: present, ds, dd, dv_s, dv_d.
+pub const VEHICLE_FEATURES: usize = 5;
+/// Most vehicles the privileged state may list.
+pub const MAX_STATE_VEHICLES: usize = 32;
 /// Restitution of vehicle impacts.
 const RESTITUTION: f32 = 0.1;
 /// Luminous intensity (cd) of a pair of low beams, lumped into one spot light.
@@ -81,9 +96,14 @@ impl Default for RewardConfig {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HighwayConfig {
-    /// Traffic cars (20; the supplement's "increased vehicles" case uses 30).
-    #[serde(default = "default_cars")]
-    pub cars: usize,
+    /// Traffic cars: the `released` preset spawns this many (20; the supplement's "increased
+    /// vehicles" case uses 30); `persistent` keeps this many in its window (unset: from
+    /// `traffic.density`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cars: Option<usize>,
+    /// How traffic is placed and kept (`[env.traffic]`).
+    #[serde(default)]
+    pub traffic: TrafficConfig,
     /// Steps before truncation.
     #[serde(default = "default_episode")]
     pub episode_length: usize,
@@ -96,7 +116,15 @@ pub struct HighwayConfig {
     /// Consecutive colliding steps that end an episode.
     #[serde(default = "default_collision_steps")]
     pub collision_steps_to_end: usize,
-    /// How far (m) the ego's centre may stray beyond the outer lane lines before it has left the road.
+    /// A crash ends the episode: a step whose collision impulse reaches this many N s (2500, about
+    /// a 3 m/s closing speed on a mid-size car; 0 turns the rule off, leaving the released
+    /// code's `collision_steps_to_end` alone). mmrl's contact model pushes cars apart instead of
+    /// pinning them as CARLA's does, so without it a rear-end at speed would not end anything.
+    #[serde(default = "default_crash_impulse")]
+    pub crash_impulse: f32,
+    /// How far (m) the ego's centre may stray beyond the outer lane lines before it has left the
+    /// road (0: the episode ends when the centre leaves the driving lanes, as in the DBC-lineage
+    /// CARLA env).
     #[serde(default = "default_off_road")]
     pub off_road_margin: f32,
     /// The ego's headlamps are on.
@@ -119,9 +147,6 @@ pub struct HighwayConfig {
     pub weather: BTreeMap<String, WeatherParams>,
 }
 
-fn default_cars() -> usize {
-    20
-}
 fn default_episode() -> usize {
     1000
 }
@@ -134,8 +159,11 @@ fn default_warmup() -> usize {
 fn default_collision_steps() -> usize {
     20
 }
+fn default_crash_impulse() -> f32 {
+    2500.0
+}
 fn default_off_road() -> f32 {
-    1.0
+    0.0
 }
 fn default_true() -> bool {
     true
@@ -156,6 +184,8 @@ struct Needs {
     image: Option<(usize, usize)>,
     rgb: bool,
     events: bool,
+    /// Vehicles in the privileged state (0: blind).
+    vehicles: usize,
 }
 
 /// The highway env at run time.
@@ -168,6 +198,10 @@ pub struct Highway {
     limits: Limits,
     ego: Ego,
     traffic: Traffic,
+    plan: TrafficPlan,
+    /// Draws of persistent traffic, apart from `rng` so that traffic does not depend on which
+    /// sensors render.
+    traffic_rng: ChaCha8Rng,
     rng: ChaCha8Rng,
     needs: Needs,
     renderer: Option<Renderer>,
@@ -236,11 +270,18 @@ impl Highway {
         CameraPose { x: ego.x + f * c, y: ego.y + f * s, z: self.cfg.camera.mount_height, yaw: ego.yaw }
     }
 
+    /// The cars the cameras draw: those within `CAR_DRAW_DISTANCE` of the camera.
     fn scene_cars(&self) -> Vec<SceneCar> {
+        let cam = self.camera_pose(&self.ego);
         self.traffic
             .cars
             .iter()
+            .filter(|c| {
+                let (x, y, _) = self.road.world(c.s, c.d);
+                (x - cam.x).hypot(y - cam.y) <= render::CAR_DRAW_DISTANCE
+            })
             .map(|c| SceneCar {
+                id: c.id,
                 obb: c.footprint(&self.road),
                 height: c.body.height,
                 paint: c.paint,
@@ -279,17 +320,20 @@ impl Highway {
             yaw: lerp(self.previous_ego.yaw, self.ego.yaw),
             ..self.ego
         };
-        let cars: Vec<SceneCar> = if alpha >= 1.0 || self.previous_cars.len() != cars_now.len() {
+        // Each car between where it was one tick ago (the same id) and where it is now; a car
+        // drawn for the first time is drawn where it is.
+        let cars: Vec<SceneCar> = if alpha >= 1.0 {
             cars_now.to_vec()
         } else {
             cars_now
                 .iter()
-                .zip(&self.previous_cars)
-                .map(|(n, p)| {
+                .map(|n| {
                     let mut c = *n;
-                    c.obb.x = lerp(p.obb.x, n.obb.x);
-                    c.obb.y = lerp(p.obb.y, n.obb.y);
-                    c.obb.yaw = lerp(p.obb.yaw, n.obb.yaw);
+                    if let Some(p) = self.previous_cars.iter().find(|p| p.id == n.id) {
+                        c.obb.x = lerp(p.obb.x, n.obb.x);
+                        c.obb.y = lerp(p.obb.y, n.obb.y);
+                        c.obb.yaw = lerp(p.obb.yaw, n.obb.yaw);
+                    }
                     c
                 })
                 .collect()
@@ -369,29 +413,76 @@ impl Highway {
                     }
                     out
                 }
-                _ => self.state_vector(),
+                _ => self.state(self.needs.vehicles),
             })
             .collect();
         Observation { frames }
     }
 
-    fn state_vector(&self) -> Vec<f32> {
-        let (_, d, h) = self.road.locate(self.ego.x, self.ego.y);
-        vec![self.ego.speed / 30.0, d / self.road.half_width, self.ego.yaw - h, self.ego.wheel_angle]
+    /// The `state` modality's vector: `[speed / 30, lane offset / half width, heading error,
+    /// wheel angle]`, then `vehicles` x `[present, ds / 100, dd / lane width, dv_s / 30,
+    /// dv_d / 30]` for the nearest cars by |ds| (nearest first, zeros where there are fewer).
+    /// Relative values are the car's minus the ego's, in road coordinates.
+    pub fn state(&self, vehicles: usize) -> Vec<f32> {
+        let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
+        let mut out = Vec::with_capacity(STATE_DIM + VEHICLE_FEATURES * vehicles);
+        out.extend([self.ego.speed / 30.0, d / self.road.half_width, self.ego.yaw - h, self.ego.wheel_angle]);
+        if vehicles == 0 {
+            return out;
+        }
+        let (ego_vs, ego_vd) = (self.ego.speed * (self.ego.yaw - h).cos(), self.ego.speed * (self.ego.yaw - h).sin());
+        let mut near: Vec<(f32, usize)> =
+            self.traffic.cars.iter().enumerate().map(|(i, c)| ((c.s - s).abs(), i)).collect();
+        near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for k in 0..vehicles {
+            match near.get(k) {
+                Some(&(_, i)) => {
+                    let c = &self.traffic.cars[i];
+                    out.extend([
+                        1.0,
+                        (c.s - s) / 100.0,
+                        (c.d - d) / self.road.lane_width,
+                        (c.speed - ego_vs) / 30.0,
+                        (c.lateral_speed - ego_vd) / 30.0,
+                    ]);
+                }
+                None => out.extend([0.0; VEHICLE_FEATURES]),
+            }
+        }
+        out
+    }
+
+    /// The ego as traffic sees it: road coordinates, speed along the road, size.
+    fn ego_obstacle(&self) -> Obstacle {
+        let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
+        Obstacle {
+            s,
+            d,
+            speed: self.ego.speed * (self.ego.yaw - h).cos(),
+            length: self.ego.body.length,
+            width: self.ego.body.width,
+        }
+    }
+
+    /// The persistent-traffic window, if this env keeps one.
+    fn window(&self) -> Option<TrafficWindow> {
+        match self.plan {
+            TrafficPlan::Persistent { ahead, behind, desired_speed, .. } => Some(TrafficWindow {
+                ahead,
+                behind,
+                hidden_beyond: render::CAR_DRAW_DISTANCE + 40.0,
+                desired_speed: desired_speed.map(|f| f * self.cfg.speed_limit),
+            }),
+            TrafficPlan::Released { .. } => None,
+        }
     }
 
     /// Advance the world one tick: ego, traffic, collisions, weather. Returns the impulse (N s)
     /// the ego received and whether it is in contact.
     fn tick(&mut self, steer: f32, throttle: f32, brake: f32) -> (f32, bool) {
         self.ego.step(&self.limits, steer, throttle, brake, TICK);
-        let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
-        let ego_obstacle = Obstacle {
-            s,
-            d,
-            speed: self.ego.speed * (self.ego.yaw - h).cos(),
-            length: self.ego.body.length,
-            width: self.ego.body.width,
-        };
+        let (_, _, h) = self.road.locate(self.ego.x, self.ego.y);
+        let ego_obstacle = self.ego_obstacle();
         self.traffic.step(&self.road, TICK, &[ego_obstacle]);
         if let Condition::Dynamic = self.condition {
             self.dynamic.advance(TICK);
@@ -447,6 +538,11 @@ impl Highway {
                 }
             }
         }
+        // Last, once every position of this tick is final: keep the traffic around the ego.
+        if let Some(window) = self.window() {
+            let ego = self.ego_obstacle();
+            self.traffic.keep_around(&self.road, &ego, &window, &mut self.traffic_rng);
+        }
         (total, contact)
     }
 
@@ -473,17 +569,32 @@ impl Env for Highway {
 
     fn reset(&mut self, seed: u64) -> Observation {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
-        self.traffic = Traffic::spawn(&self.road, self.cfg.cars, (114.0, 300.0), self.cfg.speed_limit, &mut self.rng);
-        let (lane, s) = loop {
-            let lane = self.rng.gen_range(0..self.road.lanes);
-            let s = self.rng.gen_range(100.0..=110.0f32);
-            let d = self.road.lane_centre(lane);
-            if self.traffic.cars.iter().all(|c| (c.s - s).hypot(c.d - d) > 8.0) {
-                break (lane, s);
+        self.traffic_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7472_6166_6669_6300);
+        match self.plan {
+            TrafficPlan::Released { cars, spawn, desired_speed } => {
+                let limit = self.cfg.speed_limit;
+                self.traffic = Traffic::spawn(&self.road, cars, spawn, limit, desired_speed, &mut self.rng);
+                let (lane, s) = loop {
+                    let lane = self.rng.gen_range(0..self.road.lanes);
+                    let s = self.rng.gen_range(100.0..=110.0f32);
+                    let d = self.road.lane_centre(lane);
+                    if self.traffic.cars.iter().all(|c| (c.s - s).hypot(c.d - d) > 8.0) {
+                        break (lane, s);
+                    }
+                };
+                let (x, y, h) = self.road.world(s, self.road.lane_centre(lane));
+                self.ego = Ego::new(x, y, h);
             }
-        };
-        let (x, y, h) = self.road.world(s, self.road.lane_centre(lane));
-        self.ego = Ego::new(x, y, h);
+            TrafficPlan::Persistent { cars, .. } => {
+                let lane = self.rng.gen_range(0..self.road.lanes);
+                let s = self.rng.gen_range(100.0..=110.0f32);
+                let (x, y, h) = self.road.world(s, self.road.lane_centre(lane));
+                self.ego = Ego::new(x, y, h);
+                let window = self.window().expect("persistent traffic has a window");
+                let ego = self.ego_obstacle();
+                self.traffic = Traffic::spawn_window(&self.road, cars, &ego, &window, &mut self.traffic_rng);
+            }
+        }
         self.dynamic = DynamicWeather::new([self.rng.r#gen(), self.rng.r#gen(), self.rng.r#gen()]);
         self.camera.reset();
         self.dvs.reset();
@@ -513,7 +624,8 @@ impl Env for Highway {
         let reward = progress * r.dt - r.collision * impulse - r.steer * steer.abs() - r.brake * brake;
         let off_road = d.abs() > self.road.half_width + self.cfg.off_road_margin;
         let stuck = self.steps.is_multiple_of(100) && self.ego.speed < 0.02;
-        let terminated = self.colliding_steps >= self.cfg.collision_steps_to_end || off_road || stuck;
+        let crashed = self.cfg.crash_impulse > 0.0 && impulse >= self.cfg.crash_impulse;
+        let terminated = self.colliding_steps >= self.cfg.collision_steps_to_end || crashed || off_road || stuck;
         let truncated = !terminated && self.steps >= self.cfg.episode_length;
         let observation = self.observe(false);
         let info = BTreeMap::from([
@@ -528,6 +640,23 @@ impl Env for Highway {
     }
 }
 
+/// The `vehicles` option of a `state` modality (0 when unset), or the error naming it.
+fn state_vehicles(m: &ModalitySpec) -> Result<usize, InvalidConfig> {
+    let Some(v) = m.options.get("vehicles") else { return Ok(0) };
+    match v.parse::<usize>() {
+        Ok(n) if n <= MAX_STATE_VEHICLES => Ok(n),
+        _ => Err(InvalidConfig::new(
+            format!("modality `{}`.vehicles", m.name),
+            format!("must be a whole number in 0..={MAX_STATE_VEHICLES}, got {v}"),
+        )),
+    }
+}
+
+/// The state vector's length for a `state` modality.
+fn state_dim(m: &ModalitySpec) -> usize {
+    STATE_DIM + VEHICLE_FEATURES * state_vehicles(m).unwrap_or(0)
+}
+
 fn needs(modalities: &[ModalitySpec]) -> Needs {
     let mut n = Needs::default();
     for m in modalities {
@@ -536,6 +665,9 @@ fn needs(modalities: &[ModalitySpec]) -> Needs {
         }
         n.rgb |= m.kind == "rgb";
         n.events |= m.kind == "events";
+        if m.kind == "state" {
+            n.vehicles = state_vehicles(m).unwrap_or(0);
+        }
     }
     n
 }
@@ -545,13 +677,29 @@ impl EnvConfig for HighwayConfig {
     fn validate(&self, modalities: &[ModalitySpec]) -> Result<(), InvalidConfig> {
         positive("episode_length", self.episode_length)?;
         positive("collision_steps_to_end", self.collision_steps_to_end)?;
-        if self.cars > 200 {
-            return Err(InvalidConfig::new("cars", format!("must be at most 200, got {}", self.cars)));
+        if let Some(cars) = self.cars
+            && cars > 200
+        {
+            return Err(InvalidConfig::new("cars", format!("must be at most 200, got {cars}")));
         }
-        for (field, v) in [("speed_limit", self.speed_limit), ("off_road_margin", self.off_road_margin)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(InvalidConfig::new(field, format!("must be a positive number, got {v}")));
-            }
+        self.traffic.plan(self.cars, self.road.lanes)?;
+        if !(self.speed_limit.is_finite() && self.speed_limit > 0.0) {
+            return Err(InvalidConfig::new(
+                "speed_limit",
+                format!("must be a positive number, got {}", self.speed_limit),
+            ));
+        }
+        if !(self.crash_impulse.is_finite() && self.crash_impulse >= 0.0) {
+            return Err(InvalidConfig::new(
+                "crash_impulse",
+                format!("must be a number of N s >= 0 (0: off), got {}", self.crash_impulse),
+            ));
+        }
+        if !(self.off_road_margin.is_finite() && (0.0..=10.0).contains(&self.off_road_margin)) {
+            return Err(InvalidConfig::new(
+                "off_road_margin",
+                format!("must be in 0..=10 m, got {}", self.off_road_margin),
+            ));
         }
         for (field, v) in [
             ("collision", self.reward.collision),
@@ -608,10 +756,15 @@ impl EnvConfig for HighwayConfig {
                     }
                 }
                 ("state", FrameShape::Vector { dim }) => {
-                    if *dim != 0 && *dim != STATE_DIM {
+                    let vehicles = state_vehicles(m)?;
+                    let want = state_dim(m);
+                    if *dim != 0 && *dim != want {
                         return Err(InvalidConfig::new(
                             format!("modality `{}`", m.name),
-                            format!("highway's state vector has {STATE_DIM} values, the config says {dim}"),
+                            format!(
+                                "highway's state vector with {vehicles} vehicles has {want} values \
+                                 ({STATE_DIM} + {VEHICLE_FEATURES} per vehicle), the config says {dim}"
+                            ),
                         ));
                     }
                 }
@@ -635,7 +788,15 @@ impl EnvConfig for HighwayConfig {
     }
 
     fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec {
-        let modalities = crate::plugin::spec::fill_open_vector_dims(modalities, STATE_DIM);
+        let modalities = modalities
+            .iter()
+            .map(|m| match m.frame {
+                FrameShape::Vector { dim: 0 } => {
+                    ModalitySpec { frame: FrameShape::Vector { dim: state_dim(m) }, ..m.clone() }
+                }
+                _ => m.clone(),
+            })
+            .collect();
         EnvSpec {
             name: "highway".into(),
             modalities,
@@ -661,6 +822,7 @@ impl HighwayConfig {
         let road = Road::new(&self.road);
         let ego = Ego::new(0.0, 0.0, 0.0);
         let camera_pose = CameraPose { x: 0.0, y: 0.0, z: 1.5, yaw: 0.0 };
+        let plan = self.traffic.plan(self.cars, self.road.lanes)?;
         Ok(Highway {
             spec,
             cfg: self.clone(),
@@ -668,7 +830,9 @@ impl HighwayConfig {
             dynamic: DynamicWeather::new([0.0; 3]),
             limits: Limits::default(),
             ego,
-            traffic: Traffic::spawn(&road, 0, (0.0, 1.0), 1.0, &mut ChaCha8Rng::seed_from_u64(0)),
+            traffic: Traffic::empty(),
+            plan,
+            traffic_rng: ChaCha8Rng::seed_from_u64(0),
             road,
             rng: ChaCha8Rng::seed_from_u64(0),
             needs,
@@ -695,6 +859,9 @@ inventory::submit! {
         kind: PluginKind::Env,
         name: "highway",
         summary: "built-in CARLA-like four-lane highway: IDM/MOBIL traffic, CARLA weathers, ray-cast rgb / events / depth cameras",
-        example: "kind = \"highway\"\ncars = 20\nepisode_length = 1000\nspeed_limit = 25.0\nego_lights = true\n",
+        example: "kind = \"highway\"\nepisode_length = 1000\nspeed_limit = 25.0\nego_lights = true\noff_road_margin = 0.0\n\
+                  # Traffic kept around the ego all episode: density in cars per lane per km, desired speeds\n\
+                  # x speed_limit. preset = \"released\" is the authors' 20 cars at rest ahead (set `cars` there).\n\
+                  traffic = { preset = \"persistent\", density = 12.0, ahead = 600.0, behind = 150.0, desired_speed = [0.3, 1.3] }\n",
     }
 }

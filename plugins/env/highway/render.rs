@@ -16,6 +16,10 @@ use super::scene::{CameraPose, Scene, SceneCar};
 
 /// Depth reported for the sky and anything beyond it (m): CARLA's far plane.
 pub const FAR: f32 = 1000.0;
+/// Cars farther than this from the camera (m, straight-line distance to the car's centre) are
+/// not drawn (nor their shadows and lamps): at 128 px a car there is under half a pixel wide.
+/// Persistent traffic re-spawns cars only beyond it.
+pub const CAR_DRAW_DISTANCE: f32 = 400.0;
 /// Distance (m) beyond which the ground is not traced (flat horizon).
 const GROUND_FAR: f32 = 3000.0;
 /// Reach of a headlamp (m).
@@ -697,6 +701,7 @@ mod tests {
         let mut r = Renderer::new(64, 64, 60.0);
         let y = road.lane_centre(1);
         let car = SceneCar {
+            id: 0,
             obb: Obb { x: 130.0, y, yaw: 0.0, half_length: 2.0, half_width: 1.0 },
             height: 4.0,
             paint: [0.5; 3],

@@ -21,6 +21,8 @@ pub struct CameraPose {
 /// A car as the renderer sees it: a box on the ground with paint and lamps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SceneCar {
+    /// The traffic car's id (frames interpolate a car only between positions of the same id).
+    pub id: u32,
     /// Footprint.
     pub obb: Obb,
     /// Height (m).

@@ -1,5 +1,7 @@
 //! Traffic: cars in road coordinates driven by IDM car-following and MOBIL lane changes
-//! (highway-env's constants), spawned ahead of the ego, half of them with their lights on.
+//! (highway-env's constants), half of them with their lights on. Either spawned once ahead of
+//! the ego (the released code's), or kept in a window around it (`TrafficWindow`): cars that
+//! leave the window re-spawn at its far ends, where the cameras cannot see them.
 
 use super::collision::Obb;
 use super::road::Road;
@@ -78,6 +80,8 @@ impl Default for Mobil {
 /// One traffic car.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Car {
+    /// Identity: a car re-spawned elsewhere is a new car with a new id.
+    pub id: u32,
     /// Arc length of its centre (m).
     pub s: f32,
     /// Lateral offset (m).
@@ -128,7 +132,25 @@ pub struct Traffic {
     pub idm: Idm,
     /// Lane changes.
     pub mobil: Mobil,
+    /// The id the next spawned car gets.
+    pub next_id: u32,
 }
+
+/// The window that persistent traffic is kept in, relative to the ego's arc length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrafficWindow {
+    /// Metres ahead of the ego.
+    pub ahead: f32,
+    /// Metres behind the ego.
+    pub behind: f32,
+    /// Cars re-spawned ahead appear no nearer than this (m): beyond what the cameras draw.
+    pub hidden_beyond: f32,
+    /// Desired speeds (m/s), drawn uniformly from `[low, high]`.
+    pub desired_speed: [f32; 2],
+}
+
+/// Length (m) of the band at each end of the window where cars re-spawn behind the ego.
+const REAR_BAND: f32 = 40.0;
 
 impl Car {
     fn as_obstacle(&self) -> Obstacle {
@@ -179,38 +201,176 @@ fn gap(a: &Obstacle, b: &Obstacle) -> f32 {
 }
 
 impl Traffic {
-    /// `count` cars at rest, spawned at s in `[from, to]` in random lanes with at least 10 m
-    /// between cars in a lane; desired speeds 30-60 % above `speed_limit`; half with lights on.
-    pub fn spawn(road: &Road, count: usize, (from, to): (f32, f32), speed_limit: f32, rng: &mut impl Rng) -> Self {
-        let mut cars: Vec<Car> = Vec::with_capacity(count);
+    /// No cars.
+    pub fn empty() -> Self {
+        Self { cars: Vec::new(), idm: Idm::default(), mobil: Mobil::default(), next_id: 0 }
+    }
+
+    /// A new car (id, body, paint, lights drawn) in `lane` at `s` moving at `speed`.
+    fn new_car(
+        &mut self,
+        road: &Road,
+        lane: usize,
+        s: f32,
+        speed: f32,
+        desired: f32,
+        body: Body,
+        rng: &mut impl Rng,
+    ) -> Car {
+        let id = self.next_id;
+        self.next_id += 1;
+        Car {
+            id,
+            s,
+            d: road.lane_centre(lane),
+            lane,
+            speed,
+            lateral_speed: 0.0,
+            desired_speed: desired,
+            body,
+            paint: PAINTS[rng.gen_range(0..PAINTS.len())],
+            lights_on: id.is_multiple_of(2),
+            braking: false,
+            crashed: false,
+            decide_in: rng.gen_range(0.0..1.0),
+        }
+    }
+
+    /// Whether a car of `body` at `(lane, s)` moving at `speed` keeps a safe gap to every car in
+    /// that lane (`skip` excepted) and to `obstacles`: half lengths + 10 m, and when `strict`
+    /// also 1 s at the rear car's speed and the distance to shed the closing speed at 3 m/s^2.
+    #[allow(clippy::too_many_arguments)]
+    fn clear(
+        &self,
+        road: &Road,
+        lane: usize,
+        s: f32,
+        speed: f32,
+        body: &Body,
+        skip: Option<usize>,
+        obstacles: &[Obstacle],
+        strict: bool,
+    ) -> bool {
+        let safe = |other_s: f32, other_speed: f32, other_len: f32| {
+            let (rear, front) = if other_s < s { (other_speed, speed) } else { (speed, other_speed) };
+            let margin = if strict {
+                let closing = (rear - front).max(0.0);
+                rear + closing * closing / 6.0
+            } else {
+                0.0
+            };
+            (other_s - s).abs() > 0.5 * (other_len + body.length) + 10.0 + margin
+        };
+        let cars_clear = self.cars.iter().enumerate().all(|(j, c)| {
+            Some(j) == skip
+                || !(c.lane == lane || occupies(road, &c.as_obstacle(), lane))
+                || safe(c.s, c.speed, c.body.length)
+        });
+        cars_clear
+            && obstacles
+                .iter()
+                .all(|o| !occupies(road, o, lane) || ((o.s - s).abs() > 40.0 && safe(o.s, o.speed, o.length)))
+    }
+
+    /// The released code's traffic: `count` cars at rest, spawned at s in `[from, to]` in random
+    /// lanes with at least 10 m between cars in a lane; desired speeds `desired` x `speed_limit`
+    /// (1.3-1.6 in the released code); half with lights on.
+    pub fn spawn(
+        road: &Road,
+        count: usize,
+        (from, to): (f32, f32),
+        speed_limit: f32,
+        desired: [f32; 2],
+        rng: &mut impl Rng,
+    ) -> Self {
+        let mut traffic = Self::empty();
         let mut tries = 0;
-        while cars.len() < count && tries < 10_000 {
+        while traffic.cars.len() < count && tries < 10_000 {
             tries += 1;
             let lane = rng.gen_range(0..road.lanes);
             let s = rng.gen_range(from..=to);
             let body = BODIES[rng.gen_range(0..BODIES.len())];
-            let clear =
-                cars.iter().all(|c| c.lane != lane || (c.s - s).abs() > 0.5 * (c.body.length + body.length) + 10.0);
+            let clear = traffic
+                .cars
+                .iter()
+                .all(|c| c.lane != lane || (c.s - s).abs() > 0.5 * (c.body.length + body.length) + 10.0);
             if !clear {
                 continue;
             }
-            let n = cars.len();
-            cars.push(Car {
-                s,
-                d: road.lane_centre(lane),
-                lane,
-                speed: 0.0,
-                lateral_speed: 0.0,
-                desired_speed: speed_limit * rng.gen_range(1.3..=1.6),
-                body,
-                paint: PAINTS[rng.gen_range(0..PAINTS.len())],
-                lights_on: n.is_multiple_of(2),
-                braking: false,
-                crashed: false,
-                decide_in: rng.gen_range(0.0..1.0),
-            });
+            let v0 = speed_limit * rng.gen_range(desired[0]..=desired[1]);
+            let car = traffic.new_car(road, lane, s, 0.0, v0, body, rng);
+            traffic.cars.push(car);
         }
-        Self { cars, idm: Idm::default(), mobil: Mobil::default() }
+        traffic
+    }
+
+    /// Persistent traffic: `count` cars spread over `window` around the ego at arc length
+    /// `ego.s`, each at its desired speed, with safe gaps and none close to the ego in its lane
+    /// (which starts at rest).
+    pub fn spawn_window(road: &Road, count: usize, ego: &Obstacle, window: &TrafficWindow, rng: &mut impl Rng) -> Self {
+        let mut traffic = Self::empty();
+        let mut tries = 0;
+        while traffic.cars.len() < count && tries < 100_000 {
+            tries += 1;
+            let lane = rng.gen_range(0..road.lanes);
+            let s = ego.s + rng.gen_range(-window.behind..=window.ahead);
+            let body = BODIES[rng.gen_range(0..BODIES.len())];
+            let v0 = rng.gen_range(window.desired_speed[0]..=window.desired_speed[1]);
+            // In the ego's lane, nothing within 30 m ahead or closer than its stopping room behind.
+            let near_ego = occupies(road, ego, lane) && (-(60.0 + 2.0 * v0)..30.0).contains(&(s - ego.s));
+            if near_ego || !traffic.clear(road, lane, s, v0, &body, None, &[*ego], true) {
+                continue;
+            }
+            let car = traffic.new_car(road, lane, s, v0, v0, body, rng);
+            traffic.cars.push(car);
+        }
+        traffic
+    }
+
+    /// Re-spawn every car that has left `window` around the ego: one that fell behind re-spawns
+    /// ahead, between `window.hidden_beyond` and the window's front; one that got ahead
+    /// re-spawns in the band at the window's rear (else anywhere behind the ego out of view). A re-spawned car is a new car
+    /// (new id, body, paint, desired speed) moving at its desired speed. Returns how many
+    /// re-spawned; a car that finds no safe place stays where it is and tries again next tick.
+    pub fn keep_around(&mut self, road: &Road, ego: &Obstacle, window: &TrafficWindow, rng: &mut impl Rng) -> usize {
+        let mut respawned = 0;
+        for i in 0..self.cars.len() {
+            let ds = self.cars[i].s - ego.s;
+            // The band at the far end first; then anywhere on that side the cameras cannot see.
+            let (band, wide) = if ds < -window.behind {
+                let band = (window.hidden_beyond.min(window.ahead), window.ahead);
+                (band, band)
+            } else if ds > window.ahead {
+                ((-window.behind, -window.behind + REAR_BAND), (-window.behind, -REAR_BAND))
+            } else {
+                continue;
+            };
+            // Last, anywhere on that side moving at the speed of the nearest car in its lane, 10 m
+            // clear of it (it then speeds up or slows to its desired speed on its own).
+            for attempt in 0..96 {
+                let (lo, hi) = if attempt < 32 { band } else { wide };
+                let lane = rng.gen_range(0..road.lanes);
+                let s = ego.s + rng.gen_range(lo..=hi);
+                let body = BODIES[rng.gen_range(0..BODIES.len())];
+                let v0 = rng.gen_range(window.desired_speed[0]..=window.desired_speed[1]);
+                let speed = if attempt < 64 {
+                    v0
+                } else {
+                    self.cars
+                        .iter()
+                        .enumerate()
+                        .filter(|&(j, c)| j != i && c.lane == lane)
+                        .min_by(|a, b| (a.1.s - s).abs().total_cmp(&(b.1.s - s).abs()))
+                        .map_or(v0, |(_, c)| c.speed)
+                };
+                if self.clear(road, lane, s, speed, &body, Some(i), &[*ego], attempt < 64) {
+                    self.cars[i] = self.new_car(road, lane, s, speed, v0, body, rng);
+                    respawned += 1;
+                    break;
+                }
+            }
+        }
+        respawned
     }
 
     /// Advance `dt` seconds; `others` (the ego) are respected as leaders and in lane changes.
@@ -320,7 +480,7 @@ mod tests {
     fn spawned_cars_respect_the_spawn_range_and_lane_gaps() {
         let road = Road::new(&RoadConfig::default());
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let t = Traffic::spawn(&road, 20, (114.0, 300.0), 25.0, &mut rng);
+        let t = Traffic::spawn(&road, 20, (114.0, 300.0), 25.0, [1.3, 1.6], &mut rng);
         assert_eq!(t.cars.len(), 20);
         assert_eq!(t.cars.iter().filter(|c| c.lights_on).count(), 10);
         for c in &t.cars {

@@ -1,0 +1,276 @@
+//! Persistent traffic and the task's rules: the window keeps its density at any ego speed, no
+//! car appears or vanishes where the cameras can see, the privileged state matches the scene,
+//! and the off-road rule fires when the ego's centre leaves the driving lanes.
+
+use mmrl::plugin::{Env, EnvConfig, ModalityConfig, ModalitySpec};
+use mmrl::plugins::env::highway::render::CAR_DRAW_DISTANCE;
+use mmrl::plugins::env::highway::traffic_config::TrafficPlan;
+use mmrl::plugins::env::highway::{Highway, HighwayConfig, STATE_DIM, VEHICLE_FEATURES};
+use std::collections::BTreeMap;
+
+fn state_modality(extra: &str) -> Vec<ModalitySpec> {
+    let m: Box<dyn ModalityConfig> = toml::from_str(&format!("kind = \"state\"\n{extra}")).unwrap();
+    vec![m.spec()]
+}
+
+fn config(extra: &str) -> HighwayConfig {
+    toml::from_str(extra).unwrap()
+}
+
+fn build(cfg: &HighwayConfig, mods: &[ModalitySpec]) -> Highway {
+    cfg.build_highway(&cfg.spec(mods).modalities, "ClearNoon").unwrap()
+}
+
+/// The ego's arc length and lateral offset.
+fn ego_sd(e: &Highway) -> (f32, f32) {
+    let (s, d, _) = e.road().locate(e.ego().x, e.ego().y);
+    (s, d)
+}
+
+/// Put the ego at `(s, d)` along the road, heading down it at `speed`.
+fn place_ego(e: &mut Highway, s: f32, d: f32, speed: f32) {
+    let (x, y, h) = e.road().world(s, d);
+    let ego = e.ego_mut();
+    (ego.x, ego.y, ego.yaw, ego.speed, ego.wheel_angle) = (x, y, h, speed, 0.0);
+}
+
+/// Drive the ego down its lane at a fixed `speed` (placed by hand every tick, so collisions do not
+/// slow it) for `steps` ticks, calling `check` after each.
+fn drive(e: &mut Highway, speed: f32, steps: usize, mut check: impl FnMut(&Highway, usize)) {
+    let (s0, d0) = ego_sd(e);
+    for k in 0..steps {
+        place_ego(e, s0 + speed * 0.05 * k as f32, d0, speed);
+        e.step(&[0.0, 0.0]);
+        check(e, k);
+    }
+}
+
+#[test]
+fn the_window_holds_its_density_for_a_whole_episode_at_any_ego_speed() {
+    let cfg = HighwayConfig::default();
+    let TrafficPlan::Persistent { cars, ahead, behind, .. } = cfg.traffic.plan(cfg.cars, 4).unwrap() else {
+        panic!("persistent is the default")
+    };
+    assert_eq!(cars, 36, "12 cars per lane per km over 750 m and 4 lanes");
+    for speed in [0.0, 12.0, 25.0, 45.0] {
+        let mut e = build(&cfg, &state_modality(""));
+        e.reset(11);
+        let mut respawns = 0;
+        let mut last_ids: Vec<u32> = Vec::new();
+        drive(&mut e, speed, 1000, |e, k| {
+            let (s, _) = ego_sd(e);
+            let inside = e.traffic().cars.iter().filter(|c| (-behind..=ahead).contains(&(c.s - s))).count();
+            let out: Vec<(f32, f32, bool)> = e
+                .traffic()
+                .cars
+                .iter()
+                .map(|c| (c.s - s, c.speed, c.crashed))
+                .filter(|c| !(-behind..=ahead).contains(&c.0))
+                .collect();
+            assert_eq!(inside, cars, "ego at {speed} m/s, step {k}: {inside} cars in the window; outside: {out:?}");
+            let ids: Vec<u32> = e.traffic().cars.iter().map(|c| c.id).collect();
+            respawns += ids.iter().filter(|id| !last_ids.is_empty() && !last_ids.contains(id)).count();
+            last_ids = ids;
+        });
+        if speed == 0.0 || speed == 45.0 {
+            assert!(respawns > 0, "at {speed} m/s cars leave the window and re-spawn");
+        }
+    }
+}
+
+/// Whether the camera of the ego could see a car centred at `(x, y)`: within the car draw
+/// distance and the horizontal field of view (with a margin of a car's size).
+fn in_view(e: &Highway, cfg: &HighwayConfig, x: f32, y: f32) -> bool {
+    let ego = e.ego();
+    let (sin, cos) = ego.yaw.sin_cos();
+    let (cx, cy) = (ego.x + cfg.camera.mount_forward * cos, ego.y + cfg.camera.mount_forward * sin);
+    let (rx, ry) = (x - cx, y - cy);
+    let dist = rx.hypot(ry);
+    let fwd = rx * cos + ry * sin;
+    let side = -rx * sin + ry * cos;
+    let margin = 3.0 / dist.max(1.0);
+    dist <= CAR_DRAW_DISTANCE + 5.0
+        && fwd > -3.0
+        && side.atan2(fwd).abs() <= (cfg.camera.fov * 0.5).to_radians() + margin
+}
+
+#[test]
+fn no_car_appears_or_disappears_where_the_cameras_can_see() {
+    let cfg = HighwayConfig::default();
+    for (seed, speed) in [(1, 0.0), (2, 20.0), (3, 45.0)] {
+        let mut e = build(&cfg, &state_modality(""));
+        e.reset(seed);
+        let positions = |e: &Highway| -> BTreeMap<u32, (f32, f32, bool)> {
+            let road = e.road();
+            e.traffic()
+                .cars
+                .iter()
+                .map(|c| {
+                    let (x, y, _) = road.world(c.s, c.d);
+                    (c.id, (c.s, c.d, in_view(e, &cfg, x, y)))
+                })
+                .collect()
+        };
+        let mut before = positions(&e);
+        let mut seen = 0;
+        drive(&mut e, speed, 1000, |e, k| {
+            let now = positions(e);
+            for (id, &(s, _, visible)) in &now {
+                if visible {
+                    seen += 1;
+                    let was = before.get(id);
+                    assert!(was.is_some(), "seed {seed}, step {k}: car {id} appeared in view at s {s}");
+                    assert!((was.unwrap().0 - s).abs() < 3.0, "car {id} jumped in view");
+                }
+            }
+            for (id, &(s, _, visible)) in &before {
+                assert!(!visible || now.contains_key(id), "seed {seed}, step {k}: car {id} vanished in view at s {s}");
+            }
+            before = now;
+        });
+        assert!(seen > 1000, "cars are in view most of the episode ({seen} car-steps)");
+    }
+}
+
+#[test]
+fn traffic_keeps_coming_so_collisions_are_possible_all_episode() {
+    // A blind ego at 30 m/s in its lane keeps meeting slower cars ahead, long after 10 s.
+    let cfg = HighwayConfig::default();
+    let mut e = build(&cfg, &state_modality(""));
+    e.reset(5);
+    let mut late_leaders = 0;
+    drive(&mut e, 30.0, 1000, |e, k| {
+        let (s, d) = ego_sd(e);
+        let close_ahead = e.traffic().cars.iter().any(|c| (c.d - d).abs() < 1.5 && (0.0..20.0).contains(&(c.s - s)));
+        if k > 200 && close_ahead {
+            late_leaders += 1;
+        }
+    });
+    assert!(late_leaders > 20, "only {late_leaders} steps after 10 s with a car close ahead in the ego's lane");
+}
+
+#[test]
+fn persistent_traffic_alone_does_not_crash_among_itself() {
+    let cfg = HighwayConfig::default();
+    for seed in 0..3 {
+        let mut e = build(&cfg, &state_modality(""));
+        e.reset(seed);
+        // The ego moves with traffic at 18 m/s in its lane; cars must never overlap each other.
+        let mut changes = 0;
+        let mut lanes: BTreeMap<u32, usize> = BTreeMap::new();
+        drive(&mut e, 18.0, 1000, |e, _| {
+            let road = e.road();
+            let cars = &e.traffic().cars;
+            for c in cars {
+                if lanes.insert(c.id, c.lane).is_some_and(|l| l != c.lane) {
+                    changes += 1;
+                }
+            }
+            let boxes: Vec<_> = cars.iter().map(|c| c.footprint(road)).collect();
+            for i in 0..boxes.len() {
+                for j in i + 1..boxes.len() {
+                    assert!(boxes[i].overlap(&boxes[j]).is_none(), "seed {seed}: cars {i} and {j} collide");
+                }
+            }
+        });
+        assert!(changes > 0, "MOBIL changed no lane in 1000 steps");
+    }
+}
+
+#[test]
+fn the_privileged_state_lists_a_hand_placed_car_relative_to_the_ego() {
+    let cfg = config("cars = 1");
+    let mods = state_modality("vehicles = 2");
+    let spec = cfg.spec(&mods);
+    assert_eq!(spec.modalities[0].frame_len(), STATE_DIM + 2 * VEHICLE_FEATURES);
+    let mut e = build(&cfg, &mods);
+    e.reset(0);
+    let lane_width = e.road().lane_width;
+    let (s, d) = (200.0, e.road().lane_centre(1));
+    place_ego(&mut e, s, d, 20.0);
+    {
+        let car = &mut e.traffic_mut().cars[0];
+        (car.s, car.d, car.lane, car.speed, car.lateral_speed) = (s + 30.0, d + lane_width, 2, 26.0, 0.0);
+    }
+    let v = e.state(2);
+    assert_eq!(v.len(), 14);
+    let want = [1.0, 0.3, 1.0, 6.0 / 30.0, 0.0];
+    for (k, (a, b)) in v[4..9].iter().zip(want).enumerate() {
+        assert!((a - b).abs() < 1e-3, "feature {k}: {a} vs {b} ({v:?})");
+    }
+    assert_eq!(&v[9..], &[0.0; 5], "the missing second car is zero-padded");
+    assert!((v[0] - 20.0 / 30.0).abs() < 1e-5);
+    // The observation carries the same vector.
+    let obs = e.step(&[0.0, 0.0]).observation;
+    assert_eq!(obs.frames[0].len(), 14);
+    assert_eq!(obs.frames[0][4], 1.0);
+}
+
+#[test]
+fn the_nearest_cars_come_first_and_the_blind_state_has_none() {
+    let cfg = HighwayConfig::default();
+    let mut e = build(&cfg, &state_modality("vehicles = 6"));
+    let obs = e.reset(4);
+    let v = &obs.frames[0];
+    assert_eq!(v.len(), STATE_DIM + 6 * VEHICLE_FEATURES);
+    let ds: Vec<f32> = (0..6).map(|k| v[STATE_DIM + k * VEHICLE_FEATURES + 1].abs()).collect();
+    assert!(ds.windows(2).all(|w| w[0] <= w[1]), "sorted by |ds|: {ds:?}");
+    assert!((0..6).all(|k| v[STATE_DIM + k * VEHICLE_FEATURES] == 1.0), "36 cars fill 6 slots");
+    let mut blind = build(&cfg, &state_modality(""));
+    assert_eq!(blind.reset(4).frames[0].len(), STATE_DIM);
+}
+
+#[test]
+fn bad_vehicle_counts_are_refused_with_the_field() {
+    let cfg = HighwayConfig::default();
+    let err = cfg.validate(&state_modality("vehicles = 99")).unwrap_err().to_string();
+    assert!(err.contains("vehicles") && err.contains("0..=32"), "{err}");
+    let err = cfg.validate(&state_modality("vehicles = 2\ndim = 4")).unwrap_err().to_string();
+    assert!(err.contains("14 values"), "{err}");
+    let pendulum: Box<dyn EnvConfig> = toml::from_str("kind = \"pendulum\"").unwrap();
+    let err = pendulum.validate(&state_modality("vehicles = 2")).unwrap_err().to_string();
+    assert!(err.contains("highway"), "{err}");
+}
+
+#[test]
+fn the_off_road_rule_fires_when_the_centre_crosses_the_outer_lane_line() {
+    for margin in [0.0f32, 1.0] {
+        let cfg = config(&format!("cars = 0\noff_road_margin = {margin}"));
+        let half = {
+            let mut e = build(&cfg, &state_modality(""));
+            e.reset(0);
+            e.road().half_width
+        };
+        for (d, off) in [
+            (half + margin - 0.05, false),
+            (half + margin + 0.05, true),
+            (-(half + margin) + 0.05, false),
+            (-(half + margin) - 0.05, true),
+        ] {
+            let mut e = build(&cfg, &state_modality(""));
+            e.reset(0);
+            place_ego(&mut e, 300.0, d, 0.0);
+            let t = e.step(&[0.0, 0.0]);
+            assert_eq!(t.terminated, off, "margin {margin}: centre at d = {d} (lanes end at {half})");
+        }
+    }
+}
+
+#[test]
+fn persistent_traffic_is_deterministic_and_independent_of_the_sensors() {
+    let cfg = HighwayConfig::default();
+    let trace = |mods: Vec<ModalitySpec>| {
+        let mut e = build(&cfg, &mods);
+        e.reset(9);
+        let mut out = Vec::new();
+        for k in 0..300 {
+            e.step(&[0.0, if k < 100 { 1.0 } else { 0.2 }]);
+            out.extend(e.traffic().cars.iter().map(|c| (c.id, c.s.to_bits(), c.d.to_bits())));
+        }
+        out
+    };
+    let camera: Box<dyn ModalityConfig> = toml::from_str("kind = \"rgb\"\nheight = 32\nwidth = 32").unwrap();
+    let a = trace(state_modality(""));
+    assert_eq!(a, trace(state_modality("")));
+    assert_eq!(a, trace(vec![camera.spec()]), "rendering draws no traffic randomness");
+}
