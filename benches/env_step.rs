@@ -1,6 +1,7 @@
 //! Highway env speed: a full step (physics + render + RGB pipeline + DVS + depth) with all
 //! three cameras at 64 and 128 px, at noon, at night and in hard rain; the renderer alone (a
-//! depth-only step); the event model alone. Single-threaded by construction (the env uses one core).
+//! depth-only step); the event model alone; the default persistent traffic against the released
+//! code's at noon and physics-only. Single-threaded by construction (the env uses one core).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mmrl::plugin::{EnvConfig, ModalityConfig, ModalitySpec};
@@ -20,13 +21,22 @@ fn cameras(side: usize) -> Vec<ModalitySpec> {
 
 fn bench(c: &mut Criterion) {
     let cfg = HighwayConfig::default();
+    // The released code's traffic (20 cars spawned once) beside the default persistent traffic
+    // (36 cars kept around the ego), measured in the same run: what the traffic costs.
+    let released: HighwayConfig = toml::from_str("traffic = { preset = \"released\" }").unwrap();
     for side in [64usize, 128] {
-        for condition in ["ClearNoon", "ClearNight", "HardRainNoon"] {
+        let cases = [
+            ("ClearNoon", &cfg, ""),
+            ("ClearNoon", &released, "_released_traffic"),
+            ("ClearNight", &cfg, ""),
+            ("HardRainNoon", &cfg, ""),
+        ];
+        for (condition, cfg, suffix) in cases {
             let mods = cfg.spec(&cameras(side)).modalities;
             let mut env = cfg.build(&mods, condition).unwrap();
             env.reset(0);
             let mut k = 0u32;
-            c.bench_function(&format!("highway_step_rgb_events_depth_{side}px_{condition}"), |b| {
+            c.bench_function(&format!("highway_step_rgb_events_depth_{side}px_{condition}{suffix}"), |b| {
                 b.iter(|| {
                     k += 1;
                     let t = env.step(&[0.02 * ((k % 20) as f32 - 10.0) / 10.0, 0.5]);
@@ -53,20 +63,22 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    c.bench_function("highway_physics_only_state_modality", |b| {
-        let state: toml::Table = toml::from_str("[[m]]\nkind = \"state\"\n").unwrap();
-        let mods: Vec<Box<dyn ModalityConfig>> = state["m"].clone().try_into().unwrap();
-        let specs = cfg.spec(&mods.iter().map(|m| m.spec()).collect::<Vec<_>>()).modalities;
-        let mut env = cfg.build(&specs, "ClearNoon").unwrap();
-        env.reset(0);
-        b.iter(|| {
-            let t = env.step(&[0.0, 0.5]);
-            if t.terminated || t.truncated {
-                env.reset(1);
-            }
-            black_box(t.reward)
-        })
-    });
+    for (cfg, suffix) in [(&cfg, ""), (&released, "_released_traffic")] {
+        c.bench_function(&format!("highway_physics_only_state_modality{suffix}"), |b| {
+            let state: toml::Table = toml::from_str("[[m]]\nkind = \"state\"\n").unwrap();
+            let mods: Vec<Box<dyn ModalityConfig>> = state["m"].clone().try_into().unwrap();
+            let specs = cfg.spec(&mods.iter().map(|m| m.spec()).collect::<Vec<_>>()).modalities;
+            let mut env = cfg.build(&specs, "ClearNoon").unwrap();
+            env.reset(0);
+            b.iter(|| {
+                let t = env.step(&[0.0, 0.5]);
+                if t.terminated || t.truncated {
+                    env.reset(1);
+                }
+                black_box(t.reward)
+            })
+        });
+    }
     // The event model alone at 128 px, worst case: every pixel's log intensity swings by up to
     // 3 per step (several threshold crossings per pixel, ~50k events per step).
     let n = 128 * 128;

@@ -539,6 +539,9 @@ fn describe(study: &Study) -> String {
         }
         let _ = writeln!(out, "  fusion {} -> f^g width {}", v.config.fusion.typetag_name(), v.global_dim);
         let _ = writeln!(out, "  value {} on (f^g, {{f^M_i}}, a)", v.config.value.typetag_name());
+        if v.config.sac.policy == mmrl::config::Policy::Random {
+            let _ = writeln!(out, "  policy random: uniform actions in training and evaluation, no updates");
+        }
     }
     let _ = writeln!(out, "runs (variant / condition / seed):");
     for r in &matrix {

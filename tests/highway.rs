@@ -246,7 +246,8 @@ fn every_weather_parameter_has_a_visible_effect() {
         ("rayleigh_scattering_scale", "0.1"),
     ];
     let render = |params: &str| {
-        let cfg = config(&format!("cars = 5\n[weather.Test]\n{params}"));
+        // The released spawn: five cars just ahead, in view of every effect.
+        let cfg = config(&format!("cars = 5\ntraffic = {{ preset = \"released\" }}\n[weather.Test]\n{params}"));
         let mut e = env(&cfg, "Test", 48);
         e.reset(4);
         e.step(&[0.0, 0.5]).observation.frames[0].clone()

@@ -85,3 +85,25 @@ fn metrics_no_env_reports_are_left_out_of_the_report() {
     let csv = std::fs::read_to_string(study.join("report.csv")).unwrap();
     assert!(!csv.contains("D (m),") && !csv.contains("collisions,"), "{csv}");
 }
+
+#[test]
+fn the_late_collision_share_is_a_diagnostic_without_a_best() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("late");
+    // Seed 0: 4 collision steps, 3 after 10 s (75 %); seed 1: 2, 1 late (50 %); seed 2: none (left out).
+    for (seed, late, all) in [(0, [1.0, 2.0], [2.0, 2.0]), (1, [0.0, 1.0], [1.0, 1.0]), (2, [0.0, 0.0], [0.0, 0.0])] {
+        fabricate(&study, "blind", "ClearNoon", seed, 1.0, 10.0);
+        let path = study.join(format!("blind/ClearNoon/seed-{seed}/summary.json"));
+        let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        v["final_eval"]["collisions"] = json!(all);
+        v["final_eval"]["late_collisions"] = json!(late);
+        std::fs::write(&path, v.to_string()).unwrap();
+    }
+    fabricate(&study, "random", "ClearNoon", 0, 0.0, 1.0);
+    write_report(&study).unwrap();
+    let md = std::fs::read_to_string(study.join("report.md")).unwrap();
+    assert!(md.contains("## collision steps after 10 s (%)"), "{md}");
+    // (75 + 50) / 2 over the two seeds with collisions; the random run has none recorded as late
+    // (an older summary without the field): no value.
+    assert!(md.contains("| ClearNoon | 62.5 +- 12.5 (2) | - |"), "{md}");
+}

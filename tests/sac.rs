@@ -205,3 +205,20 @@ fn every_value_plugin_trains_with_mixed_targets() {
         assert!(summary.final_eval.mean_return.is_finite());
     }
 }
+
+#[test]
+fn a_random_policy_never_updates_and_evaluates_the_same_way_twice() {
+    let text =
+        tiny_pixels("kind = \"concat\"", &small_value("kind = \"gve\"\nhidden = [256, 256]"), "policy = \"random\"");
+    let s = study(&text);
+    let dir = tempfile::tempdir().unwrap();
+    let a = train(&s, &s.variants[0], "default", 0, &TrainOptions::quiet(dir.path().join("a"))).unwrap();
+    let b = train(&s, &s.variants[0], "default", 0, &TrainOptions::quiet(dir.path().join("b"))).unwrap();
+    assert_eq!(a.updates, 0, "a random policy never updates");
+    assert_eq!(a.final_eval, b.final_eval, "the same seed evaluates the same random actions");
+    // Its evaluation is not the untrained actor's deterministic mean action.
+    let learned = study(&text.replace("policy = \"random\"", "").replace("init_steps = 40", "init_steps = 200"));
+    let c = train(&learned, &learned.variants[0], "default", 0, &TrainOptions::quiet(dir.path().join("c"))).unwrap();
+    assert_eq!(c.updates, 0, "init_steps beyond the budget: no update either");
+    assert_ne!(a.final_eval.returns, c.final_eval.returns);
+}

@@ -274,3 +274,36 @@ fn persistent_traffic_is_deterministic_and_independent_of_the_sensors() {
     assert_eq!(a, trace(state_modality("")));
     assert_eq!(a, trace(vec![camera.spec()]), "rendering draws no traffic randomness");
 }
+
+#[test]
+fn a_rear_end_at_speed_is_a_crash_that_ends_the_episode_unless_the_rule_is_off() {
+    let outcome = |extra: &str| {
+        let cfg = config(&format!("cars = 1\n{extra}"));
+        let mut e = build(&cfg, &state_modality(""));
+        e.reset(0);
+        let (s, d) = (300.0, e.road().lane_centre(1));
+        place_ego(&mut e, s, d, 20.0);
+        {
+            let car = &mut e.traffic_mut().cars[0];
+            (car.s, car.d, car.lane, car.speed, car.desired_speed) = (s + 15.0, d, 1, 5.0, 5.0);
+        }
+        let mut first_contact = None;
+        for k in 0..60 {
+            let t = e.step(&[0.0, 1.0]);
+            if t.info["collision"] > 0.0 && first_contact.is_none() {
+                first_contact = Some((k, t.info["collision"]));
+            }
+            if t.terminated {
+                return (first_contact, Some(k));
+            }
+        }
+        (first_contact, None)
+    };
+    let (contact, end) = outcome("");
+    let (k, impulse) = contact.expect("the ego hits the slow car");
+    assert!(impulse >= 2500.0, "a 15 m/s closing speed gives {impulse} N s");
+    assert_eq!(end, Some(k), "the crash ends the episode at the impact");
+    let (contact, end) = outcome("crash_impulse = 0.0");
+    assert!(contact.is_some());
+    assert_ne!(end, Some(contact.unwrap().0), "without the rule the impact alone ends nothing");
+}

@@ -149,7 +149,16 @@ pub struct TrafficWindow {
     pub desired_speed: [f32; 2],
 }
 
-/// Length (m) of the band at each end of the window where cars re-spawn behind the ego.
+/// Where a car is placed: lane, arc length (m), speed (m/s) and body.
+#[derive(Clone, Copy, Debug)]
+struct Slot {
+    lane: usize,
+    s: f32,
+    speed: f32,
+    body: Body,
+}
+
+/// Length (m) of the band at the window's rear where cars re-spawn behind the ego.
 const REAR_BAND: f32 = 40.0;
 
 impl Car {
@@ -206,28 +215,19 @@ impl Traffic {
         Self { cars: Vec::new(), idm: Idm::default(), mobil: Mobil::default(), next_id: 0 }
     }
 
-    /// A new car (id, body, paint, lights drawn) in `lane` at `s` moving at `speed`.
-    fn new_car(
-        &mut self,
-        road: &Road,
-        lane: usize,
-        s: f32,
-        speed: f32,
-        desired: f32,
-        body: Body,
-        rng: &mut impl Rng,
-    ) -> Car {
+    /// A new car (id, paint, lights drawn) at `slot`, wanting `desired` m/s.
+    fn new_car(&mut self, road: &Road, slot: Slot, desired: f32, rng: &mut impl Rng) -> Car {
         let id = self.next_id;
         self.next_id += 1;
         Car {
             id,
-            s,
-            d: road.lane_centre(lane),
-            lane,
-            speed,
+            s: slot.s,
+            d: road.lane_centre(slot.lane),
+            lane: slot.lane,
+            speed: slot.speed,
             lateral_speed: 0.0,
             desired_speed: desired,
-            body,
+            body: slot.body,
             paint: PAINTS[rng.gen_range(0..PAINTS.len())],
             lights_on: id.is_multiple_of(2),
             braking: false,
@@ -236,21 +236,11 @@ impl Traffic {
         }
     }
 
-    /// Whether a car of `body` at `(lane, s)` moving at `speed` keeps a safe gap to every car in
-    /// that lane (`skip` excepted) and to `obstacles`: half lengths + 10 m, and when `strict`
-    /// also 1 s at the rear car's speed and the distance to shed the closing speed at 3 m/s^2.
-    #[allow(clippy::too_many_arguments)]
-    fn clear(
-        &self,
-        road: &Road,
-        lane: usize,
-        s: f32,
-        speed: f32,
-        body: &Body,
-        skip: Option<usize>,
-        obstacles: &[Obstacle],
-        strict: bool,
-    ) -> bool {
+    /// Whether a car at `slot` keeps a safe gap to every car in its lane (`skip` excepted) and
+    /// to `obstacles`: half lengths + 10 m, and when `strict` also 1 s at the rear car's speed
+    /// and the distance to shed the closing speed at 3 m/s^2.
+    fn clear(&self, road: &Road, slot: &Slot, skip: Option<usize>, obstacles: &[Obstacle], strict: bool) -> bool {
+        let Slot { lane, s, speed, body } = *slot;
         let safe = |other_s: f32, other_speed: f32, other_len: f32| {
             let (rear, front) = if other_s < s { (other_speed, speed) } else { (speed, other_speed) };
             let margin = if strict {
@@ -298,7 +288,7 @@ impl Traffic {
                 continue;
             }
             let v0 = speed_limit * rng.gen_range(desired[0]..=desired[1]);
-            let car = traffic.new_car(road, lane, s, 0.0, v0, body, rng);
+            let car = traffic.new_car(road, Slot { lane, s, speed: 0.0, body }, v0, rng);
             traffic.cars.push(car);
         }
         traffic
@@ -318,10 +308,11 @@ impl Traffic {
             let v0 = rng.gen_range(window.desired_speed[0]..=window.desired_speed[1]);
             // In the ego's lane, nothing within 30 m ahead or closer than its stopping room behind.
             let near_ego = occupies(road, ego, lane) && (-(60.0 + 2.0 * v0)..30.0).contains(&(s - ego.s));
-            if near_ego || !traffic.clear(road, lane, s, v0, &body, None, &[*ego], true) {
+            let slot = Slot { lane, s, speed: v0, body };
+            if near_ego || !traffic.clear(road, &slot, None, &[*ego], true) {
                 continue;
             }
-            let car = traffic.new_car(road, lane, s, v0, v0, body, rng);
+            let car = traffic.new_car(road, slot, v0, rng);
             traffic.cars.push(car);
         }
         traffic
@@ -363,8 +354,9 @@ impl Traffic {
                         .min_by(|a, b| (a.1.s - s).abs().total_cmp(&(b.1.s - s).abs()))
                         .map_or(v0, |(_, c)| c.speed)
                 };
-                if self.clear(road, lane, s, speed, &body, Some(i), &[*ego], attempt < 64) {
-                    self.cars[i] = self.new_car(road, lane, s, speed, v0, body, rng);
+                let slot = Slot { lane, s, speed, body };
+                if self.clear(road, &slot, Some(i), &[*ego], attempt < 64) {
+                    self.cars[i] = self.new_car(road, slot, v0, rng);
                     respawned += 1;
                     break;
                 }

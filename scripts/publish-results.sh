@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Copy a finished study's results into docs/results/<study>/ for committing: report.md,
+# report.csv, plots/, and per run its config.toml, summary.json and eval.csv (no checkpoints, no
+# replay, no metrics logs). Numbers are copied, never edited.
+#   scripts/publish-results.sh runs/calibration docs/results/calibration
+set -euo pipefail
+src=${1:?usage: publish-results.sh STUDY_DIR DEST_DIR}
+dest=${2:?usage: publish-results.sh STUDY_DIR DEST_DIR}
+[ -f "$src/report.md" ] || { echo "error: $src/report.md is missing (run mmrl report $src first)" >&2; exit 1; }
+mkdir -p "$dest"
+cp "$src/report.md" "$src/report.csv" "$dest/"
+rm -rf "$dest/plots"
+cp -r "$src/plots" "$dest/plots"
+runs=0
+while IFS= read -r summary; do
+  run=$(dirname "$summary")
+  rel=${run#"$src"/}
+  mkdir -p "$dest/runs/$rel"
+  for f in config.toml summary.json eval.csv; do
+    [ -f "$run/$f" ] && cp "$run/$f" "$dest/runs/$rel/"
+  done
+  runs=$((runs + 1))
+done < <(find "$src" -name summary.json -not -path '*/checkpoint*' | sort)
+echo "published $runs run(s) and the report from $src to $dest"
