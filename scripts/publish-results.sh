@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Copy a finished study's results into docs/results/<study>/ for committing: report.md,
-# report.csv, plots/, and per run its config.toml, summary.json and eval.csv (no checkpoints, no
-# replay, no metrics logs). Numbers are copied, never edited.
+# report.csv, plots/, and per run (under per-run/, since `runs/` is git-ignored) its
+# config.toml, summary.json and eval.csv (no checkpoints, no replay, no metrics logs). Numbers
+# are copied, never edited.
 #   scripts/publish-results.sh runs/calibration docs/results/calibration
 set -euo pipefail
 src=${1:?usage: publish-results.sh STUDY_DIR DEST_DIR}
@@ -15,9 +16,9 @@ runs=0
 while IFS= read -r summary; do
   run=$(dirname "$summary")
   rel=${run#"$src"/}
-  mkdir -p "$dest/runs/$rel"
+  mkdir -p "$dest/per-run/$rel"
   for f in config.toml summary.json eval.csv; do
-    [ -f "$run/$f" ] && cp "$run/$f" "$dest/runs/$rel/"
+    [ -f "$run/$f" ] && cp "$run/$f" "$dest/per-run/$rel/"
   done
   runs=$((runs + 1))
 done < <(find "$src" -name summary.json -not -path '*/checkpoint*' | sort)

@@ -28,6 +28,9 @@ struct Placement {
     /// `cpu`, or `cuda` in a CUDA build.
     #[arg(long, default_value = "cpu")]
     device: String,
+    /// Memory budget in GiB for the run's estimate (default: the machine's memory).
+    #[arg(long)]
+    max_memory: Option<f64>,
 }
 
 #[derive(Subcommand)]
@@ -49,6 +52,9 @@ enum Command {
         /// The device the study would run on (`cpu`, or `cuda` in a CUDA build).
         #[arg(long, default_value = "cpu")]
         device: String,
+        /// Memory budget in GiB for the runs' estimate (default: the machine's memory).
+        #[arg(long)]
+        max_memory: Option<f64>,
     },
     /// Train one run of a study into its run directory.
     Train {
@@ -65,9 +71,17 @@ enum Command {
         seed: Option<u64>,
         #[command(flatten)]
         placement: Placement,
-        /// Continue from the run directory's checkpoint (a finished run is not rerun).
+        /// Continue from the run directory's checkpoint (a finished run is not rerun); without a
+        /// checkpoint this is an error.
         #[arg(long)]
         resume: bool,
+        /// Resume when there is a checkpoint, else start (what `mmrl run` asks of its runs).
+        #[arg(long, hide = true)]
+        resume_if_any: bool,
+        /// Allow a seed outside the study's `first_seed .. first_seed + seeds` in the study's own
+        /// output (with an explicit --out it is always allowed).
+        #[arg(long)]
+        any_seed: bool,
         /// Keep <run dir>/progress.txt current (what `mmrl run --jobs` reads for its display).
         #[arg(long, hide = true)]
         progress_file: bool,
@@ -166,6 +180,9 @@ enum Command {
         /// Also write <out>/<condition>/episode.gif: the cameras side by side, every step, 20 Hz.
         #[arg(long)]
         gif: bool,
+        /// Memory budget in GiB for the render buffers (default: the machine's memory).
+        #[arg(long)]
+        max_memory: Option<f64>,
     },
 }
 
@@ -183,24 +200,28 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::List => list(),
         Command::Example { name, kind } => example(&name, kind.as_deref()),
-        Command::Validate { file, device } => {
+        Command::Validate { file, device, max_memory } => {
             let device: DeviceChoice = device.parse()?;
             device.autodiff_device()?;
-            let study = load_study(&file)?;
+            let study = load_runnable(&file)?;
             print!("{}", describe(&study));
-            Ok(())
+            check_memory(&study, max_memory)
         }
         Command::Train {
             file,
             variant,
             condition,
             seed,
-            placement: Placement { steps, out, device },
+            placement: Placement { steps, out, device, max_memory },
             resume,
+            resume_if_any,
+            any_seed,
             progress_file,
         } => {
             let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
-            let study = load_study(&file)?;
+            check_steps(steps)?;
+            let study = load_runnable(&file)?;
+            check_memory(&study, max_memory)?;
             let v = pick_variant(&study, variant.as_deref())?;
             let condition = match condition {
                 Some(c) if v.conditions.contains(&c) => c,
@@ -209,8 +230,47 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 None => v.conditions[0].clone(),
             };
-            let seed = seed.unwrap_or(study.settings.first_seed);
+            let (first, count) = (study.settings.first_seed, study.settings.seeds as u64);
+            let seed = seed.unwrap_or(first);
+            // Into the study's own output a foreign seed would join the study's runs (and its
+            // report); elsewhere (an explicit --out) it stands alone.
+            if !any_seed && out.is_none() && !(first..first + count).contains(&seed) {
+                bail!(
+                    "--seed {seed} is outside the study's seeds {first}..={} (study.seeds = {count}, first_seed = {first}); \
+                     pass --any-seed to train it into the study's output anyway, or --out for a separate directory",
+                    first + count - 1
+                );
+            }
             let out_root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+            let dir = mmrl::experiment::run_dir(&out_root, &study.settings.name, &v.name, &condition, seed);
+            let checkpointed = mmrl::experiment::checkpoint::has_checkpoint(&dir);
+            if !resume && !resume_if_any {
+                if dir.join("summary.json").is_file() {
+                    bail!(
+                        "{} holds a finished run (summary.json); pass --resume to keep it (a finished run is not \
+                         rerun), or choose another --out",
+                        dir.display()
+                    );
+                }
+                if checkpointed {
+                    bail!(
+                        "{} holds a partial run with a checkpoint; pass --resume to continue it, or choose another --out",
+                        dir.display()
+                    );
+                }
+            }
+            if resume && !checkpointed {
+                let stale = if dir.join("checkpoint.new").exists() {
+                    " (checkpoint.new/ is an unfinished write, not a checkpoint)"
+                } else {
+                    ""
+                };
+                bail!(
+                    "--resume: {} has no checkpoint to resume{stale}; run without --resume to start it",
+                    dir.display()
+                );
+            }
+            let resume = resume || resume_if_any;
             let opts = TrainOptions { steps, out_root, device, progress: true, resume, progress_file };
             let summary = train(&study, v, &condition, seed, &opts)?;
             println!(
@@ -229,7 +289,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Slurm { file, partition, time, gpus_per_task, cpus_per_task, out, script } => {
             use mmrl::experiment::slurm::{SlurmOptions, sbatch_script};
-            let study = load_study(&file)?;
+            let study = load_runnable(&file)?;
             let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
             let opts = SlurmOptions { partition, time, gpus_per_task, cpus_per_task };
             let exe = std::env::current_exe()?;
@@ -247,7 +307,18 @@ fn run(cli: Cli) -> Result<()> {
             println!("when it finishes: mmrl report {}", q(&study_dir.display().to_string()));
             Ok(())
         }
-        Command::Render { config, env, condition, steps, seed, size, out, sheet, every_step, gif } => {
+        Command::Render { config, env, condition, steps, seed, size, out, sheet, every_step, gif, max_memory } => {
+            let pixels = (size as u64).saturating_mul(size as u64);
+            let needed = pixels.saturating_mul(mmrl::experiment::memory::RENDER_BYTES_PER_PIXEL);
+            let budget = memory_budget(max_memory)?;
+            if env.is_some() && needed > budget {
+                use mmrl::experiment::memory::gib;
+                bail!(
+                    "--size {size}: the render buffers need about {}, more than the {} available (--max-memory)",
+                    gib(needed),
+                    gib(budget)
+                );
+            }
             render(config, env, condition, RenderArgs { steps, seed, size, out, sheet, every_step, gif })
         }
         Command::Report { dir } => {
@@ -259,6 +330,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Eval { run_dir, episodes, condition, device } => {
             let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
+            if episodes == 0 {
+                bail!("--episodes must be at least 1");
+            }
             let r = evaluate_run(&run_dir, episodes, condition.as_deref(), &device)?;
             println!(
                 "{}: eval return {:.2} +- {:.2} over {} episodes",
@@ -277,14 +351,19 @@ fn run_study(
     jobs: usize,
     only: Option<&str>,
     index: Option<usize>,
-    Placement { steps, out, device }: Placement,
+    Placement { steps, out, device, max_memory }: Placement,
     report: bool,
 ) -> Result<()> {
     let device = device.as_str();
+    if jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    check_steps(steps)?;
     use mmrl::experiment::study_runner::{RunState, at_index, filter, plan};
     let device_choice: DeviceChoice = device.parse()?;
     let torch_device = device_choice.autodiff_device()?;
-    let study = load_study(file)?;
+    let study = load_runnable(file)?;
+    check_memory(&study, max_memory)?;
     let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
     let mut runs = study.matrix();
     if let Some(i) = index {
@@ -413,6 +492,45 @@ fn render(config: Option<PathBuf>, env: Option<String>, condition: Option<String
     Ok(())
 }
 
+/// A study file that this build can run: every variant's env is available (a `dmc` study in a
+/// build without the `mujoco` feature is refused here, not when training starts).
+fn load_runnable(file: &std::path::Path) -> Result<Study> {
+    let study = load_study(file)?;
+    for v in &study.variants {
+        if let Some(why) = v.config.env.unavailable() {
+            bail!("{}: variant `{}`: {why}", file.display(), v.name);
+        }
+    }
+    Ok(study)
+}
+
+/// The memory budget: `--max-memory` GiB, else the machine's memory.
+fn memory_budget(max_memory: Option<f64>) -> Result<u64> {
+    match max_memory {
+        Some(g) if g.is_finite() && g > 0.0 => Ok((g * f64::from(1u32 << 30)) as u64),
+        Some(g) => bail!("--max-memory must be a positive number of GiB, got {g}"),
+        None => Ok(mmrl::experiment::memory::machine_memory().unwrap_or(u64::MAX)),
+    }
+}
+
+/// Refuse a study whose memory estimate (any variant) exceeds the budget.
+fn check_memory(study: &Study, max_memory: Option<f64>) -> Result<()> {
+    let budget = memory_budget(max_memory)?;
+    for v in &study.variants {
+        mmrl::experiment::memory::check(&v.name, &mmrl::experiment::memory::estimate(v), budget)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", study.path.display()))?;
+    }
+    Ok(())
+}
+
+/// A `--steps` override must pass the same check as the file's `steps`.
+fn check_steps(steps: Option<usize>) -> Result<()> {
+    if steps == Some(0) {
+        bail!("--steps must be at least 1 (as study.steps)");
+    }
+    Ok(())
+}
+
 fn pick_variant<'a>(study: &'a Study, name: Option<&str>) -> Result<&'a mmrl::config::ResolvedVariant> {
     let names: Vec<&str> = study.variants.iter().map(|v| v.name.as_str()).collect();
     match name {
@@ -448,7 +566,22 @@ fn evaluate_run(
         bail!("condition `{condition}` is not one of {}", valid.join(", "));
     }
     let mut agent = mmrl::sac::Agent::new(v, seed, device)?;
-    let params = mmrl::engine::load_safetensors(&dir.join("checkpoint").join("params.safetensors"))?;
+    let (state, params) = mmrl::experiment::checkpoint::load_verified_params(dir)?;
+    if let Some(bad) = params.iter().find(|t| t.values.iter().any(|x| !x.is_finite())) {
+        bail!(
+            "{}: parameter `{}` holds NaN or infinite values; the network cannot be evaluated",
+            dir.display(),
+            bad.name
+        );
+    }
+    if !state.finished {
+        eprintln!(
+            "note: {} is a partial run (checkpoint at step {} of {}); evaluating that checkpoint",
+            dir.display(),
+            state.step,
+            study.settings.steps
+        );
+    }
     agent.load_params(params)?;
     let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
     let mut env = v.config.env.build(&specs, &condition)?;
@@ -539,6 +672,11 @@ fn describe(study: &Study) -> String {
         }
         let _ = writeln!(out, "  fusion {} -> f^g width {}", v.config.fusion.typetag_name(), v.global_dim);
         let _ = writeln!(out, "  value {} on (f^g, {{f^M_i}}, a)", v.config.value.typetag_name());
+        let items = mmrl::experiment::memory::estimate(v);
+        let total = items.iter().map(|i| i.bytes).fold(0u64, u64::saturating_add);
+        let parts: Vec<String> =
+            items.iter().map(|i| format!("{} {}", i.name, mmrl::experiment::memory::gib(i.bytes))).collect();
+        let _ = writeln!(out, "  memory: about {} ({})", mmrl::experiment::memory::gib(total), parts.join(", "));
         if v.config.sac.policy == mmrl::config::Policy::Random {
             let _ = writeln!(out, "  policy random: uniform actions in training and evaluation, no updates");
         }

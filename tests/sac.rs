@@ -217,8 +217,8 @@ fn a_random_policy_never_updates_and_evaluates_the_same_way_twice() {
     assert_eq!(a.updates, 0, "a random policy never updates");
     assert_eq!(a.final_eval, b.final_eval, "the same seed evaluates the same random actions");
     // Its evaluation is not the untrained actor's deterministic mean action.
-    let learned = study(&text.replace("policy = \"random\"", "").replace("init_steps = 40", "init_steps = 200"));
+    let learned = study(&text.replace("policy = \"random\"", "").replace("init_steps = 40", "init_steps = 110"));
     let c = train(&learned, &learned.variants[0], "default", 0, &TrainOptions::quiet(dir.path().join("c"))).unwrap();
-    assert_eq!(c.updates, 0, "init_steps beyond the budget: no update either");
+    assert_eq!(c.updates, 10, "a learned policy updates after init_steps");
     assert_ne!(a.final_eval.returns, c.final_eval.returns);
 }

@@ -307,3 +307,24 @@ fn a_rear_end_at_speed_is_a_crash_that_ends_the_episode_unless_the_rule_is_off()
     assert!(contact.is_some());
     assert_ne!(end, Some(contact.unwrap().0), "without the rule the impact alone ends nothing");
 }
+
+#[test]
+fn a_state_agent_meets_the_same_episode_under_every_weather() {
+    // State agents do not render, so a calibration study's ClearNight repeats its ClearNoon.
+    let cfg = HighwayConfig::default();
+    let run = |condition: &str| {
+        let mods = state_modality("vehicles = 4");
+        let mut e = cfg.build_highway(&cfg.spec(&mods).modalities, condition).unwrap();
+        let mut out = e.reset(3).frames;
+        for k in 0..400 {
+            let t = e.step(&[0.1 * ((k % 7) as f32 - 3.0) / 3.0, 0.6]);
+            out.extend(t.observation.frames);
+            out.push(vec![t.reward, f32::from(u8::from(t.terminated))]);
+        }
+        out
+    };
+    let noon = run("ClearNoon");
+    for condition in ["ClearNight", "HardRainNight", "Dynamic"] {
+        assert_eq!(noon, run(condition), "{condition}");
+    }
+}

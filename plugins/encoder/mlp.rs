@@ -7,7 +7,7 @@
 use super::conv_stack::{LatentHead, projection};
 use crate::engine::Net;
 use crate::engine::layers::linear;
-use crate::plugin::error::positive;
+use crate::plugin::error::width;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, EncoderModule, FrameShape, InvalidConfig, ModalitySpec,
     PluginInfo, PluginKind, Projection,
@@ -69,9 +69,9 @@ impl EncoderModule for MlpEncoder {
 #[typetag::serde(name = "mlp")]
 impl EncoderConfig for MlpEncoderConfig {
     fn encoded(&self, modality: &ModalitySpec) -> Result<EncodedSpec, InvalidConfig> {
-        positive("latent", self.latent)?;
+        width("latent", self.latent)?;
         for (i, &h) in self.hidden.iter().enumerate() {
-            positive(&format!("hidden[{i}]"), h)?;
+            width(&format!("hidden[{i}]"), h)?;
         }
         if !matches!(modality.frame, FrameShape::Vector { .. }) {
             return Err(InvalidConfig::new(

@@ -7,7 +7,7 @@
 //! Shapes: `[B, bins * stack, H, W] -> [B, bins * stack, H, W]`.
 
 use super::image;
-use crate::plugin::error::positive;
+use crate::plugin::error::at_most;
 use crate::plugin::{FrameStorage, InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
 use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};
@@ -94,7 +94,7 @@ impl Modality for Events {
 #[typetag::serde(name = "events")]
 impl ModalityConfig for EventsConfig {
     fn validate(&self) -> Result<(), InvalidConfig> {
-        positive("bins", self.bins)?;
+        at_most("bins", self.bins, 64)?;
         image::validate(self.height, self.width, self.stack)
     }
     fn spec(&self) -> ModalitySpec {

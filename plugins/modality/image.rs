@@ -1,6 +1,6 @@
 //! What the image modalities share: the size settings and their checks.
 
-use crate::plugin::error::positive;
+use crate::plugin::error::at_most;
 use crate::plugin::{FrameShape, FrameStorage, InvalidConfig, ModalitySpec};
 
 /// The smallest image side the sensors render (the driving cameras' documented floor).
@@ -13,7 +13,7 @@ pub fn validate(height: usize, width: usize, stack: usize) -> Result<(), Invalid
             return Err(InvalidConfig::new(field, format!("must be at least {MIN_SIDE} pixels, got {v}")));
         }
     }
-    positive("stack", stack)
+    at_most("stack", stack, crate::plugin::error::MAX_STACK)
 }
 
 /// The spec of an image modality.

@@ -5,7 +5,7 @@
 //!
 //! Shapes: `[B, dim * stack, 1, 1] -> [B, dim * stack, 1, 1]`.
 
-use crate::plugin::error::positive;
+use crate::plugin::error::{at_most, positive};
 use crate::plugin::{
     FrameShape, FrameStorage, InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind,
 };
@@ -66,7 +66,7 @@ impl ModalityConfig for StateConfig {
         if let Some(d) = self.dim {
             positive("dim", d)?;
         }
-        positive("stack", self.stack)
+        at_most("stack", self.stack, crate::plugin::error::MAX_STACK)
     }
     fn spec(&self) -> ModalitySpec {
         let mut options = std::collections::BTreeMap::new();

@@ -5,7 +5,7 @@
 
 use super::twin_q::TwinQ;
 use crate::engine::Net;
-use crate::plugin::error::positive;
+use crate::plugin::error::{positive, width};
 use crate::plugin::{
     BranchTargets, BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator,
     ValueInput, ValueModule, ValueOutput, ValueSpec, branch_target,
@@ -37,7 +37,7 @@ impl Default for GveConfig {
 /// Check a list of hidden widths named `field`.
 pub fn check_hidden(field: &str, hidden: &[usize]) -> Result<(), InvalidConfig> {
     for (i, &h) in hidden.iter().enumerate() {
-        positive(&format!("{field}[{i}]"), h)?;
+        width(&format!("{field}[{i}]"), h)?;
     }
     Ok(())
 }

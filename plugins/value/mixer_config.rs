@@ -1,7 +1,7 @@
 //! Config pieces the mixing value plugins share.
 
 use super::lve_mixer::MixerSizes;
-use crate::plugin::error::positive;
+use crate::plugin::error::width;
 use crate::plugin::{InvalidConfig, ValueSpec};
 use serde::{Deserialize, Serialize};
 
@@ -24,8 +24,8 @@ impl Default for MixerConfig {
 impl MixerConfig {
     /// Check both widths; `field` is the table's name (`mixer`, `hyper`).
     pub fn validate(&self, field: &str) -> Result<(), InvalidConfig> {
-        positive(&format!("{field}.embed"), self.embed)?;
-        positive(&format!("{field}.hidden"), self.hidden)
+        width(&format!("{field}.embed"), self.embed)?;
+        width(&format!("{field}.hidden"), self.hidden)
     }
 
     /// The attention mixer's sizes.

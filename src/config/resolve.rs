@@ -98,8 +98,32 @@ impl Study {
 
 /// Read and validate a study file.
 pub fn load_study(path: &Path) -> Result<Study, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+    let text = read_text_file(path, MAX_STUDY_FILE_BYTES)?;
     parse_study(path, &text)
+}
+
+/// The largest study file read (16 MiB): a study file is a few kilobytes.
+pub const MAX_STUDY_FILE_BYTES: u64 = 16 << 20;
+
+/// Read a regular UTF-8 text file of at most `max` bytes (devices, pipes and directories are
+/// refused before anything is read, so `/dev/zero` cannot hang or fill memory).
+pub fn read_text_file(path: &Path, max: u64) -> Result<String, ConfigError> {
+    use std::io::Read;
+    let invalid = |message: String| ConfigError::Parse { path: path.to_path_buf(), message };
+    let io = |error| ConfigError::Io { path: path.to_path_buf(), error };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(invalid("is not a regular file (a study file must be a plain TOML file)".into()));
+    }
+    if meta.len() > max {
+        return Err(invalid(format!("is {} bytes; study files are limited to {max} bytes", meta.len())));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path).map_err(io)?.take(max + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > max {
+        return Err(invalid(format!("grew beyond {max} bytes while being read")));
+    }
+    String::from_utf8(bytes).map_err(|e| invalid(format!("is not UTF-8 text: {e}")))
 }
 
 /// Validate study-file text; `path` is used in messages.
@@ -125,6 +149,25 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
             variants.push(v);
         }
     }
+    let single = variants.len() == 1 && overrides.is_empty();
+    for (i, v) in variants.iter().enumerate() {
+        let sac = &v.config.sac;
+        if sac.policy != super::sac::Policy::Random && sac.init_steps >= v.config.study.steps {
+            let place = if single {
+                "sac.init_steps".to_string()
+            } else {
+                format!("variant[{i}] \"{}\": sac.init_steps", v.name)
+            };
+            return Err(invalid(
+                place,
+                format!(
+                    "{} random steps leave no update in a {}-step run; lower it below study.steps (or use \
+                     policy = \"random\" for an agent that never learns)",
+                    sac.init_steps, v.config.study.steps
+                ),
+            ));
+        }
+    }
     Ok(Study { path: path.to_path_buf(), settings: variants[0].config.study.clone(), variants })
 }
 
@@ -144,6 +187,11 @@ fn check_settings(s: &StudySettings) -> Result<(), (String, String)> {
     ] {
         if v == 0 {
             return Err((f.to_string(), "must be at least 1".into()));
+        }
+    }
+    for (f, v, max) in [("seeds", s.seeds, 10_000), ("steps", s.steps, 1_000_000_000)] {
+        if v > max {
+            return Err((f.to_string(), format!("must be at most {max}, got {v}")));
         }
     }
     if s.output.trim().is_empty() {

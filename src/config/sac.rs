@@ -188,8 +188,11 @@ impl SacConfig {
             );
         }
         for (i, &h) in self.actor_hidden.iter().enumerate() {
-            if h == 0 {
-                return err(&format!("actor_hidden[{i}]"), "must be at least 1".into());
+            if !(1..=crate::plugin::error::MAX_WIDTH).contains(&h) {
+                return err(
+                    &format!("actor_hidden[{i}]"),
+                    format!("must be in 1..={}, got {h}", crate::plugin::error::MAX_WIDTH),
+                );
             }
         }
         Ok(())

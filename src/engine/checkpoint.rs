@@ -25,12 +25,12 @@ pub struct NamedTensor {
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     /// The file could not be read or written.
-    #[error("checkpoint {path}: {source}")]
+    #[error("checkpoint {path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The file is not what it should be (truncated, corrupt, wrong format).
     #[error("checkpoint {path} is corrupt (truncated, damaged or not the expected format): {reason}")]
@@ -38,6 +38,14 @@ pub enum CheckpointError {
         /// The file.
         path: PathBuf,
         /// What the parser said.
+        reason: String,
+    },
+    /// The checkpoint is sound but belongs to another run (another config or seed).
+    #[error("checkpoint {path} belongs to another run: {reason}")]
+    Foreign {
+        /// The file.
+        path: PathBuf,
+        /// How it differs.
         reason: String,
     },
     /// A tensor in the file is not f32.
@@ -71,7 +79,7 @@ pub enum CheckpointError {
 
 /// Write `tensors` to `path` as safetensors, atomically (temp file + fsync + rename).
 pub fn save_safetensors(path: &Path, tensors: &[NamedTensor]) -> Result<(), CheckpointError> {
-    let io = |source| CheckpointError::Io { path: path.to_path_buf(), source };
+    let io = |error| CheckpointError::Io { path: path.to_path_buf(), error };
     let mut bytes: BTreeMap<&str, (Vec<u8>, &[usize])> = BTreeMap::new();
     for t in tensors {
         assert_eq!(t.values.len(), t.shape.iter().product::<usize>(), "{}: shape/values", t.name);
@@ -112,8 +120,13 @@ pub fn write_atomically(path: &Path, data: &[u8]) -> std::io::Result<()> {
 
 /// Read every tensor of a safetensors file (f32 only), sorted by name.
 pub fn load_safetensors(path: &Path) -> Result<Vec<NamedTensor>, CheckpointError> {
-    let data = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.to_path_buf(), source })?;
-    let st = SafeTensors::deserialize(&data)
+    let data = std::fs::read(path).map_err(|error| CheckpointError::Io { path: path.to_path_buf(), error })?;
+    parse_safetensors(path, &data)
+}
+
+/// Every tensor of safetensors bytes read from `path` (named in errors), sorted by name.
+pub fn parse_safetensors(path: &Path, data: &[u8]) -> Result<Vec<NamedTensor>, CheckpointError> {
+    let st = SafeTensors::deserialize(data)
         .map_err(|e| CheckpointError::Corrupt { path: path.to_path_buf(), reason: e.to_string() })?;
     let mut out: Vec<NamedTensor> = st
         .tensors()

@@ -7,6 +7,7 @@
 
 pub mod checkpoint;
 pub mod evaluate;
+pub mod memory;
 pub mod metrics;
 pub mod parallel;
 pub mod render;

@@ -34,7 +34,7 @@ fn spawn(p: &PlannedRun, s: &ChildSettings, threads: usize) -> std::io::Result<C
     let log = std::fs::File::create(p.dir.join("train.log"))?;
     let mut cmd = Command::new(s.exe);
     cmd.arg("train").arg(s.study_file).args(["--variant", &p.spec.variant, "--condition", &p.spec.condition]);
-    cmd.args(["--seed", &p.spec.seed.to_string(), "--device", s.device, "--resume", "--progress-file", "--out"]);
+    cmd.args(["--seed", &p.spec.seed.to_string(), "--device", s.device, "--resume-if-any", "--progress-file", "--out"]);
     cmd.arg(s.root);
     if let Some(n) = s.steps {
         cmd.args(["--steps", &n.to_string()]);

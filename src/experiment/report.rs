@@ -22,12 +22,16 @@ pub struct RunRecord {
     pub condition: String,
     /// Seed.
     pub seed: u64,
+    /// The run's step budget.
+    pub steps: usize,
     /// Final-evaluation values, in [`METRICS`]' order: mean episode return, mean distance, mean
     /// collision steps, and the share (%) of collision steps after the first 10 s (NaN without
     /// collisions).
     pub final_metrics: [f64; 4],
     /// (step, mean eval return) of every evaluation.
     pub curve: Vec<(f64, f64)>,
+    /// (step, mean eval distance) of every evaluation (empty where the env reports none).
+    pub distance_curve: Vec<(f64, f64)>,
     /// Modality name -> (step, mean weight) over training.
     pub weights: BTreeMap<String, Vec<(f64, f64)>>,
 }
@@ -42,14 +46,43 @@ fn late_share(late: &[f64], all: &[f64]) -> f64 {
     if late.is_empty() || total == 0.0 { f64::NAN } else { 100.0 * late.iter().sum::<f64>() / total }
 }
 
-/// Read every finished run under `study_dir` (`<variant>/<condition>/seed-<n>/summary.json`).
-pub fn collect(study_dir: &Path) -> std::io::Result<Vec<RunRecord>> {
+/// A run directory the report left out, and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LeftOut {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Why (partial, unreadable summary).
+    pub reason: String,
+}
+
+/// Read every finished run under `study_dir` (`<variant>/<condition>/seed-<n>/summary.json`);
+/// also returns the run directories left out (partial runs, damaged summaries).
+pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut>)> {
     let mut out = Vec::new();
+    let mut left_out = Vec::new();
     for variant in sorted_dirs(study_dir)? {
         for condition in sorted_dirs(&variant)? {
             for run in sorted_dirs(&condition)? {
-                let Ok(text) = std::fs::read_to_string(run.join("summary.json")) else { continue };
-                let Ok(s) = serde_json::from_str::<RunSummary>(&text) else { continue };
+                let path = run.join("summary.json");
+                let text = match std::fs::read_to_string(&path) {
+                    Ok(t) => t,
+                    Err(_) => {
+                        let reason = match super::train::read_progress(&run) {
+                            Some((step, steps)) => format!("partial: step {step} of {steps}, no summary.json"),
+                            None => "partial: no summary.json".to_string(),
+                        };
+                        left_out.push(LeftOut { dir: run.clone(), reason });
+                        continue;
+                    }
+                };
+                let s = match serde_json::from_str::<RunSummary>(&text) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        left_out.push(LeftOut { dir: run.clone(), reason: format!("summary.json is damaged: {e}") });
+                        continue;
+                    }
+                };
+                let steps = s.steps;
                 let e = &s.final_eval;
                 let final_metrics = [
                     e.mean_return,
@@ -61,14 +94,37 @@ pub fn collect(study_dir: &Path) -> std::io::Result<Vec<RunRecord>> {
                     variant: s.variant,
                     condition: s.condition,
                     seed: s.seed,
+                    steps,
                     final_metrics,
-                    curve: read_curve(&run.join("eval.csv")),
+                    curve: read_curve(&run.join("eval.csv"), 1),
+                    distance_curve: read_curve(&run.join("eval.csv"), 3),
                     weights: read_weights(&run.join("metrics.csv")),
                 });
             }
         }
     }
-    Ok(out)
+    Ok((out, left_out))
+}
+
+/// Refuse to average seeds trained for different step budgets: the message names the cell and
+/// the budgets found.
+pub fn check_budgets(runs: &[RunRecord]) -> Result<(), String> {
+    let mut budgets: BTreeMap<(&str, &str), BTreeMap<usize, Vec<u64>>> = BTreeMap::new();
+    for r in runs {
+        budgets.entry((&r.variant, &r.condition)).or_default().entry(r.steps).or_default().push(r.seed);
+    }
+    for ((variant, condition), by_steps) in budgets {
+        if by_steps.len() > 1 {
+            let found: Vec<String> =
+                by_steps.iter().map(|(steps, seeds)| format!("{steps} steps (seeds {seeds:?})")).collect();
+            return Err(format!(
+                "{variant} / {condition}: runs with different step budgets cannot be averaged: {}; \
+                 report them from separate output directories",
+                found.join(", ")
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn sorted_dirs(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
@@ -81,13 +137,14 @@ fn sorted_dirs(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(v)
 }
 
-fn read_curve(path: &Path) -> Vec<(f64, f64)> {
+/// (step, column `column`) of every row of eval.csv that has a number there.
+fn read_curve(path: &Path, column: usize) -> Vec<(f64, f64)> {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     text.lines()
         .skip(1)
         .filter_map(|l| {
-            let mut p = l.split(',');
-            Some((p.next()?.parse().ok()?, p.next()?.parse().ok()?))
+            let cells: Vec<&str> = l.split(',').collect();
+            Some((cells.first()?.parse().ok()?, cells.get(column)?.parse().ok()?))
         })
         .collect()
 }
@@ -274,30 +331,79 @@ fn plot(dir: &Path, stem: &str, title: &str, y_label: &str, series: &Series) -> 
 }
 
 /// Write `report.md`, `report.csv` and the plots for `study_dir`; returns the files written.
+/// Everything is built in a staging directory first, so a failure leaves the previous report as
+/// it was; runs left out (partial, damaged) are listed in the report and in the error when none
+/// is usable; seeds of one cell with different step budgets are refused.
 pub fn write_report(study_dir: &Path) -> Result<Vec<PathBuf>, String> {
-    let runs = collect(study_dir).map_err(|e| format!("{}: {e}", study_dir.display()))?;
+    let (runs, left_out) = collect(study_dir).map_err(|e| format!("{}: {e}", study_dir.display()))?;
+    let listed = |left: &[LeftOut]| -> String {
+        left.iter().map(|l| format!("\n  {}: {}", l.dir.display(), l.reason)).collect()
+    };
     if runs.is_empty() {
         return Err(format!(
-            "{}: no finished runs (no <variant>/<condition>/seed-<n>/summary.json)",
-            study_dir.display()
+            "{}: no finished runs (no <variant>/<condition>/seed-<n>/summary.json){}",
+            study_dir.display(),
+            if left_out.is_empty() { String::new() } else { format!("; left out:{}", listed(&left_out)) }
         ));
     }
+    check_budgets(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
+    let staging = study_dir.join(format!(".report-new-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staging);
+    let result = build_report(study_dir, &staging, &runs, &left_out);
+    let outcome = result.and_then(|names| {
+        let fail = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
+        let plots = study_dir.join("plots");
+        if plots.exists() {
+            std::fs::remove_dir_all(&plots).map_err(|e| fail(&plots, e))?;
+        }
+        std::fs::rename(staging.join("plots"), &plots).map_err(|e| fail(&plots, e))?;
+        for name in ["report.csv", "report.md"] {
+            let to = study_dir.join(name);
+            std::fs::rename(staging.join(name), &to).map_err(|e| fail(&to, e))?;
+        }
+        Ok(names.into_iter().map(|n| study_dir.join(n)).collect())
+    });
+    let _ = std::fs::remove_dir_all(&staging);
+    if !left_out.is_empty() {
+        eprintln!("report: left out {} run(s):{}", left_out.len(), listed(&left_out));
+    }
+    outcome
+}
+
+/// Write the whole report into `staging`; returns the written files relative to it.
+fn build_report(
+    study_dir: &Path,
+    staging: &Path,
+    runs: &[RunRecord],
+    left_out: &[LeftOut],
+) -> Result<Vec<PathBuf>, String> {
     let study = study_dir.file_name().map_or("study".into(), |n| n.to_string_lossy().to_string());
-    let table = aggregate(&runs);
+    let table = aggregate(runs);
     let (mut md, csv) = render(&study, &table);
-    let plots = study_dir.join("plots");
-    std::fs::create_dir_all(&plots).map_err(|e| e.to_string())?;
-    let mut files = vec![study_dir.join("report.md"), study_dir.join("report.csv")];
+    let plots = staging.join("plots");
+    std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;
+    let mut files = vec![staging.join("report.md"), staging.join("report.csv")];
     let conditions: Vec<String> = table[0].keys().cloned().collect();
     md.push_str("\n## Learning curves\n");
     for c in &conditions {
-        let mut by_variant: BTreeMap<&str, Vec<&Vec<(f64, f64)>>> = BTreeMap::new();
-        for r in runs.iter().filter(|r| &r.condition == c) {
-            by_variant.entry(&r.variant).or_default().push(&r.curve);
+        for (stem, y_label, pick) in [
+            (format!("curves_{c}"), "evaluation return", 0usize),
+            (format!("distance_{c}"), "evaluation D (m)", 1usize),
+        ] {
+            let mut by_variant: BTreeMap<&str, Vec<&Vec<(f64, f64)>>> = BTreeMap::new();
+            for r in runs.iter().filter(|r| &r.condition == c) {
+                let curve = if pick == 0 { &r.curve } else { &r.distance_curve };
+                if !curve.is_empty() {
+                    by_variant.entry(&r.variant).or_default().push(curve);
+                }
+            }
+            if by_variant.is_empty() {
+                continue;
+            }
+            let series: Series = by_variant.into_iter().map(|(v, cs)| (v.to_string(), band(&cs))).collect();
+            files.extend(plot(&plots, &stem, &format!("{study}: {c}"), y_label, &series)?);
+            let _ = writeln!(md, "\n![{c}: {y_label}](plots/{stem}.png)");
         }
-        let series: Series = by_variant.into_iter().map(|(v, cs)| (v.to_string(), band(&cs))).collect();
-        files.extend(plot(&plots, &format!("curves_{c}"), &format!("{study}: {c}"), "evaluation return", &series)?);
-        let _ = writeln!(md, "\n![{c}](plots/curves_{c}.png)");
         let mut weighted: BTreeMap<&str, CurvesByName<'_>> = BTreeMap::new();
         for r in runs.iter().filter(|r| &r.condition == c && !r.weights.is_empty()) {
             for (m, w) in &r.weights {
@@ -311,7 +417,16 @@ pub fn write_report(study_dir: &Path) -> Result<Vec<PathBuf>, String> {
             let _ = writeln!(md, "\n![{v} weights, {c}](plots/{stem}.png)");
         }
     }
-    write_atomically(&study_dir.join("report.md"), md.as_bytes()).map_err(|e| e.to_string())?;
-    write_atomically(&study_dir.join("report.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
-    Ok(files)
+    if !left_out.is_empty() {
+        md.push_str("\n## Left out\n\n");
+        for l in left_out {
+            let rel = l.dir.strip_prefix(study_dir).unwrap_or(&l.dir);
+            let _ = writeln!(md, "- `{}`: {}", rel.display(), l.reason);
+        }
+    }
+    for (name, text) in [("report.md", &md), ("report.csv", &csv)] {
+        let p = staging.join(name);
+        write_atomically(&p, text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(files.into_iter().map(|f| f.strip_prefix(staging).map(Path::to_path_buf).unwrap_or(f)).collect())
 }

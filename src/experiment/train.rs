@@ -105,12 +105,12 @@ pub enum TrainError {
     #[error("checkpoint: {0}")]
     Checkpoint(String),
     /// Writing results failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
 }
 
@@ -130,7 +130,7 @@ pub fn run_dir(root: &Path, study: &str, variant: &str, condition: &str, seed: u
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
-    move |source| TrainError::Io { path: path.to_path_buf(), source }
+    move |error| TrainError::Io { path: path.to_path_buf(), error }
 }
 
 /// Train `variant` under `condition` with `seed`; see the module docs for what it writes. With
@@ -146,6 +146,15 @@ pub fn train(
     let settings = &study.settings;
     let steps = opts.steps.unwrap_or(settings.steps);
     let sac = &variant.config.sac;
+    if steps == 0 {
+        return Err(TrainError::Build("the step budget must be at least 1".into()));
+    }
+    if sac.policy != crate::config::Policy::Random && steps <= sac.init_steps {
+        return Err(TrainError::Build(format!(
+            "{steps} steps with sac.init_steps = {}: the run would end before its first update",
+            sac.init_steps
+        )));
+    }
     let dir = run_dir(&opts.out_root, &settings.name, &variant.name, condition, seed);
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     let resolved = resolved_config(variant, condition, seed, steps);
@@ -171,6 +180,12 @@ pub fn train(
 
     if opts.resume && checkpoint::has_checkpoint(&dir) {
         let (state, saved_replay) = checkpoint::load(&dir, &hash, &mut agent).map_err(ckpt_err)?;
+        check_counters(&state, saved_replay.as_ref(), steps, sac).map_err(|m| {
+            TrainError::Checkpoint(format!(
+                "{}: {m}; refusing to resume",
+                checkpoint::checkpoint_dir(&dir).join("state.json").display()
+            ))
+        })?;
         if state.finished {
             // A finished run is not rerun; its summary is rewritten from the final checkpoint if
             // it went missing.
@@ -318,6 +333,7 @@ pub fn train(
                 update_seconds,
                 elapsed: elapsed(&start),
                 finished: final_step,
+                checksums: Default::default(),
             };
             metrics.flush().map_err(io(&dir))?;
             let with_replay = settings.checkpoint_replay && !final_step;
@@ -365,6 +381,45 @@ pub fn train(
     let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
     write_atomically(&path, json.as_bytes()).map_err(io(&path))?;
     Ok(summary)
+}
+
+/// Whether a checkpoint's counters agree with each other, with the step budget and with the
+/// replay buffer it carries; the message says what disagrees.
+fn check_counters(
+    state: &TrainState,
+    replay: Option<&ReplayBuffer>,
+    steps: usize,
+    sac: &crate::config::SacConfig,
+) -> Result<(), String> {
+    if state.step > steps || (!state.finished && state.step == steps) {
+        return Err(format!(
+            "step {} does not fit the run's budget of {steps} steps (finished: {})",
+            state.step, state.finished
+        ));
+    }
+    if state.finished && state.step != steps {
+        return Err(format!("it says finished at step {}, but the budget is {steps}", state.step));
+    }
+    let expected = if sac.policy == crate::config::Policy::Random {
+        0
+    } else {
+        (state.step.saturating_sub(sac.init_steps) * sac.updates_per_step) as u64
+    };
+    if state.agent.updates != expected {
+        return Err(format!("step {} implies {expected} updates, but it records {}", state.step, state.agent.updates));
+    }
+    if let Some(r) = replay
+        && (r.len() > state.step.min(sac.replay_capacity) || (state.step > 0 && r.is_empty()))
+    {
+        return Err(format!("step {} but the replay buffer holds {} transitions", state.step, r.len()));
+    }
+    let last_eval = state.eval_csv.lines().skip(1).filter_map(|l| l.split(',').next()?.parse::<usize>().ok()).max();
+    if let Some(e) = last_eval
+        && e > state.step
+    {
+        return Err(format!("step {} but eval.csv has an evaluation at step {e}", state.step));
+    }
+    Ok(())
 }
 
 /// `1h05m` or `3m07s`.

@@ -39,6 +39,25 @@ pub fn in_ranges(prefix: &str, checks: &[(&str, f32, f32, f32)]) -> Result<(), I
     Ok(())
 }
 
+/// The widest layer a config may ask for: wider is a typo (or a memory blow-up), not a network.
+pub const MAX_WIDTH: usize = 16_384;
+/// The most frames a modality may stack.
+pub const MAX_STACK: usize = 16;
+
+/// `Ok` if `value` is a usable layer width (1..=[`MAX_WIDTH`]), else an error naming `field`.
+pub fn width(field: &str, value: usize) -> Result<(), InvalidConfig> {
+    at_most(field, value, MAX_WIDTH)
+}
+
+/// `Ok` if `1 <= value <= max`, else an error naming `field` and the range.
+pub fn at_most(field: &str, value: usize, max: usize) -> Result<(), InvalidConfig> {
+    if (1..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(InvalidConfig::new(field, format!("must be in 1..={max}, got {value}")))
+    }
+}
+
 /// `Ok` if `value > 0`, else an error naming `field`.
 pub fn positive(field: &str, value: usize) -> Result<(), InvalidConfig> {
     if value == 0 { Err(InvalidConfig::new(field, "must be at least 1")) } else { Ok(()) }

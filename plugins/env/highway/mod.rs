@@ -683,10 +683,10 @@ impl EnvConfig for HighwayConfig {
             return Err(InvalidConfig::new("cars", format!("must be at most 200, got {cars}")));
         }
         self.traffic.plan(self.cars, self.road.lanes)?;
-        if !(self.speed_limit.is_finite() && self.speed_limit > 0.0) {
+        if !(self.speed_limit.is_finite() && self.speed_limit > 0.0 && self.speed_limit <= 100.0) {
             return Err(InvalidConfig::new(
                 "speed_limit",
-                format!("must be a positive number, got {}", self.speed_limit),
+                format!("must be a speed in (0, 100] m/s, got {}", self.speed_limit),
             ));
         }
         if !(self.crash_impulse.is_finite() && self.crash_impulse >= 0.0) {

@@ -1,0 +1,117 @@
+//! A run's memory estimate, checked before anything is allocated: `mmrl validate` prints it,
+//! and `validate`, `train`, `run` and `render` refuse a config whose estimate exceeds the
+//! machine's memory (or `--max-memory`), naming the biggest item. The estimate is deliberately
+//! simple (a rough guess that catches impossible sizes, not a measurement): replay at capacity
+//! (frames stored once per transition; event voxels at 5 % non-zero), the update batch, encoder
+//! activations (per sample 8 x its input plus 16 x the trunk's output map, for the online pass on
+//! s and the two passes on s'), and the cameras' render buffers (256 bytes per pixel).
+
+use crate::config::ResolvedVariant;
+use crate::plugin::{FrameStorage, ModalitySpec};
+
+/// One item of the estimate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MemoryItem {
+    /// What it is.
+    pub name: String,
+    /// Bytes.
+    pub bytes: u64,
+}
+
+/// Bytes per pixel of the driving cameras' render buffers (G-buffer, radiance, depth, caches).
+pub const RENDER_BYTES_PER_PIXEL: u64 = 256;
+/// Share of non-zero values assumed for sparse (event) frames.
+const SPARSE_DENSITY: f64 = 0.05;
+
+fn frame_bytes(m: &ModalitySpec) -> f64 {
+    let n = m.frame_len() as f64;
+    match m.storage {
+        FrameStorage::Sparse => 8.0 * n * SPARSE_DENSITY,
+        s => s.bytes() as f64 * n,
+    }
+}
+
+/// Render buffers for image modalities of `width x height` (0 without one).
+pub fn render_bytes(modalities: &[ModalitySpec]) -> u64 {
+    modalities
+        .iter()
+        .filter_map(|m| match m.frame {
+            crate::plugin::FrameShape::Image { height, width, .. } => Some(height as u64 * width as u64),
+            _ => None,
+        })
+        .max()
+        .map_or(0, |pixels| pixels.saturating_mul(RENDER_BYTES_PER_PIXEL))
+}
+
+/// The estimate for one variant, biggest item first.
+pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
+    let sac = &v.config.sac;
+    let mods = &v.env.modalities;
+    let action = v.env.action.dim() as f64;
+    let per_transition: f64 = mods.iter().map(frame_bytes).sum::<f64>() + 4.0 * action + 30.0;
+    let batch = sac.batch_size as f64;
+    let obs: f64 = mods.iter().map(|m| m.observation_shape().iter().product::<usize>() as f64).sum();
+    let maps: f64 = v.encoded.iter().map(|e| e.map.iter().product::<usize>() as f64).sum();
+    let activations = 3.0 * batch * (8.0 * obs + 16.0 * maps) * 4.0;
+    let mut items = vec![
+        MemoryItem {
+            name: format!("replay buffer ({} transitions)", sac.replay_capacity),
+            bytes: (sac.replay_capacity as f64 * per_transition) as u64,
+        },
+        MemoryItem {
+            name: format!("update batch ({} x s, s')", sac.batch_size),
+            bytes: (2.0 * batch * obs * 4.0) as u64,
+        },
+        MemoryItem { name: format!("encoder activations (batch {})", sac.batch_size), bytes: activations as u64 },
+        MemoryItem { name: "render buffers (two envs: training and evaluation)".into(), bytes: 2 * render_bytes(mods) },
+    ];
+    items.sort_by_key(|i| std::cmp::Reverse(i.bytes));
+    items
+}
+
+/// The machine's memory in bytes (`MemTotal` of /proc/meminfo), if known.
+pub fn machine_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// `bytes` as GiB with one decimal.
+pub fn gib(bytes: u64) -> String {
+    format!("{:.1} GiB", bytes as f64 / f64::from(1u32 << 30))
+}
+
+/// Refuse `items` (one variant's estimate) if their sum exceeds `budget` bytes; the error names
+/// the variant, the total and the biggest item.
+pub fn check(variant: &str, items: &[MemoryItem], budget: u64) -> Result<(), String> {
+    let total: u64 = items.iter().map(|i| i.bytes).fold(0, u64::saturating_add);
+    if total <= budget {
+        return Ok(());
+    }
+    let biggest = items.iter().max_by_key(|i| i.bytes).expect("items are never empty");
+    Err(format!(
+        "variant `{variant}` needs about {} of memory, more than the {} available (--max-memory); \
+         the biggest item is the {} at {}",
+        gib(total),
+        gib(budget),
+        biggest.name,
+        gib(biggest.bytes)
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_check_names_the_biggest_item() {
+        let items = vec![
+            MemoryItem { name: "replay buffer (10 transitions)".into(), bytes: 3 << 30 },
+            MemoryItem { name: "update batch".into(), bytes: 1 << 30 },
+        ];
+        assert!(check("v", &items, 4 << 30).is_ok());
+        let err = check("v", &items, 2 << 30).unwrap_err();
+        assert!(err.contains("4.0 GiB") && err.contains("replay buffer (10 transitions) at 3.0 GiB"), "{err}");
+    }
+}
