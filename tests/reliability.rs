@@ -148,6 +148,9 @@ fn a_finished_run_is_never_silently_replaced_and_resume_needs_a_checkpoint() {
     // 10: --resume with nothing to resume.
     let (ok, err) = resume(&file, &out);
     assert!(!ok && err.contains("no checkpoint to resume"), "{err}");
+    std::fs::create_dir_all(run_dir(&out).join("checkpoint")).unwrap();
+    let (ok, err) = resume(&file, &out);
+    assert!(!ok && err.contains("no checkpoint to resume"), "an empty checkpoint/: {err}");
     std::fs::create_dir_all(run_dir(&out).join("checkpoint.new")).unwrap();
     let (ok, err) = resume(&file, &out);
     assert!(!ok && err.contains("checkpoint.new/ is an unfinished write"), "{err}");
@@ -318,4 +321,35 @@ fn impossible_sizes_are_refused_by_the_memory_estimate_before_anything_is_alloca
     assert!(ok && out_text.contains("memory: about"), "{err}");
     let (ok, _, err) = mmrl(&["validate", "examples/quickstart.toml", "--max-memory", "0.01"]);
     assert!(!ok && err.contains("--max-memory"), "{err}");
+}
+
+#[test]
+fn write_errors_name_their_path_and_a_failed_report_leaves_the_last_one_whole() {
+    // 14: a write error used to name no path; a failed report left plots/ without report.csv.
+    let dir = tempfile::tempdir().unwrap();
+    let file = study(dir.path(), |t| t);
+    let blocker = dir.path().join("not-a-dir");
+    std::fs::write(&blocker, "a file where the output root should be").unwrap();
+    let (ok, _, err) = mmrl(&["train", file.to_str().unwrap(), "--steps", "300", "--out", blocker.to_str().unwrap()]);
+    assert!(!ok && err.contains("not-a-dir"), "{err}");
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+
+    let study_dir = dir.path().join("demo");
+    fabricate(&study_dir, 0, 300);
+    let s = study_dir.to_str().unwrap();
+    assert!(mmrl(&["report", s]).0);
+    let report = std::fs::read(study_dir.join("report.md")).unwrap();
+    // The swap of plots/ fails (a file stands where the directory was): nothing else changes.
+    std::fs::remove_dir_all(study_dir.join("plots")).unwrap();
+    std::fs::write(study_dir.join("plots"), "not a directory").unwrap();
+    fabricate(&study_dir, 1, 300);
+    let (ok, _, err) = mmrl(&["report", s]);
+    assert!(!ok && err.contains("plots"), "{err}");
+    assert_eq!(std::fs::read(study_dir.join("report.md")).unwrap(), report, "the last report is whole");
+    let leftovers: Vec<_> = std::fs::read_dir(&study_dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with(".report-new"))
+        .collect();
+    assert!(leftovers.is_empty(), "the staging directory is removed");
 }
