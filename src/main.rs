@@ -308,8 +308,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Render { config, env, condition, steps, seed, size, out, sheet, every_step, gif, max_memory } => {
-            let pixels = (size as u64).saturating_mul(size as u64);
-            let needed = pixels.saturating_mul(mmrl::experiment::memory::RENDER_BYTES_PER_PIXEL);
+            let needed = mmrl::experiment::memory::render_bytes_at(size, size);
             let budget = memory_budget(max_memory)?;
             if env.is_some() && needed > budget {
                 use mmrl::experiment::memory::gib;
@@ -677,7 +676,7 @@ fn describe(study: &Study) -> String {
         let parts: Vec<String> =
             items.iter().map(|i| format!("{} {}", i.name, mmrl::experiment::memory::gib(i.bytes))).collect();
         let _ = writeln!(out, "  memory: about {} ({})", mmrl::experiment::memory::gib(total), parts.join(", "));
-        if v.config.sac.policy == mmrl::config::Policy::Random {
+        if v.config.sac.is_random() {
             let _ = writeln!(out, "  policy random: uniform actions in training and evaluation, no updates");
         }
     }

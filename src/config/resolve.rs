@@ -152,7 +152,7 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
     let single = variants.len() == 1 && overrides.is_empty();
     for (i, v) in variants.iter().enumerate() {
         let sac = &v.config.sac;
-        if sac.policy != super::sac::Policy::Random && sac.init_steps >= v.config.study.steps {
+        if !sac.is_random() && sac.init_steps >= v.config.study.steps {
             let place = if single {
                 "sac.init_steps".to_string()
             } else {

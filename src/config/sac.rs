@@ -130,6 +130,11 @@ impl Default for SacConfig {
 }
 
 impl SacConfig {
+    /// Whether the variant acts uniformly at random and never updates (`policy = "random"`).
+    pub fn is_random(&self) -> bool {
+        self.policy == Policy::Random
+    }
+
     /// Check every value; the error names the field (relative to `[sac]`) and the allowed range.
     pub fn validate(&self) -> Result<(), (String, String)> {
         let err = |f: &str, m: String| Err((f.to_string(), m));

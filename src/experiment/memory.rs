@@ -31,16 +31,21 @@ fn frame_bytes(m: &ModalitySpec) -> f64 {
     }
 }
 
-/// Render buffers for image modalities of `width x height` (0 without one).
+/// Render buffers of one camera image of `height x width` pixels.
+pub fn render_bytes_at(height: usize, width: usize) -> u64 {
+    (height as u64).saturating_mul(width as u64).saturating_mul(RENDER_BYTES_PER_PIXEL)
+}
+
+/// Render buffers for the image modalities (all share one render; 0 without one).
 pub fn render_bytes(modalities: &[ModalitySpec]) -> u64 {
     modalities
         .iter()
         .filter_map(|m| match m.frame {
-            crate::plugin::FrameShape::Image { height, width, .. } => Some(height as u64 * width as u64),
+            crate::plugin::FrameShape::Image { height, width, .. } => Some(render_bytes_at(height, width)),
             _ => None,
         })
         .max()
-        .map_or(0, |pixels| pixels.saturating_mul(RENDER_BYTES_PER_PIXEL))
+        .unwrap_or(0)
 }
 
 /// The estimate for one variant, biggest item first.

@@ -149,7 +149,7 @@ pub fn train(
     if steps == 0 {
         return Err(TrainError::Build("the step budget must be at least 1".into()));
     }
-    if sac.policy != crate::config::Policy::Random && steps <= sac.init_steps {
+    if !sac.is_random() && steps <= sac.init_steps {
         return Err(TrainError::Build(format!(
             "{steps} steps with sac.init_steps = {}: the run would end before its first update",
             sac.init_steps
@@ -244,7 +244,7 @@ pub fn train(
     let mut last_progress_write = Instant::now();
     let mut next_checkpoint = ((first_step - 1) / settings.checkpoint_every + 1) * settings.checkpoint_every;
 
-    let random_policy = agent.is_random();
+    let random_policy = sac.is_random();
     for step in first_step..=steps {
         let unit: Vec<f32> = if step <= sac.init_steps || random_policy {
             (0..env_spec.action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect()
@@ -400,11 +400,8 @@ fn check_counters(
     if state.finished && state.step != steps {
         return Err(format!("it says finished at step {}, but the budget is {steps}", state.step));
     }
-    let expected = if sac.policy == crate::config::Policy::Random {
-        0
-    } else {
-        (state.step.saturating_sub(sac.init_steps) * sac.updates_per_step) as u64
-    };
+    let expected =
+        if sac.is_random() { 0 } else { (state.step.saturating_sub(sac.init_steps) * sac.updates_per_step) as u64 };
     if state.agent.updates != expected {
         return Err(format!("step {} implies {expected} updates, but it records {}", state.step, state.agent.updates));
     }

@@ -223,7 +223,7 @@ impl Agent {
 
     /// Whether this agent acts uniformly at random and never learns (`[sac] policy = "random"`).
     pub fn is_random(&self) -> bool {
-        self.cfg.policy == crate::config::sac::Policy::Random
+        self.cfg.is_random()
     }
 
     /// An action in `[-1, 1]^|A|` for the current stacks: the mean when `deterministic`, else a

@@ -276,18 +276,17 @@ impl Highway {
         self.traffic
             .cars
             .iter()
-            .filter(|c| {
-                let (x, y, _) = self.road.world(c.s, c.d);
-                (x - cam.x).hypot(y - cam.y) <= render::CAR_DRAW_DISTANCE
-            })
-            .map(|c| SceneCar {
-                id: c.id,
-                obb: c.footprint(&self.road),
-                height: c.body.height,
-                paint: c.paint,
-                lights_on: c.lights_on,
-                braking: c.braking || c.crashed,
-                velocity: c.velocity(&self.road),
+            .filter_map(|c| {
+                let obb = c.footprint(&self.road);
+                ((obb.x - cam.x).hypot(obb.y - cam.y) <= render::CAR_DRAW_DISTANCE).then(|| SceneCar {
+                    id: c.id,
+                    obb,
+                    height: c.body.height,
+                    paint: c.paint,
+                    lights_on: c.lights_on,
+                    braking: c.braking || c.crashed,
+                    velocity: c.velocity(&self.road),
+                })
             })
             .collect()
     }
@@ -452,16 +451,12 @@ impl Highway {
         out
     }
 
-    /// The ego as traffic sees it: road coordinates, speed along the road, size.
-    fn ego_obstacle(&self) -> Obstacle {
+    /// The ego as traffic sees it (road coordinates, speed along the road, size), and the road's
+    /// heading where it is.
+    fn ego_obstacle(&self) -> (Obstacle, f32) {
         let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
-        Obstacle {
-            s,
-            d,
-            speed: self.ego.speed * (self.ego.yaw - h).cos(),
-            length: self.ego.body.length,
-            width: self.ego.body.width,
-        }
+        let speed = self.ego.speed * (self.ego.yaw - h).cos();
+        (Obstacle { s, d, speed, length: self.ego.body.length, width: self.ego.body.width }, h)
     }
 
     /// The persistent-traffic window, if this env keeps one.
@@ -481,8 +476,7 @@ impl Highway {
     /// the ego received and whether it is in contact.
     fn tick(&mut self, steer: f32, throttle: f32, brake: f32) -> (f32, bool) {
         self.ego.step(&self.limits, steer, throttle, brake, TICK);
-        let (_, _, h) = self.road.locate(self.ego.x, self.ego.y);
-        let ego_obstacle = self.ego_obstacle();
+        let (ego_obstacle, h) = self.ego_obstacle();
         self.traffic.step(&self.road, TICK, &[ego_obstacle]);
         if let Condition::Dynamic = self.condition {
             self.dynamic.advance(TICK);
@@ -540,7 +534,7 @@ impl Highway {
         }
         // Last, once every position of this tick is final: keep the traffic around the ego.
         if let Some(window) = self.window() {
-            let ego = self.ego_obstacle();
+            let (ego, _) = self.ego_obstacle();
             self.traffic.keep_around(&self.road, &ego, &window, &mut self.traffic_rng);
         }
         (total, contact)
@@ -591,7 +585,7 @@ impl Env for Highway {
                 let (x, y, h) = self.road.world(s, self.road.lane_centre(lane));
                 self.ego = Ego::new(x, y, h);
                 let window = self.window().expect("persistent traffic has a window");
-                let ego = self.ego_obstacle();
+                let (ego, _) = self.ego_obstacle();
                 self.traffic = Traffic::spawn_window(&self.road, cars, &ego, &window, &mut self.traffic_rng);
             }
         }

@@ -160,6 +160,8 @@ struct Slot {
 
 /// Length (m) of the band at the window's rear where cars re-spawn behind the ego.
 const REAR_BAND: f32 = 40.0;
+/// Random placements a re-spawn tries in each of its three phases.
+const TRIES_PER_PHASE: usize = 32;
 
 impl Car {
     fn as_obstacle(&self) -> Obstacle {
@@ -320,31 +322,33 @@ impl Traffic {
 
     /// Re-spawn every car that has left `window` around the ego: one that fell behind re-spawns
     /// ahead, between `window.hidden_beyond` and the window's front; one that got ahead
-    /// re-spawns in the band at the window's rear (else anywhere behind the ego out of view). A re-spawned car is a new car
-    /// (new id, body, paint, desired speed) moving at its desired speed. Returns how many
-    /// re-spawned; a car that finds no safe place stays where it is and tries again next tick.
+    /// re-spawns behind the ego, out of the cameras' view. A re-spawned car is a new car (new
+    /// id, body, paint, desired speed). Placement tries, in three phases of
+    /// [`TRIES_PER_PHASE`] random slots: the far band at its desired speed with a strict gap;
+    /// the whole hidden side, likewise; the whole hidden side at the speed of the nearest car in
+    /// its lane, 10 m clear of it. Returns how many re-spawned; a car that finds no place stays
+    /// where it is and tries again next tick.
     pub fn keep_around(&mut self, road: &Road, ego: &Obstacle, window: &TrafficWindow, rng: &mut impl Rng) -> usize {
         let mut respawned = 0;
         for i in 0..self.cars.len() {
             let ds = self.cars[i].s - ego.s;
-            // The band at the far end first; then anywhere on that side the cameras cannot see.
-            let (band, wide) = if ds < -window.behind {
-                let band = (window.hidden_beyond.min(window.ahead), window.ahead);
-                (band, band)
+            // (far band, whole hidden side) ahead of the window or behind the ego.
+            let (band, hidden) = if ds < -window.behind {
+                let ahead = (window.hidden_beyond.min(window.ahead), window.ahead);
+                (ahead, ahead)
             } else if ds > window.ahead {
                 ((-window.behind, -window.behind + REAR_BAND), (-window.behind, -REAR_BAND))
             } else {
                 continue;
             };
-            // Last, anywhere on that side moving at the speed of the nearest car in its lane, 10 m
-            // clear of it (it then speeds up or slows to its desired speed on its own).
-            for attempt in 0..96 {
-                let (lo, hi) = if attempt < 32 { band } else { wide };
+            for attempt in 0..3 * TRIES_PER_PHASE {
+                let phase = attempt / TRIES_PER_PHASE;
+                let (lo, hi) = if phase == 0 { band } else { hidden };
                 let lane = rng.gen_range(0..road.lanes);
                 let s = ego.s + rng.gen_range(lo..=hi);
                 let body = BODIES[rng.gen_range(0..BODIES.len())];
                 let v0 = rng.gen_range(window.desired_speed[0]..=window.desired_speed[1]);
-                let speed = if attempt < 64 {
+                let speed = if phase < 2 {
                     v0
                 } else {
                     self.cars
@@ -355,7 +359,7 @@ impl Traffic {
                         .map_or(v0, |(_, c)| c.speed)
                 };
                 let slot = Slot { lane, s, speed, body };
-                if self.clear(road, &slot, Some(i), &[*ego], attempt < 64) {
+                if self.clear(road, &slot, Some(i), &[*ego], phase < 2) {
                     self.cars[i] = self.new_car(road, slot, v0, rng);
                     respawned += 1;
                     break;
