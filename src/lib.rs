@@ -9,8 +9,11 @@
 //! - [`plugin`]: the four core traits (Modality, Encoder, Fusion, ValueEstimator), Env, specs,
 //!   the registry and the compliance suite.
 //! - [`config`]: the study file: raw TOML -> variants merged -> validated, built-ready runs.
+//! - [`cli`]: the `mmrl` command line as a library entry point ([`cli::main`]), for plugin
+//!   crates' own binaries.
 //! - [`plugins`]: the built-in plugins (source in `plugins/`), registered through `inventory`.
 
+pub mod cli;
 pub mod config;
 pub mod engine;
 pub mod experiment;

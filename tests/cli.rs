@@ -128,3 +128,49 @@ fn render_gif_holds_one_frame_per_step_with_the_cameras_side_by_side() {
     let frames = bytes.windows(3).filter(|w| w[0] == 0x21 && w[1] == 0xF9 && w[2] == 0x04).count();
     assert_eq!(frames, 5);
 }
+
+#[test]
+fn eval_gif_records_the_trained_policys_episode_with_every_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = dir.path().join("gif.toml");
+    std::fs::write(
+        &study,
+        "[study]\nname = \"gif\"\nseeds = 1\nsteps = 60\neval_every = 60\neval_episodes = 1\nfinal_eval_episodes = 1\n\
+         [env]\nkind = \"highway\"\nepisode_length = 30\n\
+         [[modality]]\nkind = \"rgb\"\nheight = 32\nwidth = 32\nstack = 1\n\
+         [[modality]]\nkind = \"events\"\nheight = 32\nwidth = 32\nstack = 1\n\
+         [encoder]\nkind = \"sac-ae\"\n[sac]\nbatch_size = 8\ninit_steps = 50\nreplay_capacity = 1000\n",
+    )
+    .unwrap();
+    let out = dir.path().join("runs");
+    let (ok, _, err) = mmrl(&["train", study.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let run = out.join("gif/base/ClearNoon/seed-0");
+    let gif_path = dir.path().join("agent.gif");
+    let (ok, stdout, err) =
+        mmrl(&["eval", run.to_str().unwrap(), "--episodes", "1", "--gif", gif_path.to_str().unwrap(), "--gif-steps", "20"]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("21 frames"), "{stdout}");
+    let mut decoder = gif::DecodeOptions::new();
+    decoder.set_color_output(gif::ColorOutput::RGBA);
+    let mut frames = decoder.read_info(std::fs::File::open(&gif_path).unwrap()).unwrap();
+    // Two 32 px cameras side by side, enlarged 3x to 96 px, with an 11-row caption strip below.
+    let (frames_width, frames_height) = (frames.width(), frames.height());
+    assert_eq!((frames_width, frames_height), (192, 96 + mmrl::experiment::caption::CAPTION_HEIGHT as u16));
+    let mut count = 0;
+    while let Some(f) = frames.read_next_frame().unwrap() {
+        // The caption (black text on white) is drawn on every frame.
+        assert_eq!((f.width, f.height), (frames_width, frames_height), "whole frames");
+        let caption_dark = f.buffer.chunks(4).skip(192 * 96).filter(|p| p[0] < 64).count();
+        assert!(caption_dark > 20, "frame {count} has no caption");
+        count += 1;
+    }
+    // The reset frame, then one per step, cut at --gif-steps (the episode is 30 steps).
+    assert_eq!(count, 21);
+    // A run with no camera has nothing to record.
+    let (ok, _, err) = mmrl(&["train", "examples/pendulum-tiny.toml", "--steps", "250", "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let pendulum = out.join("pendulum-tiny/base/default/seed-0");
+    let (ok, _, err) = mmrl(&["eval", pendulum.to_str().unwrap(), "--gif", gif_path.to_str().unwrap()]);
+    assert!(!ok && err.contains("no camera"), "{err}");
+}

@@ -1,6 +1,10 @@
 //! Every study file under `examples/` (the paper's experiment configs included) loads,
 //! validates and expands into the matrix it describes.
 
+// The custom plugin's own study (examples/custom_fusion/gated.toml) needs its plugin linked.
+#[path = "../examples/custom_fusion/gated_concat.rs"]
+mod gated_concat;
+
 use mmrl::config::load_study;
 use std::path::{Path, PathBuf};
 

@@ -4,13 +4,15 @@
 //! 1. [`schema`]: the text is parsed into [`StudyFile`] (syntax and type errors carry line and
 //!    column; unknown fields and plugin kinds list the allowed names).
 //! 2. [`variant`]: each `[[variant]]` overrides whole sections by name (tables merge key by key
-//!    unless the override names another `kind`, which replaces the table).
+//!    unless the override names another `kind`, which replaces the table); [`grid`] expands
+//!    `[grid]`'s axes into more variants (their Cartesian product), after the written ones.
 //! 3. [`resolve`]: every variant is validated against the env's specs into a [`ResolvedVariant`],
 //!    and the matrix variant x condition x seed is expanded into [`RunSpec`]s.
 //!
 //! Errors name the file and the TOML path (`variant[1] "LVE": value.hidden[0]: ...`).
 
 pub mod error;
+pub mod grid;
 pub mod names;
 pub mod resolve;
 pub mod sac;

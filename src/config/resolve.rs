@@ -1,6 +1,7 @@
 //! Validation: a parsed study file -> variants checked against the env's specs -> the matrix.
 
 use super::error::ConfigError;
+use super::grid::expand_grid;
 use super::names::check_safe_name;
 use super::schema::{StudyFile, StudySettings};
 use super::variant::{VariantOverride, apply, check_variants};
@@ -134,15 +135,26 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
     let raw: toml::Table = text.parse().map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
     let file: StudyFile = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
     check_settings(&file.study).map_err(|(p, m)| invalid(format!("study.{p}"), m))?;
-    let overrides = check_variants(&file.variant).map_err(|(p, m)| invalid(p, m))?;
+    let mut overrides = check_variants(&file.variant).map_err(|(p, m)| invalid(p, m))?;
+    if let Some(grid) = &file.grid {
+        for g in expand_grid(grid).map_err(|(p, m)| invalid(p, m))? {
+            if let Some(written) = overrides.iter().find(|v| v.name == g.name) {
+                return Err(invalid(
+                    g.place.clone(),
+                    format!("has the same name as {}; rename one (grid entries take a `name`)", written.place),
+                ));
+            }
+            overrides.push(g);
+        }
+    }
 
     let mut variants = Vec::new();
     if overrides.is_empty() {
         let v = resolve_variant("base", file).map_err(|e| invalid(e.field, e.message))?;
         variants.push(v);
     } else {
-        for (i, over) in overrides.iter().enumerate() {
-            let place = format!("variant[{i}] \"{}\"", over.name);
+        for over in &overrides {
+            let place = over.place.clone();
             let merged = merged_file(&raw, over).map_err(|m| invalid(place.clone(), m))?;
             let v =
                 resolve_variant(&over.name, merged).map_err(|e| invalid(format!("{place}: {}", e.field), e.message))?;
@@ -153,11 +165,8 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
     for (i, v) in variants.iter().enumerate() {
         let sac = &v.config.sac;
         if !sac.is_random() && sac.init_steps >= v.config.study.steps {
-            let place = if single {
-                "sac.init_steps".to_string()
-            } else {
-                format!("variant[{i}] \"{}\": sac.init_steps", v.name)
-            };
+            let place =
+                if single { "sac.init_steps".to_string() } else { format!("{}: sac.init_steps", overrides[i].place) };
             return Err(invalid(
                 place,
                 format!(

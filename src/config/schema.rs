@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The sections a study file may have, in order (for error messages).
-pub const SECTIONS: [&str; 9] =
-    ["study", "env", "modality", "encoder", "encoders", "fusion", "value", "sac", "variant"];
+pub const SECTIONS: [&str; 10] =
+    ["study", "env", "modality", "encoder", "encoders", "fusion", "value", "sac", "variant", "grid"];
 
 /// The sections a `[[variant]]` may override.
 pub const OVERRIDABLE: [&str; 7] = ["env", "modality", "encoder", "encoders", "fusion", "value", "sac"];
@@ -108,6 +108,9 @@ pub struct StudyFile {
     /// `[[variant]]`: raw override tables, merged in [`super::variant`].
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub variant: Vec<toml::Table>,
+    /// `[grid]`: axes of partial overrides, expanded in [`super::grid`] into more variants.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid: Option<toml::Table>,
 }
 
 fn default_fusion() -> Box<dyn FusionConfig> {

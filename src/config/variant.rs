@@ -11,6 +11,8 @@ pub struct VariantOverride {
     pub name: String,
     /// Section name -> override value.
     pub sections: Table,
+    /// Where it came from, for messages: `variant[1] "LVE"` or `grid variant "concat_gve"`.
+    pub place: String,
 }
 
 /// Check the `[[variant]]` tables: each has a unique, safe `name` and overrides only sections
@@ -49,7 +51,7 @@ pub fn check_variants(raw: &[Table]) -> Result<Vec<VariantOverride>, (String, St
             }
             sections.insert(key.clone(), value.clone());
         }
-        out.push(VariantOverride { name, sections });
+        out.push(VariantOverride { place: format!("{place} \"{name}\""), name, sections });
     }
     Ok(out)
 }
@@ -78,10 +80,11 @@ pub fn merge(base: &Value, over: &Value) -> Value {
     }
 }
 
-/// The base document (without `variant`) with one variant's sections applied.
+/// The base document (without `variant` and `grid`) with one variant's sections applied.
 pub fn apply(base: &Table, variant: &VariantOverride) -> Table {
     let mut doc = base.clone();
     doc.remove("variant");
+    doc.remove("grid");
     for (key, value) in &variant.sections {
         let new = match doc.get(key) {
             Some(old) => merge(old, value),

@@ -2,7 +2,7 @@
 //! (a `random` policy draws uniform actions from a generator seeded by the evaluation seed).
 
 use super::metrics::mean_std;
-use crate::plugin::Env;
+use crate::plugin::{Env, Observation, Transition};
 use crate::replay::FrameStacker;
 use crate::sac::Agent;
 use rand::{Rng, SeedableRng};
@@ -40,8 +40,40 @@ pub struct EvalResult {
     pub late_collisions: Vec<f64>,
 }
 
+/// What [`evaluate_observed`] shows its observer: each episode's first observation, then each
+/// step's transition.
+pub enum EvalEvent<'a> {
+    /// Episode `episode` was reset to this observation.
+    Reset {
+        /// Episode index (0-based).
+        episode: usize,
+        /// The first observation.
+        observation: &'a Observation,
+    },
+    /// Episode `episode` took a step.
+    Step {
+        /// Episode index (0-based).
+        episode: usize,
+        /// The step's outcome (its observation, reward, info).
+        transition: &'a Transition,
+    },
+}
+
 /// Run `episodes` deterministic episodes seeded from `seed`.
 pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64, step: usize) -> EvalResult {
+    evaluate_observed(agent, env, episodes, seed, step, &mut |_| {})
+}
+
+/// [`evaluate`], showing every reset and step to `observe` (e.g. to record a GIF); the result is
+/// the same as without an observer.
+pub fn evaluate_observed(
+    agent: &mut Agent,
+    env: &mut dyn Env,
+    episodes: usize,
+    seed: u64,
+    step: usize,
+    observe: &mut dyn FnMut(EvalEvent<'_>),
+) -> EvalResult {
     let mut stacker = FrameStacker::new(&env.spec().modalities);
     let mut returns = Vec::new();
     let mut distances = Vec::new();
@@ -51,6 +83,7 @@ pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64
     for e in 0..episodes {
         let episode_seed = EVAL_SEED_BASE + seed * 10_007 + e as u64;
         let obs = env.reset(episode_seed);
+        observe(EvalEvent::Reset { episode: e, observation: &obs });
         stacker.reset(&obs);
         let mut random = agent.is_random().then(|| ChaCha8Rng::seed_from_u64(episode_seed ^ 0x6576_616c));
         let (mut ret, mut dist, mut coll, mut late) = (0.0, 0.0, 0.0, 0.0);
@@ -75,6 +108,7 @@ pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64
                 }
                 reports_collision = true;
             }
+            observe(EvalEvent::Step { episode: e, transition: &t });
             stacker.push(&t.observation);
             if t.terminated || t.truncated {
                 break;

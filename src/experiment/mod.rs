@@ -5,18 +5,21 @@
 //! `eval.csv`, a TensorBoard event file, `summary.json` and `checkpoint/`; every file is written
 //! atomically (temporary file + rename).
 
+pub mod caption;
 pub mod checkpoint;
 pub mod evaluate;
 pub mod memory;
 pub mod metrics;
 pub mod parallel;
+pub mod recording;
 pub mod render;
 pub mod report;
 pub mod slurm;
+pub mod status;
 pub mod study_runner;
 pub mod tensorboard;
 pub mod train;
 
-pub use evaluate::{EvalResult, evaluate};
+pub use evaluate::{EvalEvent, EvalResult, evaluate, evaluate_observed};
 pub use metrics::MetricsLog;
 pub use train::{RunSummary, TrainOptions, resolved_config, run_dir, train};

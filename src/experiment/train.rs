@@ -83,6 +83,10 @@ pub struct RunSummary {
     pub seconds: f64,
     /// The final evaluation.
     pub final_eval: EvalResult,
+    /// Worker threads the run trained with (`RAYON_NUM_THREADS`; `seconds x threads` is its
+    /// core time); absent in summaries written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threads: Option<usize>,
 }
 
 /// Why a run stopped.
@@ -201,6 +205,7 @@ pub fn train(
                     .last_eval
                     .clone()
                     .ok_or_else(|| TrainError::Checkpoint("no final evaluation".into()))?,
+                threads: None,
             };
             let path = dir.join("summary.json");
             if !path.is_file() {
@@ -376,6 +381,7 @@ pub fn train(
         updates: agent.updates(),
         seconds: elapsed(&start),
         final_eval: last_eval.expect("the final step evaluates"),
+        threads: Some(rayon::current_num_threads()),
     };
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).expect("summary serialises");

@@ -1,20 +1,13 @@
-//! Writing a fusion plugin outside the mmrl crate.
+//! `gated-concat`: a fusion plugin as a plugin crate would define it.
 //!
 //! A plugin is three things: a config struct implementing `FusionConfig` under a typetag name, a
-//! burn module implementing `FusionModule`, and a `PluginInfo` submitted to the registry. This
-//! example defines `gated-concat` (f^g = [sigmoid(g_1) f^{M_1}, ..., sigmoid(g_d) f^{M_d}] with one
-//! learnable gate per modality), runs mmrl's compliance suite on it and validates a study that
-//! uses it from TOML.
-//!
-//! A plugin crate used by another binary must be linked: that binary needs `use my_plugins as _;`
-//! or its registrations silently vanish.
-//!
-//! Run: `cargo run --release --example custom_fusion`
+//! burn module implementing `FusionModule`, and a `PluginInfo` submitted to the registry. Here
+//! f^g = [sigmoid(g_1) f^{M_1}, ..., sigmoid(g_d) f^{M_d}] with one learnable gate per modality.
 
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Tensor, activation::sigmoid};
 use mmrl::engine::Net;
-use mmrl::plugin::registry::{PluginInfo, PluginKind, find};
+use mmrl::plugin::registry::{PluginInfo, PluginKind};
 use mmrl::plugin::{BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig};
 use serde::{Deserialize, Serialize};
 
@@ -69,49 +62,4 @@ inventory::submit! {
         summary: "concatenation of per-modality latents, each scaled by a learnable sigmoid gate",
         example: "kind = \"gated-concat\"\ninitial_logit = 0.0\n",
     }
-}
-
-const STUDY: &str = r#"
-[study]
-name = "gated"
-seeds = 1
-
-[env]
-kind = "synthetic"
-
-[[modality]]
-kind = "rgb"
-height = 64
-width = 64
-
-[[modality]]
-kind = "depth"
-height = 64
-width = 64
-
-[fusion]
-kind = "gated-concat"
-initial_logit = 1.0
-"#;
-
-fn main() {
-    let info = find("gated-concat").into_iter().next().expect("registered through inventory");
-    match mmrl::plugin::compliance::check(info) {
-        Ok(()) => println!("compliance: `gated-concat` passes"),
-        Err(e) => {
-            eprintln!("compliance: `gated-concat` fails: {e}");
-            std::process::exit(1);
-        }
-    }
-    let study = mmrl::config::parse_study(std::path::Path::new("gated.toml"), STUDY).unwrap_or_else(|e| {
-        eprintln!("{e}");
-        std::process::exit(1);
-    });
-    let v = &study.variants[0];
-    println!(
-        "study `{}`: fusion {} gives f^g of width {}",
-        study.settings.name,
-        v.config.fusion.typetag_name(),
-        v.global_dim
-    );
 }

@@ -1,0 +1,218 @@
+//! The command line's arguments (clap): every subcommand and its flags.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "mmrl", version, about = "Multi-modal visual RL: HAVE and its baselines as plugins")]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Where and how long runs go: shared by `train` and `run`.
+#[derive(clap::Args)]
+pub struct Placement {
+    /// Environment steps per run (default: the study's `steps`).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Root of run directories (default: the study's `output`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// `cpu`, or `cuda` in a CUDA build.
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+    /// Memory budget in GiB for the run's estimate (default: the machine's memory).
+    #[arg(long)]
+    pub max_memory: Option<f64>,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// List every registered plugin, grouped by kind.
+    List,
+    /// Print a plugin's example TOML table.
+    Example {
+        /// The plugin's name (`have`, `conv4`, ...).
+        name: String,
+        /// Its kind, when the name exists in several kinds.
+        #[arg(long)]
+        kind: Option<String>,
+    },
+    /// Run the compliance suite on a registered plugin (what every plugin must do: build from
+    /// its example TOML, produce the shapes it declares, carry gradients, ...).
+    Check {
+        /// The plugin's name (`gated-concat`, `have`, ...).
+        name: String,
+        /// Its kind, when the name exists in several kinds.
+        #[arg(long)]
+        kind: Option<String>,
+    },
+    /// Validate a study file and print its resolved matrix (variant x condition x seed).
+    Validate {
+        /// The study file.
+        file: PathBuf,
+        /// The device the study would run on (`cpu`, or `cuda` in a CUDA build).
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// Memory budget in GiB for the runs' estimate (default: the machine's memory).
+        #[arg(long)]
+        max_memory: Option<f64>,
+    },
+    /// Train one run of a study into its run directory.
+    Train(TrainArgs),
+    /// Run every (variant, condition, seed) of a study: finished runs are skipped, partial ones
+    /// resumed.
+    Run {
+        /// The study file.
+        file: PathBuf,
+        /// Parallel runs (processes), the cores split between them.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Only runs matching every key=value (`variant=HAVE,condition=ClearNight`).
+        #[arg(long)]
+        only: Option<String>,
+        /// Do not write the study's report at the end (array tasks: run `mmrl report` once after).
+        #[arg(long)]
+        no_report: bool,
+        /// Only the I-th run of the matrix (for array jobs).
+        #[arg(long)]
+        index: Option<usize>,
+        #[command(flatten)]
+        placement: Placement,
+    },
+    /// Aggregate a study directory's runs into report.md, report.csv and plots.
+    Report {
+        /// The study directory (`<output>/<study>`).
+        dir: PathBuf,
+    },
+    /// Evaluate a finished run's checkpoint with the deterministic mean action.
+    Eval {
+        /// The run directory (holding config.toml and checkpoint/).
+        run_dir: PathBuf,
+        /// Episodes to run.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Condition (default: the run's own).
+        #[arg(long)]
+        condition: Option<String>,
+        /// `cpu`, or `cuda` in a CUDA build.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// Also record the first evaluation episode as an animated GIF: every camera side by
+        /// side, 20 Hz, with the step's reward and speed (where the env reports one) below.
+        #[arg(long)]
+        gif: Option<PathBuf>,
+        /// Most steps the GIF holds (the episode is cut there; the evaluation is not).
+        #[arg(long, default_value_t = 400, requires = "gif")]
+        gif_steps: usize,
+    },
+    /// One line per run of a study: done (final return), partial (step / budget, checkpoint
+    /// age), missing, or from another config; totals and the core-hours left.
+    Status {
+        /// The study file.
+        file: PathBuf,
+        /// Root of run directories (default: the study's `output`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Environment steps per run, when the study was run with `--steps`.
+        #[arg(long)]
+        steps: Option<usize>,
+    },
+    /// Write an sbatch array script: one task per run of the study (`mmrl run --index`).
+    Slurm {
+        /// The study file.
+        file: PathBuf,
+        /// Slurm partition.
+        #[arg(long)]
+        partition: Option<String>,
+        /// Time limit per task (e.g. 12:00:00).
+        #[arg(long)]
+        time: Option<String>,
+        /// GPUs per task (runs then use --device cuda).
+        #[arg(long)]
+        gpus_per_task: Option<usize>,
+        /// CPU cores per task (also each run's thread count).
+        #[arg(long, default_value_t = 2)]
+        cpus_per_task: usize,
+        /// Shared output root of the runs (default: the study's `output`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Where to write the script (default: <out>/<study>/slurm/array.sbatch).
+        #[arg(long)]
+        script: Option<PathBuf>,
+    },
+    /// Write PNGs of what an env's cameras see (and, with --sheet, one contact sheet).
+    Render(RenderArgs),
+}
+
+/// `mmrl train`'s arguments.
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// The study file.
+    pub file: PathBuf,
+    /// Variant name (needed when the study has several).
+    #[arg(long)]
+    pub variant: Option<String>,
+    /// Condition (default: the study's first).
+    #[arg(long)]
+    pub condition: Option<String>,
+    /// Seed (default: the study's first seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub placement: Placement,
+    /// Continue from the run directory's checkpoint (a finished run is not rerun); without a
+    /// checkpoint this is an error.
+    #[arg(long)]
+    pub resume: bool,
+    /// Resume when there is a checkpoint, else start (what `mmrl run` asks of its runs).
+    #[arg(long, hide = true)]
+    pub resume_if_any: bool,
+    /// Allow a seed outside the study's `first_seed .. first_seed + seeds` in the study's own
+    /// output (with an explicit --out it is always allowed).
+    #[arg(long)]
+    pub any_seed: bool,
+    /// Keep <run dir>/progress.txt current (what `mmrl run --jobs` reads for its display).
+    #[arg(long, hide = true)]
+    pub progress_file: bool,
+}
+
+/// `mmrl render`'s arguments.
+#[derive(clap::Args)]
+pub struct RenderArgs {
+    /// A study file: its env and modalities (first variant).
+    #[arg(long, conflicts_with = "env")]
+    pub config: Option<PathBuf>,
+    /// A built-in env with default settings and rgb + events + depth cameras.
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Condition(s), comma-separated (default: every condition with --sheet, else the env's default).
+    #[arg(long)]
+    pub condition: Option<String>,
+    /// Env steps after reset.
+    #[arg(long, default_value_t = 40)]
+    pub steps: usize,
+    /// Episode seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Image side for --env (pixels).
+    #[arg(long, default_value_t = 128)]
+    pub size: usize,
+    /// Output directory.
+    #[arg(long, default_value = "renders")]
+    pub out: PathBuf,
+    /// Also write `sheet.png`: a row per condition, a column per sensor.
+    #[arg(long)]
+    pub sheet: bool,
+    /// Write every step's PNGs, not only the last step's.
+    #[arg(long)]
+    pub every_step: bool,
+    /// Also write <out>/<condition>/episode.gif: the cameras side by side, every step, 20 Hz.
+    #[arg(long)]
+    pub gif: bool,
+    /// Memory budget in GiB for the render buffers (default: the machine's memory).
+    #[arg(long)]
+    pub max_memory: Option<f64>,
+}

@@ -1,0 +1,67 @@
+//! `mmrl validate`'s description of a resolved study.
+
+use crate::config::Study;
+
+/// The resolved study: every variant's env, modalities, encoders, fusion, value estimator and
+/// memory estimate, then the run matrix.
+pub(super) fn describe(study: &Study) -> String {
+    use std::fmt::Write;
+    let s = &study.settings;
+    let matrix = study.matrix();
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "study `{}` ({}): {} variant(s), {} seed(s) from {}, {} steps per run, {} run(s) -> {}/{}",
+        s.name,
+        study.path.display(),
+        study.variants.len(),
+        s.seeds,
+        s.first_seed,
+        s.steps,
+        matrix.len(),
+        s.output,
+        s.name
+    );
+    for v in &study.variants {
+        let env = &v.env;
+        let _ = writeln!(out, "variant {}", v.name);
+        let bounds: Vec<String> =
+            env.action.low.iter().zip(&env.action.high).map(|(l, h)| format!("[{l}, {h}]")).collect();
+        let _ = writeln!(
+            out,
+            "  env {}: |A| = {} {}, {} steps per episode, conditions {}",
+            env.name,
+            env.action.dim(),
+            bounds.join(" x "),
+            env.episode_length,
+            v.conditions.join(", ")
+        );
+        for ((m, enc), e) in env.modalities.iter().zip(&v.encoders).zip(&v.encoded) {
+            let [c, h, w] = m.observation_shape();
+            let _ = writeln!(
+                out,
+                "  modality {} ({}): input [{c}, {h}, {w}] -> encoder {} -> map {:?} -> latent {}",
+                m.name,
+                m.kind,
+                enc.typetag_name(),
+                e.map,
+                e.latent
+            );
+        }
+        let _ = writeln!(out, "  fusion {} -> f^g width {}", v.config.fusion.typetag_name(), v.global_dim);
+        let _ = writeln!(out, "  value {} on (f^g, {{f^M_i}}, a)", v.config.value.typetag_name());
+        let items = crate::experiment::memory::estimate(v);
+        let total = items.iter().map(|i| i.bytes).fold(0u64, u64::saturating_add);
+        let parts: Vec<String> =
+            items.iter().map(|i| format!("{} {}", i.name, crate::experiment::memory::gib(i.bytes))).collect();
+        let _ = writeln!(out, "  memory: about {} ({})", crate::experiment::memory::gib(total), parts.join(", "));
+        if v.config.sac.is_random() {
+            let _ = writeln!(out, "  policy random: uniform actions in training and evaluation, no updates");
+        }
+    }
+    let _ = writeln!(out, "runs (variant / condition / seed):");
+    for r in &matrix {
+        let _ = writeln!(out, "  #{:<3} {} / {} / {}", r.index, r.variant, r.condition, r.seed);
+    }
+    out
+}

@@ -1,0 +1,109 @@
+//! `mmrl eval`: a finished (or partial) run's checkpoint, evaluated with the mean action, and
+//! optionally its first evaluation episode recorded as a GIF.
+
+use crate::config::load_study;
+use crate::engine::DeviceChoice;
+use crate::engine::checkpoint::write_atomically;
+use crate::experiment::evaluate_observed;
+use crate::experiment::recording::EpisodeRecorder;
+use crate::experiment::render::encode_gif;
+use crate::plugin::Env;
+use crate::sac::Agent;
+use anyhow::{Context, Result, anyhow, bail};
+use std::path::Path;
+
+/// GIF frame delay in hundredths of a second: 5 = 20 Hz, the driving env's step rate.
+const GIF_DELAY_CS: u16 = 5;
+
+/// Run `mmrl eval`.
+pub(super) fn eval_command(
+    run_dir: &Path,
+    episodes: usize,
+    condition: Option<&str>,
+    device: &str,
+    gif: Option<&Path>,
+    gif_steps: usize,
+) -> Result<()> {
+    let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    if gif.is_some() && gif_steps == 0 {
+        bail!("--gif-steps must be at least 1");
+    }
+    let LoadedRun { mut agent, mut env, seed } = load_run(run_dir, condition, &device)?;
+    let mut recorder = EpisodeRecorder::new(&env.spec().modalities, 0, gif_steps + 1);
+    if gif.is_some() && !recorder.has_images() {
+        bail!("--gif: the run's modalities include no camera (rgb, events or depth) to record");
+    }
+    let r = evaluate_observed(&mut agent, env.as_mut(), episodes, seed, 0, &mut |event| {
+        if gif.is_some() {
+            recorder.observe(event);
+        }
+    });
+    println!(
+        "{}: eval return {:.2} +- {:.2} over {} episodes",
+        run_dir.display(),
+        r.mean_return,
+        r.std_return,
+        r.returns.len()
+    );
+    if let Some(path) = gif {
+        let bytes =
+            encode_gif(&recorder.frames, GIF_DELAY_CS).map_err(|e| anyhow!("cannot encode {}: {e}", path.display()))?;
+        write_atomically(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
+        println!("{}: {} frames of evaluation episode 0", path.display(), recorder.frames.len());
+    }
+    Ok(())
+}
+
+/// A run's trained agent and a fresh env of its condition.
+struct LoadedRun {
+    agent: Agent,
+    env: Box<dyn Env>,
+    /// The run's seed (evaluation seeds derive from it).
+    seed: u64,
+}
+
+/// Load the run at `dir` (its config, verified checkpoint and seed) for `condition` (default:
+/// the run's own).
+fn load_run(dir: &Path, condition: Option<&str>, device: &burn::tensor::Device) -> Result<LoadedRun> {
+    let config = dir.join("config.toml");
+    let study = load_study(&config).context("the run directory's config.toml")?;
+    let v = &study.variants[0];
+    let seed: u64 = dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .and_then(|n| n.strip_prefix("seed-"))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(study.settings.first_seed);
+    let condition = match condition {
+        Some(c) => c.to_string(),
+        None => dir.parent().and_then(|p| p.file_name()).and_then(|n| n.to_str()).unwrap_or("default").to_string(),
+    };
+    let valid = v.config.env.conditions();
+    if !valid.contains(&condition) {
+        bail!("condition `{condition}` is not one of {}", valid.join(", "));
+    }
+    let mut agent = Agent::new(v, seed, device)?;
+    let (state, params) = crate::experiment::checkpoint::load_verified_params(dir)?;
+    if let Some(bad) = params.iter().find(|t| t.values.iter().any(|x| !x.is_finite())) {
+        bail!(
+            "{}: parameter `{}` holds NaN or infinite values; the network cannot be evaluated",
+            dir.display(),
+            bad.name
+        );
+    }
+    if !state.finished {
+        eprintln!(
+            "note: {} is a partial run (checkpoint at step {} of {}); evaluating that checkpoint",
+            dir.display(),
+            state.step,
+            study.settings.steps
+        );
+    }
+    agent.load_params(params)?;
+    let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
+    let env = v.config.env.build(&specs, &condition)?;
+    Ok(LoadedRun { agent, env, seed })
+}

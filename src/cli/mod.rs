@@ -1,0 +1,107 @@
+//! The `mmrl` command line as a library entry point.
+//!
+//! `src/main.rs` is one call to [`main`]; a plugin crate gets the whole CLI (every subcommand,
+//! with its own plugins registered) from a binary of two lines:
+//!
+//! ```ignore
+//! use my_plugins as _; // links the crate, so its `inventory` registrations are kept
+//! fn main() -> std::process::ExitCode { mmrl::cli::main() }
+//! ```
+//!
+//! `mmrl run --jobs N` and the Slurm scripts re-invoke the current executable, so their runs see
+//! the same plugins.
+
+pub mod args;
+mod describe;
+mod eval;
+mod plugins;
+mod render;
+mod run;
+mod status;
+mod study;
+mod train;
+
+use anyhow::{Context, Result};
+use args::{Cli, Command};
+use clap::Parser;
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Parse the process's arguments and run the subcommand; errors are printed as `error: ...`
+/// and give exit code 1 (clap's own usage errors exit with 2).
+pub fn main() -> ExitCode {
+    exit_code(run_args(std::env::args_os()))
+}
+
+/// Run the CLI on `args` (the first one is the program name, as in `std::env::args_os`);
+/// `--help` / `--version` print and return `Ok`, usage errors exit the process as clap does.
+pub fn run_args<I, T>(args: I) -> Result<()>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    dispatch(Cli::parse_from(args))
+}
+
+fn exit_code(result: Result<()>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<()> {
+    use crate::engine::DeviceChoice;
+    match cli.command {
+        Command::List => plugins::list(),
+        Command::Example { name, kind } => plugins::example(&name, kind.as_deref()),
+        Command::Check { name, kind } => plugins::check(&name, kind.as_deref()),
+        Command::Validate { file, device, max_memory } => {
+            let device: DeviceChoice = device.parse()?;
+            device.autodiff_device()?;
+            let study = study::load_runnable(&file)?;
+            print!("{}", describe::describe(&study));
+            study::check_memory(&study, max_memory)
+        }
+        Command::Train(args) => train::train_command(args),
+        Command::Run { file, jobs, only, index, placement, no_report } => {
+            run::run_study(&file, jobs, only.as_deref(), index, placement, !no_report)
+        }
+        Command::Status { file, out, steps } => status::status_command(&file, out, steps),
+        Command::Slurm { file, partition, time, gpus_per_task, cpus_per_task, out, script } => {
+            use crate::experiment::slurm::{SlurmOptions, sbatch_script};
+            let study = study::load_runnable(&file)?;
+            let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+            let opts = SlurmOptions { partition, time, gpus_per_task, cpus_per_task };
+            let exe = std::env::current_exe()?;
+            let text = sbatch_script(&study, &file, &root, &exe, &opts)?;
+            let path = script.unwrap_or_else(|| root.join(&study.settings.name).join("slurm").join("array.sbatch"));
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            }
+            crate::engine::checkpoint::write_atomically(&path, text.as_bytes())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            let q = crate::experiment::slurm::shell_quote;
+            let study_dir = std::path::absolute(root.join(&study.settings.name))?;
+            println!("wrote {} ({} array tasks)", path.display(), study.matrix().len());
+            println!("submit it:        sbatch {}", q(&std::path::absolute(&path)?.display().to_string()));
+            println!("when it finishes: mmrl report {}", q(&study_dir.display().to_string()));
+            Ok(())
+        }
+        Command::Render(args) => render::render_command(args),
+        Command::Report { dir } => {
+            let files = crate::experiment::report::write_report(&dir).map_err(anyhow::Error::msg)?;
+            for f in files {
+                println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Command::Eval { run_dir, episodes, condition, device, gif, gif_steps } => {
+            eval::eval_command(&run_dir, episodes, condition.as_deref(), &device, gif.as_deref(), gif_steps)
+        }
+    }
+}

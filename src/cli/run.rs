@@ -1,0 +1,96 @@
+//! `mmrl run`: every run of a study's matrix (skipping finished ones, resuming partial ones),
+//! one after another or as parallel processes, then the report.
+
+use super::args::Placement;
+use super::study::{check_memory, check_steps, load_runnable};
+use crate::engine::DeviceChoice;
+use crate::experiment::{TrainOptions, train};
+use anyhow::{Result, bail};
+use std::path::PathBuf;
+
+/// Run `mmrl run`.
+pub(super) fn run_study(
+    file: &std::path::Path,
+    jobs: usize,
+    only: Option<&str>,
+    index: Option<usize>,
+    Placement { steps, out, device, max_memory }: Placement,
+    report: bool,
+) -> Result<()> {
+    let device = device.as_str();
+    if jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    check_steps(steps)?;
+    use crate::experiment::study_runner::{RunState, at_index, filter, plan};
+    let device_choice: DeviceChoice = device.parse()?;
+    let torch_device = device_choice.autodiff_device()?;
+    let study = load_runnable(file)?;
+    check_memory(&study, max_memory)?;
+    let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+    let mut runs = study.matrix();
+    if let Some(i) = index {
+        runs = at_index(runs, i)?;
+    }
+    if let Some(o) = only {
+        runs = filter(runs, o)?;
+    }
+    let planned = plan(&study, runs, &root, steps)?;
+    let total = planned.len();
+    let todo: Vec<_> = planned.into_iter().filter(|p| p.state != RunState::Done).collect();
+    eprintln!(
+        "study `{}`: {total} run(s), {} already done, {} to run",
+        study.settings.name,
+        total - todo.len(),
+        todo.len()
+    );
+    let mut failures = Vec::new();
+    if jobs <= 1 {
+        for (k, p) in todo.iter().enumerate() {
+            let v = study.variant(&p.spec.variant).expect("matrix variants exist");
+            eprintln!(
+                "[run {}/{}] {} / {} / seed {}",
+                k + 1,
+                todo.len(),
+                p.spec.variant,
+                p.spec.condition,
+                p.spec.seed
+            );
+            let opts = TrainOptions {
+                steps,
+                out_root: root.clone(),
+                device: torch_device.clone(),
+                progress: true,
+                resume: true,
+                progress_file: false,
+            };
+            if let Err(e) = train(&study, v, &p.spec.condition, p.spec.seed, &opts) {
+                eprintln!("error: {}/{}/seed-{}: {e}", p.spec.variant, p.spec.condition, p.spec.seed);
+                failures.push(p.dir.display().to_string());
+            }
+        }
+    } else {
+        let exe = std::env::current_exe()?;
+        let settings = crate::experiment::parallel::ChildSettings {
+            exe: &exe,
+            study_file: file,
+            root: &root,
+            steps,
+            device,
+            steps_per_run: steps.unwrap_or(study.settings.steps),
+        };
+        failures = crate::experiment::parallel::run_parallel(&todo, jobs, &settings)?;
+    }
+    if !failures.is_empty() {
+        bail!("{} run(s) failed:\n  {}", failures.len(), failures.join("\n  "));
+    }
+    if !report {
+        return Ok(());
+    }
+    let study_dir = root.join(&study.settings.name);
+    match crate::experiment::report::write_report(&study_dir) {
+        Ok(_) => eprintln!("report: {}", study_dir.join("report.md").display()),
+        Err(e) => eprintln!("no report written: {e}"),
+    }
+    Ok(())
+}

@@ -1,0 +1,16 @@
+//! `mmrl status`: one line per run of a study and the totals (reads run directories only).
+
+use crate::config::load_study;
+use crate::experiment::status::study_status;
+use anyhow::Result;
+use std::path::{Path, PathBuf};
+
+/// Run `mmrl status`.
+pub(super) fn status_command(file: &Path, out: Option<PathBuf>, steps: Option<usize>) -> Result<()> {
+    super::study::check_steps(steps)?;
+    let study = load_study(file)?;
+    let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+    println!("study `{}` under {}", study.settings.name, root.join(&study.settings.name).display());
+    print!("{}", study_status(&study, &root, steps, std::time::SystemTime::now()).render());
+    Ok(())
+}

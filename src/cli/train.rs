@@ -1,0 +1,86 @@
+//! `mmrl train`: one run of a study into its run directory, refusing to overwrite a finished or
+//! checkpointed run without `--resume`.
+
+use super::args::{Placement, TrainArgs};
+use super::study::{check_memory, check_steps, load_runnable, pick_variant};
+use crate::engine::DeviceChoice;
+use crate::experiment::{TrainOptions, train};
+use anyhow::{Result, bail};
+use std::path::PathBuf;
+
+/// Run `mmrl train`.
+pub(super) fn train_command(args: TrainArgs) -> Result<()> {
+    let TrainArgs {
+        file,
+        variant,
+        condition,
+        seed,
+        placement: Placement { steps, out, device, max_memory },
+        resume,
+        resume_if_any,
+        any_seed,
+        progress_file,
+    } = args;
+    let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
+    check_steps(steps)?;
+    let study = load_runnable(&file)?;
+    check_memory(&study, max_memory)?;
+    let v = pick_variant(&study, variant.as_deref())?;
+    let condition = match condition {
+        Some(c) if v.conditions.contains(&c) => c,
+        Some(c) => {
+            bail!("variant `{}` has no condition `{c}`; its conditions are {}", v.name, v.conditions.join(", "))
+        }
+        None => v.conditions[0].clone(),
+    };
+    let (first, count) = (study.settings.first_seed, study.settings.seeds as u64);
+    let seed = seed.unwrap_or(first);
+    // Into the study's own output a foreign seed would join the study's runs (and its
+    // report); elsewhere (an explicit --out) it stands alone.
+    if !any_seed && out.is_none() && !(first..first + count).contains(&seed) {
+        bail!(
+            "--seed {seed} is outside the study's seeds {first}..={} (study.seeds = {count}, first_seed = {first}); \
+             pass --any-seed to train it into the study's output anyway, or --out for a separate directory",
+            first + count - 1
+        );
+    }
+    let out_root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+    let dir = crate::experiment::run_dir(&out_root, &study.settings.name, &v.name, &condition, seed);
+    let checkpointed = crate::experiment::checkpoint::has_checkpoint(&dir);
+    if !resume && !resume_if_any {
+        if dir.join("summary.json").is_file() {
+            bail!(
+                "{} holds a finished run (summary.json); pass --resume to keep it (a finished run is not \
+                 rerun), or choose another --out",
+                dir.display()
+            );
+        }
+        if checkpointed {
+            bail!(
+                "{} holds a partial run with a checkpoint; pass --resume to continue it, or choose another --out",
+                dir.display()
+            );
+        }
+    }
+    if resume && !checkpointed {
+        let stale = if dir.join("checkpoint.new").exists() {
+            " (checkpoint.new/ is an unfinished write, not a checkpoint)"
+        } else {
+            ""
+        };
+        bail!("--resume: {} has no checkpoint to resume{stale}; run without --resume to start it", dir.display());
+    }
+    let resume = resume || resume_if_any;
+    let opts = TrainOptions { steps, out_root, device, progress: true, resume, progress_file };
+    let summary = train(&study, v, &condition, seed, &opts)?;
+    println!(
+        "{}: final eval return {:.2} +- {:.2} over {} episodes ({} steps, {:.0} s)",
+        summary.dir.display(),
+        summary.final_eval.mean_return,
+        summary.final_eval.std_return,
+        summary.final_eval.returns.len(),
+        summary.steps,
+        summary.seconds
+    );
+    Ok(())
+}
