@@ -147,8 +147,16 @@ fn eval_gif_records_the_trained_policys_episode_with_every_camera() {
     assert!(ok, "{err}");
     let run = out.join("gif/base/ClearNoon/seed-0");
     let gif_path = dir.path().join("agent.gif");
-    let (ok, stdout, err) =
-        mmrl(&["eval", run.to_str().unwrap(), "--episodes", "1", "--gif", gif_path.to_str().unwrap(), "--gif-steps", "20"]);
+    let (ok, stdout, err) = mmrl(&[
+        "eval",
+        run.to_str().unwrap(),
+        "--episodes",
+        "1",
+        "--gif",
+        gif_path.to_str().unwrap(),
+        "--gif-steps",
+        "20",
+    ]);
     assert!(ok, "{err}");
     assert!(stdout.contains("21 frames"), "{stdout}");
     let mut decoder = gif::DecodeOptions::new();
@@ -168,7 +176,8 @@ fn eval_gif_records_the_trained_policys_episode_with_every_camera() {
     // The reset frame, then one per step, cut at --gif-steps (the episode is 30 steps).
     assert_eq!(count, 21);
     // A run with no camera has nothing to record.
-    let (ok, _, err) = mmrl(&["train", "examples/pendulum-tiny.toml", "--steps", "250", "--out", out.to_str().unwrap()]);
+    let (ok, _, err) =
+        mmrl(&["train", "examples/pendulum-tiny.toml", "--steps", "250", "--out", out.to_str().unwrap()]);
     assert!(ok, "{err}");
     let pendulum = out.join("pendulum-tiny/base/default/seed-0");
     let (ok, _, err) = mmrl(&["eval", pendulum.to_str().unwrap(), "--gif", gif_path.to_str().unwrap()]);

@@ -27,7 +27,8 @@ pub(super) fn example(name: &str, kind: Option<&str>) -> Result<()> {
 /// Run the compliance suite on one plugin.
 pub(super) fn check(name: &str, kind: Option<&str>) -> Result<()> {
     let p = find_one(name, kind)?;
-    crate::plugin::compliance::check(p).map_err(|e| anyhow::anyhow!("{} `{}` fails the compliance suite: {e}", p.kind, p.name))?;
+    crate::plugin::compliance::check(p)
+        .map_err(|e| anyhow::anyhow!("{} `{}` fails the compliance suite: {e}", p.kind, p.name))?;
     println!("{} `{}` passes the compliance suite", p.kind, p.name);
     Ok(())
 }
