@@ -24,11 +24,18 @@ fn bench(c: &mut Criterion) {
     // The released code's traffic (20 cars spawned once) beside the default persistent traffic
     // (36 cars kept around the ego), measured in the same run: what the traffic costs.
     let released: HighwayConfig = toml::from_str("traffic = { preset = \"released\" }").unwrap();
+    // The camera pipeline before CARLA's bloom and the opt-in noise / depth blur (bit-identical
+    // to the earlier defaults), beside today's defaults in the same run: what bloom costs.
+    let earlier_camera: HighwayConfig =
+        toml::from_str("[camera]\nbloom_intensity = 0.0\nblur_radius = 2.0\nnoise_read = 0.6\nnoise_shot = 0.06\n")
+            .unwrap();
     for side in [64usize, 128] {
         let cases = [
             ("ClearNoon", &cfg, ""),
             ("ClearNoon", &released, "_released_traffic"),
+            ("ClearNoon", &earlier_camera, "_earlier_camera"),
             ("ClearNight", &cfg, ""),
+            ("ClearNight", &earlier_camera, "_earlier_camera"),
             ("HardRainNoon", &cfg, ""),
         ];
         for (condition, cfg, suffix) in cases {

@@ -322,3 +322,78 @@ fn dvs_sub_frames_spread_sorted_events_over_the_step() {
     }
     assert_eq!(seen, [true; 4], "every quarter of the step has events");
 }
+
+/// Share of RGB pixels with every channel at 250 or more, after `steps` steps straight ahead.
+fn saturated_share(cfg: &HighwayConfig, condition: &str, steps: usize) -> f32 {
+    let mut e = env(cfg, condition, 64);
+    let mut obs = e.reset(3);
+    for _ in 0..steps {
+        obs = e.step(&[0.0, 0.4]).observation;
+    }
+    let n = 64 * 64;
+    let rgb = &obs.frames[0];
+    (0..n).filter(|&p| (0..3).all(|k| rgb[k * n + p] >= 250.0)).count() as f32 / n as f32
+}
+
+#[test]
+fn dazzling_sunlight_saturates_a_larger_share_of_rgb_pixels_than_clear_noon() {
+    let cfg = config("cars = 0");
+    let (dazzle, noon) = (saturated_share(&cfg, "DazzlingSunlight", 20), saturated_share(&cfg, "ClearNoon", 20));
+    println!(
+        "saturated RGB pixels after 1 s: DazzlingSunlight {:.1} %, ClearNoon {:.1} %",
+        100.0 * dazzle,
+        100.0 * noon
+    );
+    assert!(dazzle > 0.05 && dazzle > 5.0 * noon.max(0.001), "dazzle {dazzle}, noon {noon}");
+    // CARLA's own metering range (1..12 EV100) on mmrl's physical radiance: every daylit
+    // pixel lands in the top bin, so noon is overexposed too (why it is an option, not the default).
+    let carla = config("cars = 0\n[camera]\nhistogram_log_min = 1.0\nhistogram_log_max = 12.0\n");
+    let noon_carla = saturated_share(&carla, "ClearNoon", 20);
+    println!("ClearNoon with CARLA's histogram range: {:.1} %", 100.0 * noon_carla);
+    assert!(noon_carla > noon, "{noon_carla} vs {noon}");
+}
+
+#[test]
+fn dynamic_weather_reaches_night_and_day_within_one_cycle() {
+    // speed 40: one 785 s sun cycle in 19.6 env seconds (393 steps).
+    let cfg = config("cars = 0\n[dynamic]\nspeed = 40.0\nstart = \"script\"\n");
+    let mut e = env(&cfg, "Dynamic", 32);
+    e.reset(0);
+    let (mut night_frames, mut day_frames, mut lowest, mut highest) = (0, 0, f32::MAX, f32::MIN);
+    let (mut darkest, mut brightest) = (f32::MAX, f32::MIN);
+    for _ in 0..400 {
+        let obs = e.step(&[0.0, 0.3]).observation;
+        let altitude = e.weather().sun_altitude_angle;
+        lowest = lowest.min(altitude);
+        highest = highest.max(altitude);
+        let brightness = mean(&obs.frames[0]);
+        if altitude < -10.0 {
+            night_frames += 1;
+            darkest = darkest.min(brightness);
+        } else if altitude > 30.0 {
+            day_frames += 1;
+            brightest = brightest.max(brightness);
+        }
+    }
+    assert!(lowest < 0.0 && highest > 40.0, "sun altitude {lowest} .. {highest}");
+    assert!(night_frames > 100 && day_frames > 30, "{night_frames} night, {day_frames} day frames");
+    assert!(brightest > 4.0 * darkest, "day {brightest} vs night {darkest}");
+    // The speed factor is validated.
+    let bad: Result<HighwayConfig, _> = toml::from_str("[dynamic]\nspeed = -1.0\n");
+    let err = bad.unwrap().validate(&cameras(32)).unwrap_err();
+    assert!(err.to_string().contains("dynamic.speed"), "{err}");
+}
+
+#[test]
+fn carlas_camera_defaults_have_no_sensor_noise_and_bloom_on() {
+    let cfg = HighwayConfig::default();
+    assert_eq!((cfg.camera.noise_read, cfg.camera.noise_shot, cfg.camera.blur_radius), (0.0, 0.0, 0.0));
+    assert_eq!(cfg.camera.bloom_intensity, 0.675);
+    // Without noise two renders of the same step agree exactly, whatever the noise seed would be;
+    // bloom brightens the night's headlamp pool.
+    let night = |extra: &str| {
+        let mut e = env(&config(&format!("cars = 0\n[camera]\n{extra}")), "ClearNight", 48);
+        mean(&e.reset(2).frames[0])
+    };
+    assert!(night("bloom_intensity = 0.675\n") > night("bloom_intensity = 0.0\n"));
+}

@@ -34,6 +34,41 @@ pub struct EventsConfig {
     /// `voxel` (E2VID-style grid of `bins` channels, default) or `polarity` (2 channels).
     #[serde(default = "default_representation")]
     pub representation: EventRepresentation,
+    /// How the voxel grid spreads a step's events over its bins: `span` (default: over the
+    /// events' own first..last timestamps, E2VID's `events_to_voxel_grid`, which the released
+    /// code builds) or `window` (over the whole step, t0..t1, so an event's bin says when in the
+    /// step it fired).
+    #[serde(default)]
+    pub time_normalisation: TimeNormalisation,
+}
+
+/// The time axis of the voxel grid.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeNormalisation {
+    /// Timestamps normalised over the events' own span (E2VID; dT = 0 counts as 1).
+    #[default]
+    Span,
+    /// Timestamps normalised over the step's window [t0, t1].
+    Window,
+}
+
+impl TimeNormalisation {
+    /// The option value carried in the spec.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Span => "span",
+            Self::Window => "window",
+        }
+    }
+
+    /// From a spec option (`None`: the default).
+    pub fn from_option(value: Option<&str>) -> Self {
+        match value {
+            Some("window") => Self::Window,
+            _ => Self::Span,
+        }
+    }
 }
 
 /// How one step's events become a frame.
@@ -105,6 +140,7 @@ impl ModalityConfig for EventsConfig {
         let mut spec =
             image::spec(&self.name, "events", channels, (self.height, self.width, self.stack), FrameStorage::Sparse);
         spec.options.insert("representation".into(), self.representation.as_str().into());
+        spec.options.insert("time_normalisation".into(), self.time_normalisation.as_str().into());
         spec
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
@@ -117,7 +153,7 @@ inventory::submit! {
         kind: PluginKind::Modality,
         name: "events",
         summary: "event camera: voxel grid (bins per frame) or polarity frame, standardised over non-zero entries",
-        example: "kind = \"events\"\nname = \"events\"\nheight = 128\nwidth = 128\nstack = 3\nbins = 5\nrepresentation = \"voxel\"\n",
+        example: "kind = \"events\"\nname = \"events\"\nheight = 128\nwidth = 128\nstack = 3\nbins = 5\nrepresentation = \"voxel\"\ntime_normalisation = \"span\"\n",
     }
 }
 

@@ -1,13 +1,16 @@
 //! The RGB camera of supplement Table A2, applied to the renderer's HDR radiance: motion blur
 //! (a fraction of the shutter interval, capped in % of the width, skipped for tiny objects),
-//! depth-of-field blur, image-based lens flare and bloom from bright sources, histogram auto
-//! exposure (Unreal's 80-98.3 % luminance window, clamped to [min, max] brightness in EV100,
-//! adapting at speed-up / speed-down f-stops per second), a filmic tonemap (ACES fit), gamma,
-//! sensor noise (read + shot, in grey levels) and 8-bit output.
+//! optional depth blur (off, as CARLA's zero `blur_radius`), histogram auto exposure (Unreal's
+//! 80-98.3 % luminance window over CARLA's metering range 1..12 EV100, clamped to [min, max]
+//! brightness, adapting at speed-up / speed-down f-stops per second), Unreal's
+//! sum-of-Gaussians bloom, an image-based lens flare from bright sources, a filmic tonemap (ACES
+//! fit), gamma, opt-in sensor noise (read + shot, in grey levels; CARLA has none) and 8-bit
+//! output.
 //!
 //! Shapes: in, the renderer's `height x width` buffers; out, `[3, height, width]` values in
 //! 0..=255 and the noise-free grey image `[height, width]` that CARLA's DVS reads.
 
+use super::bloom::Bloom;
 use super::fast_math::{fast_log2, round_positive, wide_kernel};
 use super::render::Renderer;
 use crate::plugin::InvalidConfig;
@@ -28,29 +31,50 @@ pub struct CameraConfig {
     pub exposure_speed_up: f32,
     /// Auto-exposure adaptation bright -> dark (f-stops per second).
     pub exposure_speed_down: f32,
-    /// Lowest scene brightness the exposure adapts to (EV100).
+    /// Lowest scene brightness the exposure adapts to (EV100). 12: the released code's value
+    /// (CARLA 0.9.13's blueprint default is 10).
     pub exposure_min_bright: f32,
-    /// Highest scene brightness the exposure adapts to (EV100).
+    /// Highest scene brightness the exposure adapts to (EV100). 15: the released code's value
+    /// (CARLA 0.9.13's blueprint default is 12).
     pub exposure_max_bright: f32,
+    /// Low end of the metering histogram (EV100 of mmrl's physical radiance, cd/m^2): darker
+    /// pixels count in its first bin. -12: mmrl's choice, spanning every radiance the renderer
+    /// makes. CARLA 0.9.13 sets `HistogramLogMin = 1` (SceneCaptureSensor.cpp), but on Unreal's
+    /// scene scale, not on physical luminance: here it would put every daylit pixel in the top
+    /// bin and overexpose noon by about 3 EV (README, Fidelity). `1.0` selects it.
+    pub histogram_log_min: f32,
+    /// High end of the metering histogram (EV100): brighter pixels count in its last bin. 24:
+    /// mmrl's choice; CARLA 0.9.13's `HistogramLogMax` is 12 (`12.0` selects it).
+    pub histogram_log_max: f32,
     /// Exposure compensation (f-stops, positive brightens).
     pub exposure_compensation: f32,
-    /// Depth-of-field blur strength (circle of confusion `2 * blur_amount / depth` pixels).
+    /// Depth-blur strength (Table A2: 1.0; CARLA's `blur_amount`, Unreal's DepthBlurAmount).
     pub blur_amount: f32,
+    /// Depth-blur radius (CARLA's `blur_radius`, default 0: no depth blur, as in CARLA, whose
+    /// cinematic depth of field at f/1.4 focused at 10 m blurs under 0.2 px at 128 px). Above 0,
+    /// mmrl's approximation: a 3x3 box blend with circle of confusion
+    /// `blur_radius * blur_amount / depth` px (2 reproduces mmrl's earlier default).
+    pub blur_radius: f32,
     /// Motion-blur strength: the fraction of the shutter interval blurred; 0 turns it off.
     pub motion_blur_intensity: f32,
     /// Longest blur, in % of the image width.
     pub motion_blur_max_distortion: f32,
     /// Objects narrower than this (% of the width) get no blur.
     pub motion_blur_min_object_screen_size: f32,
-    /// Lens-flare (and bloom) brightness.
+    /// Lens-flare brightness (Table A2: 0.2; CARLA's default 0.1). The flare itself (a halo
+    /// and four ghosts of the bright pass) is mmrl's own stand-in for Unreal's image-based flare.
     pub lens_flare_intensity: f32,
+    /// Bloom brightness (CARLA 0.9.13's default 0.675, threshold -1: every pixel blooms),
+    /// Unreal's sum-of-Gaussians bloom ([`super::bloom`]); 0 turns it off.
+    pub bloom_intensity: f32,
     /// 1 / exposure time (s).
     pub shutter_speed: f32,
     /// Display gamma.
     pub gamma: f32,
-    /// Read noise (std, grey levels).
+    /// Read noise (std, grey levels). 0: CARLA's RGB camera has none; opt-in (mmrl's sensor
+    /// model; 0.6 was mmrl's earlier default).
     pub noise_read: f32,
-    /// Shot noise (std per sqrt(grey level)).
+    /// Shot noise (std per sqrt(grey level)). 0, opt-in (0.06 was mmrl's earlier default).
     pub noise_shot: f32,
 }
 
@@ -64,16 +88,20 @@ impl Default for CameraConfig {
             exposure_speed_down: 1.0,
             exposure_min_bright: 12.0,
             exposure_max_bright: 15.0,
+            histogram_log_min: -12.0,
+            histogram_log_max: 24.0,
             exposure_compensation: 0.0,
             blur_amount: 1.0,
+            blur_radius: 0.0,
             motion_blur_intensity: 1.0,
             motion_blur_max_distortion: 0.8,
             motion_blur_min_object_screen_size: 0.4,
             lens_flare_intensity: 0.2,
+            bloom_intensity: 0.675,
             shutter_speed: 100.0,
             gamma: 2.2,
-            noise_read: 0.6,
-            noise_shot: 0.06,
+            noise_read: 0.0,
+            noise_shot: 0.0,
         }
     }
 }
@@ -89,12 +117,16 @@ impl CameraConfig {
             ("exposure_speed_down", self.exposure_speed_down, 0.0, 100.0),
             ("exposure_min_bright", self.exposure_min_bright, -10.0, 25.0),
             ("exposure_max_bright", self.exposure_max_bright, -10.0, 25.0),
+            ("histogram_log_min", self.histogram_log_min, -16.0, 32.0),
+            ("histogram_log_max", self.histogram_log_max, -16.0, 32.0),
             ("exposure_compensation", self.exposure_compensation, -10.0, 10.0),
             ("blur_amount", self.blur_amount, 0.0, 10.0),
+            ("blur_radius", self.blur_radius, 0.0, 10.0),
             ("motion_blur_intensity", self.motion_blur_intensity, 0.0, 1.0),
             ("motion_blur_max_distortion", self.motion_blur_max_distortion, 0.0, 100.0),
             ("motion_blur_min_object_screen_size", self.motion_blur_min_object_screen_size, 0.0, 100.0),
             ("lens_flare_intensity", self.lens_flare_intensity, 0.0, 10.0),
+            ("bloom_intensity", self.bloom_intensity, 0.0, 10.0),
             ("shutter_speed", self.shutter_speed, 1.0, 100_000.0),
             ("gamma", self.gamma, 0.5, 5.0),
             ("noise_read", self.noise_read, 0.0, 50.0),
@@ -103,6 +135,12 @@ impl CameraConfig {
         in_ranges("camera", &checks)?;
         if self.exposure_min_bright > self.exposure_max_bright {
             return Err(InvalidConfig::new("camera.exposure_min_bright", "must not exceed exposure_max_bright"));
+        }
+        if self.histogram_log_max - self.histogram_log_min < 1.0 {
+            return Err(InvalidConfig::new(
+                "camera.histogram_log_max",
+                format!("must exceed histogram_log_min ({}) by at least 1 EV", self.histogram_log_min),
+            ));
         }
         Ok(())
     }
@@ -126,8 +164,6 @@ pub fn aces(x: f32) -> f32 {
 const LUT_SIZE: usize = 4096;
 /// Bins of the exposure histogram (a power of two).
 const HIST_BINS: usize = 128;
-const HIST_LO: f32 = -12.0;
-const HIST_HI: f32 = 24.0;
 
 /// The RGB camera's state: its adapted exposure and scratch buffers.
 pub struct RgbCamera {
@@ -138,6 +174,9 @@ pub struct RgbCamera {
     /// The renderer's radiance and its blurred version, planar `[3, H, W]`.
     source: Vec<f32>,
     blurred: Vec<f32>,
+    /// The blurred radiance with bloom, planar `[3, H, W]` (swapped with `blurred`).
+    bloomed: Vec<f32>,
+    bloom: Bloom,
     /// Exposed HDR values and their 8-bit levels, planar `[3, H, W]`.
     exposed: Vec<f32>,
     clean: Vec<f32>,
@@ -179,6 +218,8 @@ impl RgbCamera {
             gamma_lut,
             source: Vec::new(),
             blurred: Vec::new(),
+            bloomed: Vec::new(),
+            bloom: Bloom::default(),
             exposed: Vec::new(),
             clean: Vec::new(),
             scratch: Vec::new(),
@@ -220,6 +261,12 @@ impl RgbCamera {
         self.ev = Some(ev);
         self.last_ev = ev;
         let scale = 0.18 / (2f32.powf(ev) / 8.0);
+        if self.cfg.bloom_intensity > 0.0 {
+            // Bloom on the metered HDR image (Unreal meters before bloom, adds it before tonemapping).
+            self.bloomed.resize(3 * n, 0.0);
+            self.bloom.apply(&self.blurred, (w, h), self.cfg.bloom_intensity, &mut self.bloomed);
+            std::mem::swap(&mut self.blurred, &mut self.bloomed);
+        }
         self.lens_flare(w, h, scale);
         self.clean.resize(3 * n, 0.0);
         if self.flare.is_empty() {
@@ -236,7 +283,11 @@ impl RgbCamera {
         }
         luma(&self.clean, grey);
         if let Some(out) = rgb {
-            add_sensor_noise(&self.clean, self.cfg.noise_read, self.cfg.noise_shot, noise_seed, out);
+            if self.cfg.noise_read > 0.0 || self.cfg.noise_shot > 0.0 {
+                add_sensor_noise(&self.clean, self.cfg.noise_read, self.cfg.noise_shot, noise_seed, out);
+            } else {
+                out.copy_from_slice(&self.clean);
+            }
         }
     }
 
@@ -263,21 +314,23 @@ impl RgbCamera {
         } else {
             self.blurred.copy_from_slice(&self.source);
         }
-        if cfg.blur_amount > 0.0 {
-            // 3x3 box blur, separable, blended in by the circle of confusion 2 * blur_amount / depth (px).
+        if cfg.blur_amount > 0.0 && cfg.blur_radius > 0.0 {
+            // 3x3 box blur, separable, blended in by the circle of confusion
+            // blur_radius * blur_amount / depth (px).
             self.scratch.resize(3 * n, 0.0);
             for (plane, sums) in self.blurred.chunks_exact(n).zip(self.scratch.chunks_exact_mut(n)) {
                 row_sums_of_three(plane, w, sums);
             }
             for (plane, sums) in self.blurred.chunks_exact_mut(n).zip(self.scratch.chunks_exact(n)) {
-                blend_box_by_depth(sums, &r.depth, w, cfg.blur_amount, plane);
+                blend_box_by_depth(sums, &r.depth, w, 0.5 * cfg.blur_radius * cfg.blur_amount, plane);
             }
         }
     }
 
     fn exposure_target(&mut self) -> f32 {
         let mut hist = [0u32; HIST_BINS];
-        exposure_bins(&self.blurred, &mut self.bins);
+        let (ev_lo, ev_hi) = (self.cfg.histogram_log_min, self.cfg.histogram_log_max);
+        exposure_bins(&self.blurred, (ev_lo, ev_hi), &mut self.bins);
         for &b in &self.bins {
             hist[b as usize & (HIST_BINS - 1)] += 1;
         }
@@ -289,7 +342,7 @@ impl RgbCamera {
             seen += count as f32;
             let inside = (seen.min(hi) - start.max(lo)).max(0.0);
             if inside > 0.0 {
-                let ev = HIST_LO + (b as f32 + 0.5) * (HIST_HI - HIST_LO) / HIST_BINS as f32;
+                let ev = ev_lo + (b as f32 + 0.5) * (ev_hi - ev_lo) / HIST_BINS as f32;
                 sum += ev * inside;
                 weight += inside;
             }
@@ -527,9 +580,10 @@ wide_kernel! {
 }
 
 wide_kernel! {
-    /// Exposure-histogram bins (`HIST_BINS` over EV100 `[HIST_LO, HIST_HI)`) of every second
-    /// pixel of planar radiance `[3, H W]`, into `bins` (resized to match).
-    fn exposure_bins(planes: &[f32], bins: &mut Vec<u32>) {
+    /// Exposure-histogram bins (`HIST_BINS` over EV100 `[lo, hi)`, the ends clamped) of every
+    /// second pixel of planar radiance `[3, H W]`, into `bins` (resized to match).
+    fn exposure_bins(planes: &[f32], range: (f32, f32), bins: &mut Vec<u32>) {
+        let (lo, hi) = range;
         let [red, green, blue] = rgb_planes(planes);
         let n = red.len();
         bins.resize(n.div_ceil(2), 0);
@@ -537,10 +591,10 @@ wide_kernel! {
         let whole = n / 2;
         let (r2, g2, b2) = (red.chunks_exact(2), green.chunks_exact(2), blue.chunks_exact(2));
         for (((bin, r), g), b) in bins[..whole].iter_mut().zip(r2).zip(g2).zip(b2) {
-            *bin = exposure_bin(luminance([r[0], g[0], b[0]]));
+            *bin = exposure_bin(luminance([r[0], g[0], b[0]]), lo, hi);
         }
         if n % 2 == 1 {
-            bins[whole] = exposure_bin(luminance([red[n - 1], green[n - 1], blue[n - 1]]));
+            bins[whole] = exposure_bin(luminance([red[n - 1], green[n - 1], blue[n - 1]]), lo, hi);
         }
     }
 }
@@ -552,11 +606,12 @@ fn rgb_planes(planes: &[f32]) -> [&[f32]; 3] {
     [&planes[..n], &planes[n..2 * n], &planes[2 * n..3 * n]]
 }
 
-/// The exposure-histogram bin of luminance `y` (cd/m^2).
+/// The exposure-histogram bin of luminance `y` (cd/m^2) over EV100 `[lo, hi)`: EV100 =
+/// log2(8 y) (ISO 100, K = 12.5), pixels outside the range in the end bins.
 #[inline(always)]
-fn exposure_bin(y: f32) -> u32 {
-    let per_ev = HIST_BINS as f32 / (HIST_HI - HIST_LO);
-    let b = ((fast_log2(8.0 * y.max(1e-6)).max(HIST_LO) - HIST_LO) * per_ev).min((HIST_BINS - 1) as f32);
+fn exposure_bin(y: f32, lo: f32, hi: f32) -> u32 {
+    let per_ev = HIST_BINS as f32 / (hi - lo);
+    let b = ((fast_log2(8.0 * y.max(1e-6)).max(lo) - lo) * per_ev).min((HIST_BINS - 1) as f32);
     // SAFETY: b is in [0, HIST_BINS - 1] (never NaN: the luminance is floored at 1e-6).
     unsafe { b.to_int_unchecked::<i32>() as u32 }
 }

@@ -19,6 +19,7 @@
 use super::fast_math::{PixelRng, fast_ln, wide_kernel};
 use crate::plugin::InvalidConfig;
 use crate::plugin::error::in_ranges;
+use crate::plugins::modality::events::TimeNormalisation;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -292,14 +293,31 @@ wide_kernel! {
 }
 
 /// E2VID-style voxel grid of `bins` channels (`[bins, height, width]`): timestamps normalised to
-/// [0, bins - 1] over `[t0, t1]`; each event adds `p (1 - frac)` to bin floor(t) and `p frac` to
-/// the next. Not normalised. A step without events is all zeros.
-pub fn voxel_grid(events: &[Event], t0: f64, t1: f64, bins: usize, width: usize, height: usize, out: &mut [f32]) {
+/// [0, bins - 1], over the events' own span (`Span`: first..last timestamp, a zero span counting
+/// as 1 s, as E2VID's `events_to_voxel_grid`) or over the step's window `[t0, t1]` (`Window`);
+/// each event adds `p (1 - frac)` to bin floor(t) and `p frac` to the next. Not normalised. A
+/// step without events is all zeros.
+pub fn voxel_grid(
+    events: &[Event],
+    (t0, t1): (f64, f64),
+    time: TimeNormalisation,
+    bins: usize,
+    (width, height): (usize, usize),
+    out: &mut [f32],
+) {
     out.fill(0.0);
     let plane = width * height;
-    let span = (t1 - t0).max(1e-12);
+    let (start, span) = match time {
+        TimeNormalisation::Window => (t0, (t1 - t0).max(1e-12)),
+        TimeNormalisation::Span => {
+            let first = events.iter().map(|e| e.t).fold(f64::INFINITY, f64::min);
+            let last = events.iter().map(|e| e.t).fold(f64::NEG_INFINITY, f64::max);
+            let dt = last - first;
+            (first, if dt > 0.0 { dt } else { 1.0 })
+        }
+    };
     for e in events {
-        let tn = (((e.t - t0) / span) * (bins - 1) as f64).clamp(0.0, (bins - 1) as f64) as f32;
+        let tn = (((e.t - start) / span) * (bins - 1) as f64).clamp(0.0, (bins - 1) as f64) as f32;
         let b = (tn.floor() as usize).min(bins - 1);
         let frac = tn - b as f32;
         let p = f32::from(e.polarity);
@@ -409,13 +427,41 @@ mod tests {
             Event { x: 1, y: 1, t: 0.0, polarity: 1 },
         ];
         let mut grid = vec![0.0f32; 5 * 4];
-        voxel_grid(&events, 0.0, 0.05, 5, 2, 2, &mut grid);
+        voxel_grid(&events, (0.0, 0.05), TimeNormalisation::Window, 5, (2, 2), &mut grid);
         assert!((grid.iter().sum::<f32>() - 2.0).abs() < 1e-6);
         // t = 0.01 -> 0.8 of the way to bin 1: 0.2 in bin 0, 0.8 in bin 1.
         assert!((grid[0] - 0.2).abs() < 1e-6 && (grid[4] - 0.8).abs() < 1e-6);
         let mut pol = vec![0.0f32; 2 * 4];
         polarity_frame(&events, 2, 2, &mut pol);
         assert_eq!(pol, vec![1.0, 0.0, 0.0, 2.0, 0.0, 1.0, 0.0, 0.0]);
+    }
+
+    /// Both time axes against grids computed by hand: 2 x 1 pixels, 3 bins, step [0, 0.1] s.
+    #[test]
+    fn voxel_time_axes_match_hand_computed_grids() {
+        let events = vec![
+            Event { x: 0, y: 0, t: 0.02, polarity: 1 },
+            Event { x: 1, y: 0, t: 0.04, polarity: -1 },
+            Event { x: 0, y: 0, t: 0.06, polarity: 1 },
+        ];
+        let grid = |time| {
+            let mut g = vec![0.0f32; 3 * 2];
+            voxel_grid(&events, (0.0, 0.1), time, 3, (2, 1), &mut g);
+            g
+        };
+        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
+        // Window: t / 0.1 * 2 = 0.4, 0.8, 1.2.
+        //   e0 (px 0, +1): bin 0 += 0.6, bin 1 += 0.4; e1 (px 1, -1): bin 0 -= 0.2, bin 1 -= 0.8;
+        //   e2 (px 0, +1): bin 1 += 0.8, bin 2 += 0.2. Layout [bin][px].
+        let window = grid(TimeNormalisation::Window);
+        assert!(close(&window, &[0.6, -0.2, 1.2, -0.8, 0.2, 0.0]), "{window:?}");
+        // Span (E2VID): first 0.02, last 0.06, (t - 0.02) / 0.04 * 2 = 0, 1, 2.
+        let span = grid(TimeNormalisation::Span);
+        assert!(close(&span, &[1.0, 0.0, 0.0, -1.0, 1.0, 0.0]), "{span:?}");
+        // A single event (zero span counts as 1 s): bin 0.
+        let mut one = vec![0.0f32; 3 * 2];
+        voxel_grid(&events[1..2], (0.0, 0.1), TimeNormalisation::Span, 3, (2, 1), &mut one);
+        assert!(close(&one, &[0.0, -1.0, 0.0, 0.0, 0.0, 0.0]), "{one:?}");
     }
 
     #[test]

@@ -25,6 +25,7 @@
 //! render per step serves RGB, events and depth.
 
 pub mod atmosphere;
+pub mod bloom;
 pub mod camera;
 pub mod collision;
 pub mod dvs;
@@ -42,6 +43,7 @@ use crate::plugin::{
     ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, PluginInfo, PluginKind,
     Transition,
 };
+use crate::plugins::modality::events::TimeNormalisation;
 use crate::plugins::modality::image::MIN_SIDE;
 use atmosphere::Atmosphere;
 use camera::{CameraConfig, RgbCamera};
@@ -57,7 +59,7 @@ use std::collections::BTreeMap;
 use traffic::{Obstacle, Traffic, TrafficWindow};
 use traffic_config::{TrafficConfig, TrafficPlan};
 use vehicle::{Ego, Limits};
-use weather::{Condition, DynamicWeather, WeatherParams};
+use weather::{Condition, DynamicConfig, DynamicWeather, WeatherParams};
 
 /// The smallest image side the driving cameras render.
 pub const MIN_CAMERA_SIDE: usize = 32;
@@ -145,6 +147,9 @@ pub struct HighwayConfig {
     /// Custom weather conditions by name (unset parameters take ClearNoon's values).
     #[serde(default)]
     pub weather: BTreeMap<String, WeatherParams>,
+    /// How the `Dynamic` condition runs (speed factor, start phase).
+    #[serde(default)]
+    pub dynamic: DynamicConfig,
 }
 
 fn default_episode() -> usize {
@@ -408,7 +413,9 @@ impl Highway {
                     if m.options.get("representation").map(String::as_str) == Some("polarity") {
                         dvs::polarity_frame(&self.events, *width, *height, &mut out);
                     } else {
-                        dvs::voxel_grid(&self.events, t0, t1, *channels, *width, *height, &mut out);
+                        let time =
+                            TimeNormalisation::from_option(m.options.get("time_normalisation").map(String::as_str));
+                        dvs::voxel_grid(&self.events, (t0, t1), time, *channels, (*width, *height), &mut out);
                     }
                     out
                 }
@@ -479,7 +486,7 @@ impl Highway {
         let (ego_obstacle, h) = self.ego_obstacle();
         self.traffic.step(&self.road, TICK, &[ego_obstacle]);
         if let Condition::Dynamic = self.condition {
-            self.dynamic.advance(TICK);
+            self.dynamic.advance(TICK * self.cfg.dynamic.speed);
         }
         self.time += f64::from(TICK);
         let (mut total, mut contact) = (0.0f32, false);
@@ -589,7 +596,8 @@ impl Env for Highway {
                 self.traffic = Traffic::spawn_window(&self.road, cars, &ego, &window, &mut self.traffic_rng);
             }
         }
-        self.dynamic = DynamicWeather::new([self.rng.r#gen(), self.rng.r#gen(), self.rng.r#gen()]);
+        let phase = [self.rng.r#gen(), self.rng.r#gen(), self.rng.r#gen()];
+        self.dynamic = DynamicWeather::start(&self.cfg.dynamic, phase);
         self.camera.reset();
         self.dvs.reset();
         self.time = 0.0;
@@ -708,6 +716,7 @@ impl EnvConfig for HighwayConfig {
         self.road.validate()?;
         self.camera.validate()?;
         self.dvs.validate()?;
+        self.dynamic.validate()?;
         for (name, w) in &self.weather {
             if weather::BUILT_IN.contains(&name.as_str()) {
                 return Err(InvalidConfig::new(

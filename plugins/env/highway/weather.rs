@@ -144,9 +144,52 @@ impl WeatherParams {
     }
 }
 
-/// CARLA's dynamic weather (its `dynamic_weather.py`): the sun circles (azimuth +0.25 deg/s,
-/// altitude `35 (sin t + 1)` with t += 0.008 / s), and a storm value ramps by 1.3 / s between
-/// -250 and 100, driving clouds, rain, puddles and wind. Other parameters stay at ClearNoon's.
+/// Where a `Dynamic` episode starts in the weather cycle.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DynamicStart {
+    /// A phase drawn from the episode's seed (sun phase and azimuth uniform, storm value uniform
+    /// in -250..100, rising or falling): episodes cover the whole cycle, day and night (mmrl's
+    /// choice; the script itself runs one endless cycle).
+    #[default]
+    Random,
+    /// The script's start from ClearNoon: sun phase 0 (altitude -20 deg at the first tick, so
+    /// night), azimuth -1 deg, storm at ClearNoon's precipitation (0, so -50), rising.
+    Script,
+}
+
+/// `[env.dynamic]`: how the `Dynamic` condition runs.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DynamicConfig {
+    /// The script's `--speed` factor: simulated weather seconds per env second (1.0). One sun
+    /// cycle is 2 pi / 0.008 = 785 s, so a 50 s episode moves the sun by at most 28 deg at 1.0.
+    pub speed: f32,
+    /// Where each episode starts.
+    pub start: DynamicStart,
+}
+
+impl Default for DynamicConfig {
+    fn default() -> Self {
+        Self { speed: 1.0, start: DynamicStart::Random }
+    }
+}
+
+impl DynamicConfig {
+    /// Reject a speed outside 0..=10,000.
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
+        in_ranges("dynamic", &[("speed", self.speed, 0.0, 10_000.0)])
+    }
+}
+
+/// CARLA 0.9.13's dynamic weather (`PythonAPI/examples/dynamic_weather.py`), advancing with
+/// simulated time. Sun: t += 0.008 / s (mod 2 pi), azimuth += 0.25 deg / s, altitude
+/// `70 sin t - 20` (-90..50 deg: below the horizon for about 59 % of the cycle). Storm: a value
+/// v ramps by 1.3 / s between -250 and 100, turning round at either end; clouds
+/// `clamp(v + 40, 0, 90)`, rain `clamp(v, 0, 80)`, puddles `clamp(v + delay, 0, 85)` (delay -10
+/// rising, 90 falling), wetness `clamp(5 v, 0, 100)`, wind 5 / 40 / 90 by clouds (at most 20,
+/// between, at least 70), fog density `clamp(v - 10, 0, 30)`. Every other parameter stays at ClearNoon's (the
+/// script keeps the world's current weather for them).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DynamicWeather {
     sun_t: f32,
@@ -155,41 +198,75 @@ pub struct DynamicWeather {
     rising: bool,
 }
 
+/// The storm value's bounds.
+const STORM_MIN: f32 = -250.0;
+const STORM_MAX: f32 = 100.0;
+
 impl DynamicWeather {
     /// Start at a phase drawn from `u` in [0, 1)^3 (the episode's seed), so episodes differ.
     pub fn new(u: [f32; 3]) -> Self {
         Self {
             sun_t: u[0] * std::f32::consts::TAU,
             azimuth: u[1] * 360.0,
-            storm: -250.0 + 350.0 * u[2],
+            storm: STORM_MIN + (STORM_MAX - STORM_MIN) * u[2],
             rising: u[2] < 0.5,
         }
     }
 
-    /// Advance by `dt` seconds of simulated time.
+    /// The script's own start from ClearNoon (see [`DynamicStart::Script`]).
+    pub fn script_start() -> Self {
+        let clear_noon = WeatherParams::default();
+        let storm = if clear_noon.precipitation > 0.0 { clear_noon.precipitation } else { -50.0 };
+        Self { sun_t: 0.0, azimuth: clear_noon.sun_azimuth_angle, storm, rising: true }
+    }
+
+    /// Where `cfg` starts an episode, `u` from the episode's seed.
+    pub fn start(cfg: &DynamicConfig, u: [f32; 3]) -> Self {
+        match cfg.start {
+            DynamicStart::Random => Self::new(u),
+            DynamicStart::Script => Self::script_start(),
+        }
+    }
+
+    /// Advance by `dt` seconds of weather time (the env's seconds times `speed`).
     pub fn advance(&mut self, dt: f32) {
         self.sun_t = (self.sun_t + 0.008 * dt) % std::f32::consts::TAU;
         self.azimuth = (self.azimuth + 0.25 * dt) % 360.0;
         let delta = 1.3 * dt * if self.rising { 1.0 } else { -1.0 };
-        self.storm = (self.storm + delta).clamp(-250.0, 100.0);
-        if self.storm >= 100.0 {
+        self.storm = (self.storm + delta).clamp(STORM_MIN, STORM_MAX);
+        if self.storm >= STORM_MAX {
             self.rising = false;
-        } else if self.storm <= -250.0 {
+        } else if self.storm <= STORM_MIN {
             self.rising = true;
         }
+    }
+
+    /// The sun's altitude now (deg).
+    pub fn sun_altitude(&self) -> f32 {
+        70.0 * self.sun_t.sin() - 20.0
     }
 
     /// The parameters now.
     pub fn params(&self) -> WeatherParams {
         let v = self.storm;
         let delay = if self.rising { -10.0 } else { 90.0 };
+        let cloudiness = (v + 40.0).clamp(0.0, 90.0);
+        let wind_intensity = if cloudiness <= 20.0 {
+            5.0
+        } else if cloudiness >= 70.0 {
+            90.0
+        } else {
+            40.0
+        };
         WeatherParams {
-            cloudiness: (v + 40.0).clamp(0.0, 90.0),
+            cloudiness,
             precipitation: v.clamp(0.0, 80.0),
-            precipitation_deposits: (v + delay).clamp(0.0, 75.0),
-            wind_intensity: (v - delay).clamp(0.0, 80.0),
+            precipitation_deposits: (v + delay).clamp(0.0, 85.0),
+            wind_intensity,
+            wetness: (5.0 * v).clamp(0.0, 100.0),
+            fog_density: (v - 10.0).clamp(0.0, 30.0),
             sun_azimuth_angle: self.azimuth,
-            sun_altitude_angle: 35.0 * (self.sun_t.sin() + 1.0),
+            sun_altitude_angle: self.sun_altitude(),
             ..WeatherParams::default()
         }
     }
@@ -243,6 +320,54 @@ mod tests {
     fn dazzling_sun_is_ahead_and_low() {
         let s = preset("DazzlingSunlight").unwrap().sun_direction();
         assert!(s[0] > 0.98 && s[1].abs() < 1e-4 && (s[2] - 10f32.to_radians().sin()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn dynamic_sun_sets_and_rises_within_one_cycle() {
+        // One cycle: 2 pi / 0.008 s; sample it every 5 s from the script's start.
+        let mut w = DynamicWeather::script_start();
+        let (mut lowest, mut highest, mut night) = (f32::MAX, f32::MIN, 0usize);
+        let steps = (std::f32::consts::TAU / 0.008 / 5.0) as usize;
+        for _ in 0..steps {
+            w.advance(5.0);
+            let alt = w.params().sun_altitude_angle;
+            lowest = lowest.min(alt);
+            highest = highest.max(alt);
+            night += usize::from(alt < 0.0);
+        }
+        assert!(lowest < -85.0 && highest > 49.0, "{lowest} .. {highest}");
+        // Below the horizon while sin t < 2/7: 1 - (pi - 2 asin(2/7)) / (2 pi) = 59 % of the cycle.
+        let share = night as f32 / steps as f32;
+        assert!((share - 0.593).abs() < 0.01, "{share}");
+    }
+
+    #[test]
+    fn storm_parameters_follow_the_scripts_piecewise_formulas() {
+        let at = |storm: f32, rising: bool| DynamicWeather { sun_t: 0.0, azimuth: 0.0, storm, rising }.params();
+        // Deep calm: no clouds, rain, puddles, fog; wind 5.
+        let calm = at(-100.0, true);
+        assert_eq!(
+            (calm.cloudiness, calm.precipitation, calm.precipitation_deposits, calm.wetness),
+            (0.0, 0.0, 0.0, 0.0)
+        );
+        assert_eq!((calm.wind_intensity, calm.fog_density), (5.0, 0.0));
+        // v = 0 rising: clouds 40 -> wind 40; puddles v - 10 < 0 -> 0.
+        let mid = at(0.0, true);
+        assert_eq!((mid.cloudiness, mid.wind_intensity, mid.precipitation_deposits), (40.0, 40.0, 0.0));
+        // v = 10 falling: puddles v + 90 = 100 -> 85; wetness 50; fog 0; clouds 50.
+        let falling = at(10.0, false);
+        assert_eq!((falling.precipitation_deposits, falling.wetness, falling.fog_density), (85.0, 50.0, 0.0));
+        // v = 35 rising: clouds 75 -> wind 90; rain 35; puddles 25; wetness 100; fog 25.
+        let storm = at(35.0, true);
+        assert_eq!((storm.cloudiness, storm.wind_intensity, storm.precipitation), (75.0, 90.0, 35.0));
+        assert_eq!((storm.precipitation_deposits, storm.wetness, storm.fog_density), (25.0, 100.0, 25.0));
+        // The peak: clouds capped at 90, rain at 80, fog at 30; the rest is ClearNoon's.
+        let peak = at(100.0, false);
+        assert_eq!((peak.cloudiness, peak.precipitation, peak.fog_density), (90.0, 80.0, 30.0));
+        assert_eq!(peak.fog_distance, WeatherParams::default().fog_distance);
+        // The script's start: ClearNoon has no rain, so the storm starts at -50, rising.
+        let s = DynamicWeather::script_start();
+        assert_eq!((s.storm, s.rising, s.sun_altitude()), (-50.0, true, -20.0));
     }
 
     #[test]
