@@ -54,7 +54,15 @@ fn cuda_without_the_feature_is_a_clear_error() {
     assert!(!ok);
     assert!(err.contains("built without CUDA support") && err.contains("--features cuda"), "{err}");
     let (ok, _, err) = mmrl(&["validate", "examples/pendulum.toml", "--device", "tpu"]);
-    assert!(!ok && err.contains("expected one of `cpu`, `cuda`"), "{err}");
+    assert!(!ok && err.contains("expected one of `cpu`, `wgpu`, `cuda`"), "{err}");
+}
+
+#[cfg(not(feature = "wgpu"))]
+#[test]
+fn wgpu_without_the_feature_is_a_clear_error() {
+    let (ok, _, err) = mmrl(&["train", "examples/pendulum-tiny.toml", "--device", "wgpu", "--steps", "10"]);
+    assert!(!ok);
+    assert!(err.contains("built without the wgpu backend") && err.contains("--features wgpu"), "{err}");
 }
 
 #[test]

@@ -20,7 +20,7 @@ pub struct Placement {
     /// Root of run directories (default: the study's `output`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// `cpu`, or `cuda` in a CUDA build.
+    /// `cpu`; `wgpu` in a build with `--features wgpu`, `cuda` with `--features cuda`.
     #[arg(long, default_value = "cpu")]
     pub device: String,
     /// Memory budget in GiB for the run's estimate (default: the machine's memory).
@@ -53,7 +53,7 @@ pub enum Command {
     Validate {
         /// The study file.
         file: PathBuf,
-        /// The device the study would run on (`cpu`, or `cuda` in a CUDA build).
+        /// The device the study would run on (`cpu`; `wgpu` or `cuda` in builds with those features).
         #[arg(long, default_value = "cpu")]
         device: String,
         /// Memory budget in GiB for the runs' estimate (default: the machine's memory).
@@ -97,7 +97,7 @@ pub enum Command {
         /// Condition (default: the run's own).
         #[arg(long)]
         condition: Option<String>,
-        /// `cpu`, or `cuda` in a CUDA build.
+        /// `cpu`; `wgpu` in a build with `--features wgpu`, `cuda` with `--features cuda`.
         #[arg(long, default_value = "cpu")]
         device: String,
         /// Also record the first evaluation episode as an animated GIF: every camera side by

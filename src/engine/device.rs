@@ -1,5 +1,7 @@
-//! Run-time device choice. The CPU backend (burn's pure-Rust `flex`) is always built; the CUDA
-//! backend only with the `cuda` cargo feature.
+//! Run-time device choice. The CPU backend (burn's pure-Rust `flex`) is always built; the wgpu
+//! backend (Vulkan / Metal / DX12) only with the `wgpu` cargo feature, the CUDA backend only
+//! with `cuda`. On both GPU backends the conv layer and GELU run burn's ops
+//! ([`super::kernel_choice`]; `tests/fallback.rs` checks they train what the CPU kernels do).
 
 use burn::tensor::Device;
 use std::fmt;
@@ -13,13 +15,16 @@ pub enum DeviceChoice {
     Cpu,
     /// burn's CUDA backend, GPU 0; needs the `cuda` cargo feature.
     Cuda,
+    /// burn's wgpu backend on the default adapter (wgpu's choice: a discrete GPU first;
+    /// `CUBECL_WGPU_DEFAULT_DEVICE` overrides); needs the `wgpu` cargo feature.
+    Wgpu,
 }
 
 /// Why a device could not be had.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum DeviceError {
     /// The name is not one of the known devices.
-    #[error("unknown device `{0}`: expected one of `cpu`, `cuda`")]
+    #[error("unknown device `{0}`: expected one of `cpu`, `wgpu`, `cuda`")]
     Unknown(String),
     /// CUDA was asked for but this binary was built without it.
     #[error(
@@ -28,6 +33,13 @@ pub enum DeviceError {
          or use `--device cpu`"
     )]
     CudaNotBuilt,
+    /// wgpu was asked for but this binary was built without it.
+    #[error(
+        "device `wgpu` is not available: this mmrl binary was built without the wgpu backend; \
+         rebuild with `cargo build --release --features wgpu` (it needs a Vulkan, Metal or DX12 \
+         driver at run time), or use `--device cpu`"
+    )]
+    WgpuNotBuilt,
 }
 
 impl FromStr for DeviceChoice {
@@ -36,6 +48,7 @@ impl FromStr for DeviceChoice {
         match s {
             "cpu" => Ok(Self::Cpu),
             "cuda" => Ok(Self::Cuda),
+            "wgpu" => Ok(Self::Wgpu),
             other => Err(DeviceError::Unknown(other.to_string())),
         }
     }
@@ -46,6 +59,7 @@ impl fmt::Display for DeviceChoice {
         f.write_str(match self {
             Self::Cpu => "cpu",
             Self::Cuda => "cuda",
+            Self::Wgpu => "wgpu",
         })
     }
 }
@@ -56,6 +70,7 @@ impl DeviceChoice {
         match self {
             Self::Cpu => Ok(Device::flex().autodiff()),
             Self::Cuda => cuda_device().map(Device::autodiff),
+            Self::Wgpu => wgpu_device().map(Device::autodiff),
         }
     }
 
@@ -75,6 +90,16 @@ fn cuda_device() -> Result<Device, DeviceError> {
     Err(DeviceError::CudaNotBuilt)
 }
 
+#[cfg(feature = "wgpu")]
+fn wgpu_device() -> Result<Device, DeviceError> {
+    Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice))
+}
+
+#[cfg(not(feature = "wgpu"))]
+fn wgpu_device() -> Result<Device, DeviceError> {
+    Err(DeviceError::WgpuNotBuilt)
+}
+
 /// The default device for tests, benches and library users: the CPU with autodiff.
 pub fn cpu() -> Device {
     Device::flex().autodiff()
@@ -88,8 +113,17 @@ mod tests {
     fn parses_known_names_and_rejects_others() {
         assert_eq!("cpu".parse::<DeviceChoice>(), Ok(DeviceChoice::Cpu));
         assert_eq!("cuda".parse::<DeviceChoice>(), Ok(DeviceChoice::Cuda));
+        assert_eq!("wgpu".parse::<DeviceChoice>(), Ok(DeviceChoice::Wgpu));
         let err = "tpu".parse::<DeviceChoice>().unwrap_err();
-        assert!(err.to_string().contains("`cpu`, `cuda`"), "{err}");
+        assert!(err.to_string().contains("`cpu`, `wgpu`, `cuda`"), "{err}");
+    }
+
+    #[cfg(not(feature = "wgpu"))]
+    #[test]
+    fn wgpu_without_the_feature_is_a_clear_error() {
+        let err = DeviceChoice::Wgpu.autodiff_device().unwrap_err();
+        assert_eq!(err, DeviceError::WgpuNotBuilt);
+        assert!(err.to_string().contains("--features wgpu"));
     }
 
     #[cfg(not(feature = "cuda"))]

@@ -98,6 +98,9 @@ impl Backward<Flex, 1> for GeluBackward {
 
 /// GELU (erf form) of `x`, any shape.
 pub fn gelu<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    if super::kernel_choice::burn_ops_forced() {
+        return activation::gelu(x);
+    }
     if let Ok(xt) = x.clone().try_into_primitive::<Autodiff<Flex>>()
         && all_f32(&[xt.primitive()])
     {

@@ -16,6 +16,7 @@ pub mod device;
 pub mod flex;
 pub mod gelu;
 pub mod init;
+pub mod kernel_choice;
 pub mod layers;
 pub mod net;
 

@@ -5,12 +5,14 @@
 //! conv2d computes the weight gradient as a convolution whose kernel is the whole output map and
 //! the input gradient as a transposed convolution; on conv4's layers at 128 px these ran at
 //! 10-30 GFLOP/s here, the gemm route at several times that (README, "Speed"). On any other
-//! backend (CUDA) or dtype the layer calls burn's `conv2d`, so results there are burn's.
+//! backend (wgpu, CUDA) or dtype, and under [`crate::engine::kernel_choice::with_burn_ops`], the
+//! layer calls burn's `conv2d`, so results there are burn's.
 
 pub mod autodiff;
 pub mod kernels;
 
 use crate::engine::flex::{TrackedTensor, all_f32};
+use crate::engine::kernel_choice::burn_ops_forced;
 use autodiff::{conv2d_tracked, forward_flex};
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Flex};
@@ -57,6 +59,9 @@ impl Conv2dLayer {
 /// `conv(x, weight) + bias`, unpadded: `[B, C, H, W]` x `[C_out, C, k, k]` + `[C_out]` ->
 /// `[B, C_out, oh, ow]`.
 pub fn conv2d(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -> Tensor<4> {
+    if burn_ops_forced() {
+        return burn_conv2d(x, weight, Some(bias), ConvOptions::new([stride, stride], [0, 0], [1, 1], 1));
+    }
     if let (Ok(xt), Ok(wt), Ok(bt)) = (
         x.clone().try_into_primitive::<Autodiff<Flex>>(),
         weight.clone().try_into_primitive::<Autodiff<Flex>>(),
