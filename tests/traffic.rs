@@ -192,7 +192,7 @@ fn the_privileged_state_lists_a_hand_placed_car_relative_to_the_ego() {
         let car = &mut e.traffic_mut().cars[0];
         (car.s, car.d, car.lane, car.speed, car.lateral_speed) = (s + 30.0, d + lane_width, 2, 26.0, 0.0);
     }
-    let v = e.state(2);
+    let v = e.state(2, false);
     assert_eq!(v.len(), 14);
     let want = [1.0, 0.3, 1.0, 6.0 / 30.0, 0.0];
     for (k, (a, b)) in v[4..9].iter().zip(want).enumerate() {
@@ -204,6 +204,42 @@ fn the_privileged_state_lists_a_hand_placed_car_relative_to_the_ego() {
     let obs = e.step(&[0.0, 0.0]).observation;
     assert_eq!(obs.frames[0].len(), 14);
     assert_eq!(obs.frames[0][4], 1.0);
+}
+
+#[test]
+fn the_lane_view_lists_the_nearest_car_ahead_and_behind_in_each_lane() {
+    use mmrl::plugins::env::highway::LANE_FEATURES;
+    let cfg = config("cars = 3");
+    let mods = state_modality("lanes = true");
+    let lanes = 4;
+    assert_eq!(cfg.spec(&mods).modalities[0].frame_len(), STATE_DIM + lanes * LANE_FEATURES);
+    let mut e = build(&cfg, &mods);
+    e.reset(0);
+    let (s, d) = (200.0, e.road().lane_centre(1));
+    place_ego(&mut e, s, d, 20.0);
+    let centre = |k| e.road().lane_centre(k);
+    let (c0, c2) = (centre(0), centre(2));
+    {
+        let cars = &mut e.traffic_mut().cars;
+        // Lane 0: one 40 m ahead at 23 m/s; lane 2: one 25 m behind at 26 m/s and one 200 m
+        // ahead (beyond the 150 m view).
+        (cars[0].s, cars[0].d, cars[0].lane, cars[0].speed) = (s + 40.0, c0, 0, 23.0);
+        (cars[1].s, cars[1].d, cars[1].lane, cars[1].speed) = (s - 25.0, c2, 2, 26.0);
+        (cars[2].s, cars[2].d, cars[2].lane, cars[2].speed) = (s + 200.0, c2, 2, 26.0);
+    }
+    let v = e.state(0, true);
+    assert_eq!(v.len(), STATE_DIM + lanes * LANE_FEATURES);
+    let lane = |k: usize| &v[STATE_DIM + k * LANE_FEATURES..STATE_DIM + (k + 1) * LANE_FEATURES];
+    let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-3);
+    assert!(close(lane(0), &[1.0, 0.4, 0.1, 0.0, 0.0, 0.0]), "{:?}", lane(0));
+    assert!(close(lane(1), &[0.0; 6]), "{:?}", lane(1));
+    assert!(close(lane(2), &[0.0, 0.0, 0.0, 1.0, -0.25, 0.2]), "{:?}", lane(2));
+    assert!(close(lane(3), &[0.0; 6]), "{:?}", lane(3));
+    // Envs without traffic refuse the option, naming it.
+    let pendulum: Box<dyn mmrl::plugin::EnvConfig> =
+        toml::from_str::<toml::Table>("kind = \"pendulum\"").unwrap().try_into().unwrap();
+    let err = pendulum.validate(&mods).unwrap_err();
+    assert!(err.to_string().contains("lanes") && err.to_string().contains("highway"), "{err}");
 }
 
 #[test]

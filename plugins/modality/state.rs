@@ -1,7 +1,8 @@
 //! `state`: a low-dimensional state vector (e.g. pendulum's [cos, sin, velocity]), passed
 //! through unchanged. Its length comes from the env unless `dim` pins it. On the driving env,
 //! `vehicles = N` adds the N nearest cars (relative position and velocity, with a presence
-//! flag): the privileged state of reference agents.
+//! flag) and `lanes = true` the nearest car ahead and behind in every lane: the privileged
+//! states of reference agents.
 //!
 //! Shapes: `[B, dim * stack, 1, 1] -> [B, dim * stack, 1, 1]`.
 
@@ -28,6 +29,11 @@ pub struct StateConfig {
     /// Other vehicles the env appends to the vector (the driving env only; unset: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vehicles: Option<usize>,
+    /// The driving env only: also append, for every lane (rightmost first), the nearest car
+    /// ahead and the nearest behind within 150 m, each `[present, ds / 100 m, dv / 30 m/s]`
+    /// (a lane-relative view of the traffic, 6 values per lane).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub lanes: bool,
 }
 
 fn default_name() -> String {
@@ -39,11 +45,13 @@ fn default_stack() -> usize {
 
 /// For envs without other vehicles: refuse a `state` modality that asks for them.
 pub fn refuse_vehicles(m: &ModalitySpec, env: &str) -> Result<(), InvalidConfig> {
-    if m.kind == "state" && m.options.contains_key("vehicles") {
-        return Err(InvalidConfig::new(
-            format!("modality `{}`.vehicles", m.name),
-            format!("`{env}` has no other vehicles; `vehicles` applies to the `highway` env only"),
-        ));
+    for key in ["vehicles", "lanes"] {
+        if m.kind == "state" && m.options.contains_key(key) {
+            return Err(InvalidConfig::new(
+                format!("modality `{}`.{key}", m.name),
+                format!("`{env}` has no other vehicles; `{key}` applies to the `highway` env only"),
+            ));
+        }
     }
     Ok(())
 }
@@ -72,6 +80,9 @@ impl ModalityConfig for StateConfig {
         let mut options = std::collections::BTreeMap::new();
         if let Some(n) = self.vehicles {
             options.insert("vehicles".to_string(), n.to_string());
+        }
+        if self.lanes {
+            options.insert("lanes".to_string(), "true".to_string());
         }
         ModalitySpec {
             name: self.name.clone(),

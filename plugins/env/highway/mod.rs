@@ -67,6 +67,11 @@ pub const MIN_CAMERA_SIDE: usize = 32;
 pub const STATE_DIM: usize = 4;
 /// Values per vehicle in the privileged state: present, ds, dd, dv_s, dv_d.
 pub const VEHICLE_FEATURES: usize = 5;
+/// Values per lane in the lane-relative traffic view: ahead and behind, `[present, ds, dv]` each.
+pub const LANE_FEATURES: usize = 6;
+/// How far ahead and behind (m) the lane-relative view looks.
+pub const LANE_VIEW_RANGE: f32 = 150.0;
+
 /// Most vehicles the privileged state may list.
 pub const MAX_STATE_VEHICLES: usize = 32;
 /// Restitution of vehicle impacts.
@@ -191,6 +196,8 @@ struct Needs {
     events: bool,
     /// Vehicles in the privileged state (0: blind).
     vehicles: usize,
+    /// The lane-relative traffic view in the privileged state.
+    lanes: bool,
 }
 
 /// The highway env at run time.
@@ -419,7 +426,7 @@ impl Highway {
                     }
                     out
                 }
-                _ => self.state(self.needs.vehicles),
+                _ => self.state(self.needs.vehicles, self.needs.lanes),
             })
             .collect();
         Observation { frames }
@@ -429,11 +436,11 @@ impl Highway {
     /// wheel angle]`, then `vehicles` x `[present, ds / 100, dd / lane width, dv_s / 30,
     /// dv_d / 30]` for the nearest cars by |ds| (nearest first, zeros where there are fewer).
     /// Relative values are the car's minus the ego's, in road coordinates.
-    pub fn state(&self, vehicles: usize) -> Vec<f32> {
+    pub fn state(&self, vehicles: usize, lanes: bool) -> Vec<f32> {
         let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
         let mut out = Vec::with_capacity(STATE_DIM + VEHICLE_FEATURES * vehicles);
         out.extend([self.ego.speed / 30.0, d / self.road.half_width, self.ego.yaw - h, self.ego.wheel_angle]);
-        if vehicles == 0 {
+        if vehicles == 0 && !lanes {
             return out;
         }
         let (ego_vs, ego_vd) = (self.ego.speed * (self.ego.yaw - h).cos(), self.ego.speed * (self.ego.yaw - h).sin());
@@ -453,6 +460,39 @@ impl Highway {
                     ]);
                 }
                 None => out.extend([0.0; VEHICLE_FEATURES]),
+            }
+        }
+        if lanes {
+            out.extend(self.lane_view(s, ego_vs));
+        }
+        out
+    }
+
+    /// Per lane (rightmost first): the nearest car ahead (ds >= 0) and the nearest behind within
+    /// [`LANE_VIEW_RANGE`], each `[present, ds / 100, (v - v_ego) / 30]`, zeros where none.
+    fn lane_view(&self, s: f32, ego_vs: f32) -> Vec<f32> {
+        let lanes = self.road.lanes;
+        // (ds, dv) of the nearest car ahead and behind, per lane.
+        let mut ahead: Vec<Option<(f32, f32)>> = vec![None; lanes];
+        let mut behind: Vec<Option<(f32, f32)>> = vec![None; lanes];
+        for c in &self.traffic.cars {
+            let ds = c.s - s;
+            let Some(lane) = self.road.lane_at(c.d) else { continue };
+            if ds.abs() > LANE_VIEW_RANGE {
+                continue;
+            }
+            let slot = if ds >= 0.0 { &mut ahead[lane] } else { &mut behind[lane] };
+            if slot.is_none_or(|(best, _)| ds.abs() < best.abs()) {
+                *slot = Some((ds, c.speed - ego_vs));
+            }
+        }
+        let mut out = Vec::with_capacity(LANE_FEATURES * lanes);
+        for lane in 0..lanes {
+            for near in [ahead[lane], behind[lane]] {
+                match near {
+                    Some((ds, dv)) => out.extend([1.0, ds / 100.0, dv / 30.0]),
+                    None => out.extend([0.0; 3]),
+                }
             }
         }
         out
@@ -654,9 +694,16 @@ fn state_vehicles(m: &ModalitySpec) -> Result<usize, InvalidConfig> {
     }
 }
 
-/// The state vector's length for a `state` modality.
-fn state_dim(m: &ModalitySpec) -> usize {
-    STATE_DIM + VEHICLE_FEATURES * state_vehicles(m).unwrap_or(0)
+/// Whether a `state` modality asks for the lane-relative traffic view.
+fn state_lanes(m: &ModalitySpec) -> bool {
+    m.options.get("lanes").is_some_and(|v| v == "true")
+}
+
+/// The state vector's length for a `state` modality on a road of `lanes` lanes.
+fn state_dim(m: &ModalitySpec, lanes: usize) -> usize {
+    STATE_DIM
+        + VEHICLE_FEATURES * state_vehicles(m).unwrap_or(0)
+        + if state_lanes(m) { LANE_FEATURES * lanes } else { 0 }
 }
 
 fn needs(modalities: &[ModalitySpec]) -> Needs {
@@ -669,6 +716,7 @@ fn needs(modalities: &[ModalitySpec]) -> Needs {
         n.events |= m.kind == "events";
         if m.kind == "state" {
             n.vehicles = state_vehicles(m).unwrap_or(0);
+            n.lanes = state_lanes(m);
         }
     }
     n
@@ -760,13 +808,14 @@ impl EnvConfig for HighwayConfig {
                 }
                 ("state", FrameShape::Vector { dim }) => {
                     let vehicles = state_vehicles(m)?;
-                    let want = state_dim(m);
+                    let want = state_dim(m, self.road.lanes);
                     if *dim != 0 && *dim != want {
                         return Err(InvalidConfig::new(
                             format!("modality `{}`", m.name),
                             format!(
                                 "highway's state vector with {vehicles} vehicles has {want} values \
-                                 ({STATE_DIM} + {VEHICLE_FEATURES} per vehicle), the config says {dim}"
+                                 ({STATE_DIM} + {VEHICLE_FEATURES} per vehicle, + {LANE_FEATURES} per lane \
+                                 with `lanes`), the config says {dim}"
                             ),
                         ));
                     }
@@ -795,7 +844,7 @@ impl EnvConfig for HighwayConfig {
             .iter()
             .map(|m| match m.frame {
                 FrameShape::Vector { dim: 0 } => {
-                    ModalitySpec { frame: FrameShape::Vector { dim: state_dim(m) }, ..m.clone() }
+                    ModalitySpec { frame: FrameShape::Vector { dim: state_dim(m, self.road.lanes) }, ..m.clone() }
                 }
                 _ => m.clone(),
             })
