@@ -90,7 +90,13 @@ proptest! {
         // shorter than its frame slack allows.
         prop_assert!(buffer.len() <= naive.len());
         let mean_len = episodes.iter().sum::<usize>() as f64 / episodes.len() as f64;
-        if mean_len >= 64.0 || naive.len() < capacity {
+        // Nothing is lost while every frame written still has its slot: one frame per
+        // transition plus each episode's first, against the buffer's capacity + capacity / 64
+        // + 2 x the largest stack slots. (`naive.len() < capacity` alone is not enough: four
+        // short episodes of 42 transitions write 46 frames into 45 slots at capacity 43.)
+        let frames = episodes.iter().sum::<usize>() + episodes.len();
+        let slots = capacity + capacity / 64 + 2 * stacks.iter().max().copied().unwrap_or(1);
+        if mean_len >= 64.0 || frames <= slots {
             prop_assert_eq!(buffer.len(), naive.len());
         }
         let skip = naive.len() - buffer.len();

@@ -2,6 +2,7 @@
 //! (supplement Table A4; `../shared/reference/have-method.md`).
 
 use crate::engine::AdamSettings;
+use crate::replay::AugmentConfig;
 use serde::{Deserialize, Serialize};
 
 /// How the critic's TD target is formed.
@@ -97,6 +98,9 @@ pub struct SacConfig {
     pub aux: AuxConfig,
     /// `sac` (default) or `random` (acts uniformly at random, never updates).
     pub policy: Policy,
+    /// Augmentation of update batches (`[sac.augment]`; default none, as the released code).
+    #[serde(skip_serializing_if = "AugmentConfig::is_default")]
+    pub augment: AugmentConfig,
 }
 
 impl Default for SacConfig {
@@ -125,6 +129,7 @@ impl Default for SacConfig {
             critic_target: CriticTarget::Standard,
             aux: AuxConfig::default(),
             policy: Policy::Sac,
+            augment: AugmentConfig::default(),
         }
     }
 }
@@ -137,6 +142,7 @@ impl SacConfig {
 
     /// Check every value; the error names the field (relative to `[sac]`) and the allowed range.
     pub fn validate(&self) -> Result<(), (String, String)> {
+        self.augment.validate()?;
         let err = |f: &str, m: String| Err((f.to_string(), m));
         for (f, v) in [
             ("batch_size", self.batch_size),

@@ -8,10 +8,12 @@
 //!   boundary, exactly what [`FrameStacker`] shows the agent while acting). `terminated` and
 //!   `truncated` are stored apart.
 
+pub mod augment;
 pub mod buffer;
 pub mod frames;
 pub mod stacker;
 
+pub use augment::{AugmentConfig, AugmentKind};
 pub use buffer::{Batch, ReplayBuffer};
 pub use frames::FrameRing;
 pub use stacker::FrameStacker;

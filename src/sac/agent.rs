@@ -243,11 +243,13 @@ impl Agent {
         self.log_alpha.module().value().exp().detach()
     }
 
-    /// One SAC update on `batch`: critic + auxiliary losses (one backward, encoders included),
+    /// One SAC update on `batch` (first augmented per `[sac.augment]`, drawing from the policy-noise
+    /// generator): critic + auxiliary losses (one backward, encoders included),
     /// then every `actor_update_every` the actor and temperature, then every
     /// `target_update_every` the soft target updates.
     /// The batch is consumed: its observation stacks move into tensors without a copy.
-    pub fn update(&mut self, batch: Batch) -> UpdateMetrics {
+    pub fn update(&mut self, mut batch: Batch) -> UpdateMetrics {
+        crate::replay::augment::augment(&mut batch, &self.specs, &self.cfg.augment, &mut self.noise);
         let b = batch.size;
         let cfg = self.cfg.clone();
         let mut metrics = UpdateMetrics::new();
