@@ -93,6 +93,7 @@ fn burns_ops_train_the_same_networks_as_mmrls_kernels() {
     }
     assert_eq!(ours_params.len(), theirs_params.len());
     let mut worst = (0.0f32, String::new());
+    let (mut total, mut loose) = (0usize, 0usize);
     for (a, b) in ours_params.iter().zip(&theirs_params) {
         assert_eq!(a.name, b.name);
         // A key's bias (the attention's and the LVE mixer's) adds the same q . b to every logit
@@ -104,15 +105,22 @@ fn burns_ops_train_the_same_networks_as_mmrls_kernels() {
         }
         for (x, y) in a.values.iter().zip(&b.values) {
             let d = (x - y).abs();
+            total += 1;
+            loose += usize::from(d > 1e-5);
             if d > worst.0 {
                 worst = (d, a.name.clone());
             }
         }
     }
-    println!("largest parameter difference after 4 updates: {} in `{}`", worst.0, worst.1);
-    // Adam moves each weight by about lr (1e-3) per step; float differences in the gradients
-    // must not move any weight by more than a small fraction of one step (measured: 9.4e-6).
-    assert!(worst.0 < 5e-5, "largest difference {} in `{}`", worst.0, worst.1);
+    println!(
+        "largest parameter difference after 4 updates: {} in `{}`; {loose} of {total} weights differ by more than 1e-5",
+        worst.0, worst.1
+    );
+    // Adam moves each weight by about lr (1e-3) per step, whatever the gradient's size, so a
+    // weight whose gradient is near zero can be moved by float differences by a fraction of a
+    // step; no weight may move by a quarter step, and nearly all must agree to 1e-5.
+    assert!(worst.0 < 2.5e-4, "largest difference {} in `{}`", worst.0, worst.1);
+    assert!(loose * 100 <= total, "{loose} of {total} weights differ by more than 1e-5");
     // The two paths really differ in code: the flex kernels and burn's ops do not give
     // bit-identical parameters (otherwise this test would not exercise the fallback).
     assert!(worst.0 > 0.0, "identical to the bit: the fallback path was not taken");

@@ -50,7 +50,7 @@ impl EncoderConfig for Conv4Config {
 
     fn build(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Encoder>, InvalidConfig> {
         let spec = self.encoded(modality)?;
-        Ok(Box::new(Net::new(ConvEncoder::new(&LAYERS, spec, modality, ctx), ctx.adam)))
+        Ok(Box::new(Net::new(ConvEncoder::new(&LAYERS, spec, false, modality, ctx), ctx.adam)))
     }
 
     fn build_projection(
@@ -58,7 +58,7 @@ impl EncoderConfig for Conv4Config {
         modality: &ModalitySpec,
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
-        Ok(projection(&self.encoded(modality)?, ctx))
+        Ok(projection(&self.encoded(modality)?, false, ctx))
     }
 }
 

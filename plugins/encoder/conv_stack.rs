@@ -57,17 +57,21 @@ pub fn stack_output(plugin: &str, layers: &[ConvLayer], modality: &ModalitySpec)
 pub struct LatentHead {
     fc: Linear,
     norm: LayerNorm,
+    /// Whether a tanh follows the LayerNorm (SAC-AE / DBC's pixel encoder).
+    #[module(skip)]
+    tanh: bool,
 }
 
 impl LatentHead {
-    /// A head for maps of `map` size to `latent` values.
-    pub fn new(map: [usize; 3], latent: usize, rng: &mut InitRng, device: &Device) -> Self {
-        Self { fc: linear(map.iter().product(), latent, rng, device), norm: layer_norm(latent, device) }
+    /// A head for maps of `map` size to `latent` values, with a final tanh if `tanh`.
+    pub fn new(map: [usize; 3], latent: usize, tanh: bool, rng: &mut InitRng, device: &Device) -> Self {
+        Self { fc: linear(map.iter().product(), latent, rng, device), norm: layer_norm(latent, device), tanh }
     }
 
-    /// `[B, C, h, w]` -> `[B, latent]`.
+    /// `[B, C, h, w]` -> `[B, latent]` (in (-1, 1) with the tanh).
     pub fn forward(&self, map: Tensor<4>) -> Tensor<2> {
-        self.norm.forward(self.fc.forward(map.flatten(1, 3)))
+        let z = self.norm.forward(self.fc.forward(map.flatten(1, 3)));
+        if self.tanh { burn::tensor::activation::tanh(z) } else { z }
     }
 }
 
@@ -87,8 +91,15 @@ pub struct ConvEncoder {
 }
 
 impl ConvEncoder {
-    /// Build the stack for `modality` (sizes already checked by [`stack_output`]).
-    pub fn new(layers: &[ConvLayer], spec: EncodedSpec, modality: &ModalitySpec, ctx: &BuildContext) -> Self {
+    /// Build the stack for `modality` (sizes already checked by [`stack_output`]); `tanh`: the
+    /// head ends in a tanh.
+    pub fn new(
+        layers: &[ConvLayer],
+        spec: EncodedSpec,
+        tanh: bool,
+        modality: &ModalitySpec,
+        ctx: &BuildContext,
+    ) -> Self {
         let mut rng = ctx.rng.fork("trunk");
         let mut c_in = modality.observation_shape()[0];
         let convs = layers
@@ -99,7 +110,7 @@ impl ConvEncoder {
                 conv
             })
             .collect();
-        let head = LatentHead::new(spec.map, spec.latent, &mut ctx.rng.fork("head"), &ctx.device);
+        let head = LatentHead::new(spec.map, spec.latent, tanh, &mut ctx.rng.fork("head"), &ctx.device);
         Self { convs, head, spec }
     }
 }
@@ -117,7 +128,7 @@ impl EncoderModule for ConvEncoder {
 }
 
 /// A separate head of the same shape (the actor's), built from its own seed fork.
-pub fn projection(spec: &EncodedSpec, ctx: &BuildContext) -> Box<dyn Projection> {
-    let head = LatentHead::new(spec.map, spec.latent, &mut ctx.rng.fork("projection"), &ctx.device);
+pub fn projection(spec: &EncodedSpec, tanh: bool, ctx: &BuildContext) -> Box<dyn Projection> {
+    let head = LatentHead::new(spec.map, spec.latent, tanh, &mut ctx.rng.fork("projection"), &ctx.device);
     Box::new(Net::new(head, ctx.adam))
 }

@@ -99,7 +99,7 @@ impl EncoderConfig for MlpEncoderConfig {
                 l
             })
             .collect();
-        let head = LatentHead::new(spec.map, spec.latent, &mut ctx.rng.fork("head"), &ctx.device);
+        let head = LatentHead::new(spec.map, spec.latent, false, &mut ctx.rng.fork("head"), &ctx.device);
         Ok(Box::new(Net::new(MlpEncoder { trunk, head, spec }, ctx.adam)))
     }
 
@@ -108,7 +108,7 @@ impl EncoderConfig for MlpEncoderConfig {
         modality: &ModalitySpec,
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
-        Ok(projection(&self.encoded(modality)?, ctx))
+        Ok(projection(&self.encoded(modality)?, false, ctx))
     }
 }
 

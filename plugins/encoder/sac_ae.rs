@@ -1,5 +1,6 @@
 //! `sac-ae`: the DBC / SAC-AE pixel encoder. Four unpadded 3x3 convs of 32 filters with ReLU,
-//! the first with stride 2, the rest stride 1; then flatten -> FC -> 50 -> LayerNorm.
+//! the first with stride 2, the rest stride 1; then flatten -> FC -> 50 -> LayerNorm -> tanh
+//! (`tanh = false` drops the tanh, as mmrl's builds before it had).
 //!
 //! Shapes: `[B, C * stack, H, W] -> [B, 32, (H - 3) / 2 - 5, ..] -> [B, latent]` (84 -> 35).
 
@@ -21,6 +22,13 @@ pub struct SacAeConfig {
     /// Latent width (50).
     #[serde(default = "default_latent")]
     pub latent: usize,
+    /// A tanh after the LayerNorm, as SAC-AE / DBC's pixel encoder (true).
+    #[serde(default = "default_tanh")]
+    pub tanh: bool,
+}
+
+fn default_tanh() -> bool {
+    true
 }
 
 fn default_filters() -> usize {
@@ -53,7 +61,7 @@ impl EncoderConfig for SacAeConfig {
 
     fn build(&self, modality: &ModalitySpec, ctx: &BuildContext) -> Result<Box<dyn Encoder>, InvalidConfig> {
         let spec = self.encoded(modality)?;
-        Ok(Box::new(Net::new(ConvEncoder::new(&self.layers(), spec, modality, ctx), ctx.adam)))
+        Ok(Box::new(Net::new(ConvEncoder::new(&self.layers(), spec, self.tanh, modality, ctx), ctx.adam)))
     }
 
     fn build_projection(
@@ -61,7 +69,7 @@ impl EncoderConfig for SacAeConfig {
         modality: &ModalitySpec,
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
-        Ok(projection(&self.encoded(modality)?, ctx))
+        Ok(projection(&self.encoded(modality)?, self.tanh, ctx))
     }
 }
 
@@ -69,8 +77,8 @@ inventory::submit! {
     PluginInfo {
         kind: PluginKind::Encoder,
         name: "sac-ae",
-        summary: "DBC/SAC-AE pixel encoder: 4 convs of 32 3x3 filters (first stride 2) + FC 50 + LayerNorm",
-        example: "kind = \"sac-ae\"\nfilters = 32\nlatent = 50\n",
+        summary: "DBC/SAC-AE pixel encoder: 4 convs of 32 3x3 filters (first stride 2) + FC 50 + LayerNorm + tanh",
+        example: "kind = \"sac-ae\"\nfilters = 32\nlatent = 50\ntanh = true\n",
     }
 }
 
@@ -83,9 +91,35 @@ mod tests {
     #[test]
     fn dmc_resolution_gives_35x35() {
         let m = image::spec("rgb", "rgb", 3, (84, 84, 3), FrameStorage::U8);
-        let cfg = SacAeConfig { filters: 32, latent: 50 };
+        let cfg = SacAeConfig { filters: 32, latent: 50, tanh: true };
         assert_eq!(cfg.encoded(&m).unwrap().map, [32, 35, 35]);
-        let zero = SacAeConfig { filters: 0, latent: 50 };
+        let zero = SacAeConfig { filters: 0, latent: 50, tanh: true };
         assert_eq!(zero.encoded(&m).unwrap_err().field, "filters");
+    }
+
+    #[test]
+    fn the_latent_ends_in_a_tanh_unless_turned_off() {
+        use crate::engine::device::cpu;
+        use crate::engine::init::InitRng;
+        use burn::tensor::{Tensor, TensorData};
+        let m = image::spec("rgb", "rgb", 3, (16, 16, 1), FrameStorage::U8);
+        let latent = |tanh: bool| {
+            let cfg = SacAeConfig { filters: 4, latent: 8, tanh };
+            let spec = cfg.encoded(&m).unwrap();
+            let head = super::super::conv_stack::LatentHead::new(spec.map, 8, tanh, &mut InitRng::new(1), &cpu());
+            let shape = [2, spec.map[0], spec.map[1], spec.map[2]];
+            let values: Vec<f32> =
+                (0..shape.iter().product::<usize>()).map(|i| ((i * 37 % 101) as f32 - 50.0) / 10.0).collect();
+            let map = Tensor::<4>::from_data(TensorData::new(values, shape), &cpu());
+            head.forward(map).into_data().to_vec::<f32>().unwrap()
+        };
+        let (with, without) = (latent(true), latent(false));
+        assert!(with.iter().all(|v| v.abs() < 1.0), "{with:?}");
+        // LayerNorm output has unit variance: some entries exceed 1 without the tanh, and the
+        // tanh maps each one exactly.
+        assert!(without.iter().any(|v| v.abs() > 1.0), "{without:?}");
+        for (a, b) in with.iter().zip(&without) {
+            assert!((a - b.tanh()).abs() < 1e-5, "{a} vs tanh({b})");
+        }
     }
 }

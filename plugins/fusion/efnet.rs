@@ -193,7 +193,7 @@ impl FusionConfig for EfnetConfig {
             .iter()
             .map(|&j| Eica::new(c, inputs[j].map[0], self.heads, self.expansion, &mut rng, device))
             .collect();
-        let head = LatentHead::new(inputs[query].map, self.latent, &mut ctx.rng.fork("head"), device);
+        let head = LatentHead::new(inputs[query].map, self.latent, false, &mut ctx.rng.fork("head"), device);
         Ok(Box::new(Net::new(Efnet { blocks, head, query, key_value }, ctx.adam)))
     }
 }

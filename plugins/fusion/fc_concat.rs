@@ -71,7 +71,7 @@ impl FusionConfig for FcConcatConfig {
         self.output_dim(inputs)?;
         let [h, w] = common_spatial("fc-concat", inputs)?;
         let channels = inputs.iter().map(|s| s.map[0]).sum();
-        let head = LatentHead::new([channels, h, w], self.latent, &mut ctx.rng.fork("fc"), &ctx.device);
+        let head = LatentHead::new([channels, h, w], self.latent, false, &mut ctx.rng.fork("fc"), &ctx.device);
         Ok(Box::new(Net::new(FcConcat { head }, ctx.adam)))
     }
 }

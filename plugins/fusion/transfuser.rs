@@ -154,7 +154,7 @@ impl FusionConfig for TransfuserConfig {
             (0..self.layers).map(|_| TransformerBlock::new(c, self.heads, self.expansion, &mut rng, device)).collect();
         let heads = inputs
             .iter()
-            .map(|s| LatentHead::new(s.map, self.latent, &mut ctx.rng.fork(&format!("head.{}", s.name)), device))
+            .map(|s| LatentHead::new(s.map, self.latent, false, &mut ctx.rng.fork(&format!("head.{}", s.name)), device))
             .collect();
         let module = Transfuser { position, blocks, norm: layer_norm(c, device), heads, grid: self.grid };
         Ok(Box::new(Net::new(module, ctx.adam)))
