@@ -36,7 +36,13 @@ fn bench_encoder(c: &mut Criterion, label: &str, cfg: &dyn EncoderConfig, side: 
 }
 
 fn encoders(c: &mut Criterion) {
-    bench_encoder(c, "sac-ae + gve step, 32 x 9 x 84 x 84", &SacAeConfig { filters: 32, latent: 50 }, 84, 32);
+    bench_encoder(
+        c,
+        "sac-ae + gve step, 32 x 9 x 84 x 84",
+        &SacAeConfig { filters: 32, latent: 50, tanh: true },
+        84,
+        32,
+    );
     bench_encoder(c, "conv4 + gve step, 32 x 9 x 64 x 64", &Conv4Config::default(), 64, 32);
     bench_encoder(c, "conv4 + gve step, 32 x 9 x 128 x 128", &Conv4Config::default(), 128, 32);
 }

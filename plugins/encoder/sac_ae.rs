@@ -111,7 +111,7 @@ mod tests {
             let values: Vec<f32> =
                 (0..shape.iter().product::<usize>()).map(|i| ((i * 37 % 101) as f32 - 50.0) / 10.0).collect();
             let map = Tensor::<4>::from_data(TensorData::new(values, shape), &cpu());
-            head.forward(map).into_data().to_vec::<f32>().unwrap()
+            head.forward(map).into_data().try_to_vec::<f32>().unwrap()
         };
         let (with, without) = (latent(true), latent(false));
         assert!(with.iter().all(|v| v.abs() < 1.0), "{with:?}");
