@@ -10,6 +10,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 
+mod common;
+use common::tiny_pixels;
+
 fn image(name: &str, channels: usize) -> ModalitySpec {
     ModalitySpec {
         name: name.into(),
@@ -78,47 +81,19 @@ fn random_shift_keeps_modalities_aligned_and_vectors_untouched() {
     }
 }
 
-const TINY: &str = r#"
-[study]
-name = "tiny-shift"
-seeds = 1
-steps = 120
-eval_every = 120
-eval_episodes = 1
-final_eval_episodes = 1
-[env]
-kind = "synthetic"
-episode_length = 30
-[[modality]]
-kind = "rgb"
-height = 16
-width = 16
-stack = 1
-[encoder]
-kind = "sac-ae"
-filters = 8
-latent = 8
-[sac]
-batch_size = 8
-init_steps = 40
-replay_capacity = 500
-actor_hidden = [16, 16]
-aux = { hidden = 16 }
-"#;
-
 #[test]
 fn augment_is_configured_from_toml_and_absent_from_default_configs() {
-    let plain = parse_study(Path::new("a.toml"), TINY).unwrap();
+    let study = |extra_sac: &str| tiny_pixels("kind = \"concat\"", "kind = \"gve\"\nhidden = [16]", extra_sac);
+    let plain = parse_study(Path::new("a.toml"), &study("")).unwrap();
     assert!(!plain.variants[0].to_toml().contains("augment"), "default configs keep their hash");
-    let text = format!("{TINY}augment = {{ kind = \"random-shift\", pad = 2 }}\n");
-    let shifted = parse_study(Path::new("a.toml"), &text).unwrap();
+    let shifted = parse_study(Path::new("a.toml"), &study("augment = { kind = \"random-shift\", pad = 2 }")).unwrap();
     assert_eq!(shifted.variants[0].config.sac.augment, AugmentConfig { kind: AugmentKind::RandomShift, pad: 2 });
     assert!(shifted.variants[0].to_toml().contains("random-shift"));
-    let bad = format!("{TINY}augment = {{ kind = \"random-shift\", pad = 40 }}\n");
-    let err = parse_study(Path::new("a.toml"), &bad).unwrap_err().to_string();
+    let err = parse_study(Path::new("a.toml"), &study("augment = { kind = \"random-shift\", pad = 40 }"))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("augment.pad") && err.contains("at most 16"), "{err}");
-    let unknown = format!("{TINY}augment = {{ kind = \"mixup\" }}\n");
-    let err = parse_study(Path::new("a.toml"), &unknown).unwrap_err().to_string();
+    let err = parse_study(Path::new("a.toml"), &study("augment = { kind = \"mixup\" }")).unwrap_err().to_string();
     assert!(err.contains("random-shift"), "{err}");
     // It trains end to end.
     let dir = tempfile::tempdir().unwrap();

@@ -6,12 +6,13 @@
 use mmrl::config::parse_study;
 use mmrl::engine::device::cpu;
 use mmrl::engine::kernel_choice::with_burn_ops;
-use mmrl::plugin::Observation;
-use mmrl::replay::ReplayBuffer;
 use mmrl::sac::Agent;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
+
+mod common;
+use common::filled_buffer;
 
 const STUDY: &str = r#"
 [study]
@@ -58,21 +59,7 @@ aux = { hidden = 16 }
 fn train(updates: usize) -> (Vec<f64>, Vec<mmrl::engine::NamedTensor>) {
     let study = parse_study(Path::new("fallback.toml"), STUDY).unwrap();
     let v = &study.variants[0];
-    let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
-    let mut env = v.config.env.build(&specs, "default").unwrap();
-    let spec = env.spec().clone();
-    let mut buffer = ReplayBuffer::new(&spec.modalities, spec.action.dim(), 500);
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let obs: Observation = env.reset(1);
-    buffer.start_episode(&obs);
-    for _ in 0..60 {
-        let a: Vec<f32> = (0..spec.action.dim()).map(|_| rng.gen_range(-1.0..1.0)).collect();
-        let t = env.step(&a);
-        buffer.push(&a, t.reward, &t.observation, t.terminated, t.truncated);
-        if t.terminated || t.truncated {
-            buffer.start_episode(&env.reset(rng.r#gen()));
-        }
-    }
+    let buffer = filled_buffer(&study, 60, 1);
     let mut agent = Agent::new(v, 5, &cpu()).unwrap();
     let mut sample_rng = ChaCha8Rng::seed_from_u64(2);
     let losses = (0..updates)

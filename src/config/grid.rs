@@ -134,10 +134,12 @@ fn entry_name(key: &str, entry: &Value) -> Result<(String, Value), String> {
     match entry {
         Value::Table(t) => {
             let mut t = t.clone();
-            match t.remove("name") {
-                Some(Value::String(n)) => Ok((n, Value::Table(t))),
+            let name = t.remove("name");
+            let value = Value::Table(t);
+            match name {
+                Some(Value::String(n)) => Ok((n, value)),
                 Some(other) => Err(format!("`name` must be a string, got a {}", other.type_str())),
-                None => Ok((sanitise(&value_words(&Value::Table(t.clone())).join("-")), Value::Table(t))),
+                None => Ok((sanitise(&value_words(&value).join("-")), value)),
             }
         }
         Value::Array(_) => Ok((sanitise(&value_words(entry).join("-")), entry.clone())),

@@ -36,6 +36,8 @@ pub struct Bloom {
     columns: Vec<(usize, usize, f32)>,
     /// The low-resolution rows widened to the full width, `[lh, width]`.
     wide: Vec<f32>,
+    /// One row of running sums (scratch of the downsampling and the box passes).
+    acc: Vec<f32>,
 }
 
 /// The sigmas (in low-resolution pixels) of Bloom2..6 on an image `width` pixels wide.
@@ -62,7 +64,7 @@ impl Bloom {
         self.sum.fill(0.0);
         let sigmas = sigmas(width);
         for k in 0..3 {
-            downsample(&planes[k * n..(k + 1) * n], (width, height), lw, &mut self.low);
+            downsample(&planes[k * n..(k + 1) * n], (width, height), lw, &mut self.acc, &mut self.low);
             // Gaussians cascade: blurring by sigma_a then by sqrt(sigma_b^2 - sigma_a^2) is
             // blurring by sigma_b, so each kernel continues from the last one's result.
             let mut done = 0.0f32;
@@ -74,12 +76,12 @@ impl Bloom {
                     // Three column passes, then (transposed) three row passes: box filters
                     // along the two axes commute, and a column pass runs along rows in memory.
                     for _ in 0..3 {
-                        box_columns(&self.low, lw, radius, &mut self.tmp);
+                        box_columns(&self.low, lw, radius, &mut self.acc, &mut self.tmp);
                         std::mem::swap(&mut self.low, &mut self.tmp);
                     }
                     transpose(&self.low, lw, &mut self.transposed);
                     for _ in 0..3 {
-                        box_columns(&self.transposed, lh, radius, &mut self.tmp);
+                        box_columns(&self.transposed, lh, radius, &mut self.acc, &mut self.tmp);
                         std::mem::swap(&mut self.transposed, &mut self.tmp);
                     }
                     transpose(&self.transposed, lh, &mut self.low);
@@ -131,13 +133,13 @@ wide_kernel! {
 }
 
 /// Mean of each `DOWN x DOWN` block (partial blocks at the edges average what they hold):
-/// rows summed in groups first (along memory), then each group's columns.
-fn downsample(plane: &[f32], (width, height): (usize, usize), lw: usize, out: &mut [f32]) {
-    let mut acc = vec![0.0f32; width];
+/// rows summed in groups first (along memory) into `acc`, then each group's columns.
+fn downsample(plane: &[f32], (width, height): (usize, usize), lw: usize, acc: &mut Vec<f32>, out: &mut [f32]) {
+    acc.resize(width, 0.0);
     for (q_row, rows) in plane.chunks(DOWN * width).enumerate() {
         acc.fill(0.0);
         for line in rows.chunks_exact(width) {
-            add_row(line, &mut acc);
+            add_row(line, acc);
         }
         let rows_in = (height - q_row * DOWN).min(DOWN);
         for (c, block) in acc.chunks(DOWN).enumerate() {
@@ -165,19 +167,19 @@ fn transpose(plane: &[f32], width: usize, out: &mut [f32]) {
     }
 }
 
-/// Box mean of width `2 radius + 1` along columns, edges clamped: running sums of whole rows,
-/// so the inner loop runs along a row.
-fn box_columns(plane: &[f32], width: usize, radius: usize, out: &mut [f32]) {
+/// Box mean of width `2 radius + 1` along columns, edges clamped: running sums of whole rows
+/// (in `acc`), so the inner loop runs along a row.
+fn box_columns(plane: &[f32], width: usize, radius: usize, acc: &mut Vec<f32>, out: &mut [f32]) {
     wide_kernel! {
-        fn run(plane: &[f32], width: usize, radius: usize, out: &mut [f32]) {
-            box_columns_body(plane, width, radius, out)
+        fn run(plane: &[f32], width: usize, radius: usize, acc: &mut Vec<f32>, out: &mut [f32]) {
+            box_columns_body(plane, width, radius, acc, out)
         }
     }
-    run(plane, width, radius, out);
+    run(plane, width, radius, acc, out);
 }
 
 #[inline(always)]
-fn box_columns_body(plane: &[f32], width: usize, radius: usize, out: &mut [f32]) {
+fn box_columns_body(plane: &[f32], width: usize, radius: usize, acc: &mut Vec<f32>, out: &mut [f32]) {
     let height = plane.len() / width;
     let scale = 1.0 / (2 * radius + 1) as f32;
     let r = radius as isize;
@@ -185,7 +187,8 @@ fn box_columns_body(plane: &[f32], width: usize, radius: usize, out: &mut [f32])
         let y = i.clamp(0, height as isize - 1) as usize;
         &plane[y * width..(y + 1) * width]
     };
-    let mut acc = vec![0.0f32; width];
+    acc.clear();
+    acc.resize(width, 0.0);
     for i in -r..=r {
         for (a, v) in acc.iter_mut().zip(line(i)) {
             *a += v;

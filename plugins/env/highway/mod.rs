@@ -438,39 +438,43 @@ impl Highway {
     /// Relative values are the car's minus the ego's, in road coordinates.
     pub fn state(&self, vehicles: usize, lanes: bool) -> Vec<f32> {
         let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
-        let mut out = Vec::with_capacity(STATE_DIM + VEHICLE_FEATURES * vehicles);
+        let lane_values = if lanes { LANE_FEATURES * self.road.lanes } else { 0 };
+        let mut out = Vec::with_capacity(STATE_DIM + VEHICLE_FEATURES * vehicles + lane_values);
         out.extend([self.ego.speed / 30.0, d / self.road.half_width, self.ego.yaw - h, self.ego.wheel_angle]);
         if vehicles == 0 && !lanes {
             return out;
         }
         let (ego_vs, ego_vd) = (self.ego.speed * (self.ego.yaw - h).cos(), self.ego.speed * (self.ego.yaw - h).sin());
-        let mut near: Vec<(f32, usize)> =
-            self.traffic.cars.iter().enumerate().map(|(i, c)| ((c.s - s).abs(), i)).collect();
-        near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        for k in 0..vehicles {
-            match near.get(k) {
-                Some(&(_, i)) => {
-                    let c = &self.traffic.cars[i];
-                    out.extend([
-                        1.0,
-                        (c.s - s) / 100.0,
-                        (c.d - d) / self.road.lane_width,
-                        (c.speed - ego_vs) / 30.0,
-                        (c.lateral_speed - ego_vd) / 30.0,
-                    ]);
+        if vehicles > 0 {
+            let mut near: Vec<(f32, usize)> =
+                self.traffic.cars.iter().enumerate().map(|(i, c)| ((c.s - s).abs(), i)).collect();
+            near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for k in 0..vehicles {
+                match near.get(k) {
+                    Some(&(_, i)) => {
+                        let c = &self.traffic.cars[i];
+                        out.extend([
+                            1.0,
+                            (c.s - s) / 100.0,
+                            (c.d - d) / self.road.lane_width,
+                            (c.speed - ego_vs) / 30.0,
+                            (c.lateral_speed - ego_vd) / 30.0,
+                        ]);
+                    }
+                    None => out.extend([0.0; VEHICLE_FEATURES]),
                 }
-                None => out.extend([0.0; VEHICLE_FEATURES]),
             }
         }
         if lanes {
-            out.extend(self.lane_view(s, ego_vs));
+            self.lane_view(s, ego_vs, &mut out);
         }
         out
     }
 
     /// Per lane (rightmost first): the nearest car ahead (ds >= 0) and the nearest behind within
-    /// [`LANE_VIEW_RANGE`], each `[present, ds / 100, (v - v_ego) / 30]`, zeros where none.
-    fn lane_view(&self, s: f32, ego_vs: f32) -> Vec<f32> {
+    /// [`LANE_VIEW_RANGE`], each `[present, ds / 100, (v - v_ego) / 30]`, zeros where none,
+    /// appended to `out`.
+    fn lane_view(&self, s: f32, ego_vs: f32, out: &mut Vec<f32>) {
         let lanes = self.road.lanes;
         // (ds, dv) of the nearest car ahead and behind, per lane.
         let mut ahead: Vec<Option<(f32, f32)>> = vec![None; lanes];
@@ -486,7 +490,6 @@ impl Highway {
                 *slot = Some((ds, c.speed - ego_vs));
             }
         }
-        let mut out = Vec::with_capacity(LANE_FEATURES * lanes);
         for lane in 0..lanes {
             for near in [ahead[lane], behind[lane]] {
                 match near {
@@ -495,7 +498,6 @@ impl Highway {
                 }
             }
         }
-        out
     }
 
     /// The ego as traffic sees it (road coordinates, speed along the road, size), and the road's

@@ -1,0 +1,82 @@
+//! Fixtures shared by the integration tests (each test file that needs them has `mod common;`).
+
+#![allow(dead_code)] // each test binary uses its own part
+
+use mmrl::config::Study;
+use mmrl::plugin::Observation;
+use mmrl::replay::ReplayBuffer;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Two 16x16 image modalities, tiny networks, the given fusion and value tables.
+pub fn tiny_pixels(fusion: &str, value: &str, extra_sac: &str) -> String {
+    format!(
+        r#"
+[study]
+name = "tiny"
+seeds = 1
+steps = 120
+eval_every = 120
+eval_episodes = 1
+final_eval_episodes = 1
+
+[env]
+kind = "synthetic"
+episode_length = 30
+
+[[modality]]
+kind = "rgb"
+height = 16
+width = 16
+stack = 2
+
+[[modality]]
+kind = "events"
+height = 16
+width = 16
+stack = 2
+bins = 2
+
+[encoder]
+kind = "sac-ae"
+filters = 8
+latent = 8
+
+[fusion]
+{fusion}
+
+[value]
+{value}
+
+[sac]
+batch_size = 8
+init_steps = 40
+replay_capacity = 500
+actor_hidden = [16, 16]
+aux = {{ hidden = 16 }}
+{extra_sac}
+"#
+    )
+}
+
+/// A replay buffer (capacity 1000) holding `steps` uniformly random transitions of the
+/// study's first variant in its `default` condition, the env reset with `seed`.
+pub fn filled_buffer(agent_study: &Study, steps: usize, seed: u64) -> ReplayBuffer {
+    let v = &agent_study.variants[0];
+    let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
+    let mut env = v.config.env.build(&specs, "default").unwrap();
+    let spec = env.spec().clone();
+    let mut buffer = ReplayBuffer::new(&spec.modalities, spec.action.dim(), 1000);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let obs: Observation = env.reset(seed);
+    buffer.start_episode(&obs);
+    for _ in 0..steps {
+        let a: Vec<f32> = (0..spec.action.dim()).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let t = env.step(&a);
+        buffer.push(&a, t.reward, &t.observation, t.terminated, t.truncated);
+        if t.terminated || t.truncated {
+            buffer.start_episode(&env.reset(rng.r#gen()));
+        }
+    }
+    buffer
+}
