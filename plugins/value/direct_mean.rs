@@ -107,6 +107,6 @@ inventory::submit! {
         kind: PluginKind::Value,
         name: "direct-mean",
         summary: "GVE and LVE re-fused by their mean (Table A1's direct), or one learnable static weight",
-        example: "kind = \"direct-mean\"\nhidden = [256, 256]\nlearned_weight = false\nmixer = { embed = 32, hidden = 64 }\n",
+        example: "kind = \"direct-mean\"\nhidden = [256, 256]\nlearned_weight = false\nmixer = { embed = 32, hidden = 64, init = \"pytorch\" }\n",
     }
 }

@@ -77,6 +77,9 @@ impl ValueConfig for GveConfig {
         let critic = TwinQ::new(spec.global, spec.action, &self.hidden, &mut ctx.rng.fork("critic"), &ctx.device);
         Ok(Box::new(Net::new(Gve { critic }, ctx.adam)))
     }
+    fn reads_locals(&self) -> bool {
+        false
+    }
 }
 
 inventory::submit! {

@@ -86,14 +86,7 @@ impl HaveConfig {
         Ok(Have {
             global: TwinQ::new(spec.global, spec.action, &self.hidden, &mut ctx.rng.fork("global"), &ctx.device),
             local: LocalEstimator::new(spec, &self.hidden, &self.mixer, ctx),
-            hyper: HyperMixer::new(
-                spec.global,
-                2,
-                (self.hyper.embed, self.hyper.hidden),
-                self.monotonic,
-                &ctx.rng.fork("hyper"),
-                &ctx.device,
-            ),
+            hyper: HyperMixer::new(spec.global, 2, &self.hyper, self.monotonic, &ctx.rng.fork("hyper"), &ctx.device),
         })
     }
 }
@@ -127,6 +120,6 @@ inventory::submit! {
         kind: PluginKind::Value,
         name: "have",
         summary: "HAVE: GVE and LVE re-fused by a hypernetwork conditioned on f^g (optionally monotonic)",
-        example: "kind = \"have\"\nhidden = [256, 256]\nmonotonic = false\nmixer = { embed = 32, hidden = 64 }\nhyper = { embed = 32, hidden = 64 }\n",
+        example: "kind = \"have\"\nhidden = [256, 256]\nmonotonic = false\nmixer = { embed = 32, hidden = 64, init = \"pytorch\" }\nhyper = { embed = 32, hidden = 64, init = \"pytorch\" }\n",
     }
 }

@@ -5,7 +5,8 @@
 //! V(s): G -> 32 -> ReLU -> 1; Q_HAVE = h . w2 + V(s). With `monotonic`, W1 and w2 are taken in
 //! absolute value, so Q_HAVE is non-decreasing in each input (ELU is increasing).
 
-use crate::engine::{InitRng, Mlp, MlpConfig, linear};
+use super::mixer_config::MixerConfig;
+use crate::engine::{InitRng, Mlp, MlpConfig, linear_with};
 use burn::module::Module;
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor, activation::elu};
@@ -26,20 +27,25 @@ pub struct HyperMixer {
 }
 
 impl HyperMixer {
-    /// Mixes `inputs` values (2 for HAVE) conditioned on f^g of width `global`.
+    /// Mixes `inputs` values (2 for HAVE) conditioned on f^g of width `global`, with the widths
+    /// and layer initialisation of `sizes`.
     pub fn new(
         global: usize,
         inputs: usize,
-        (embed, hidden): (usize, usize),
+        sizes: &MixerConfig,
         monotonic: bool,
         rng: &InitRng,
         device: &Device,
     ) -> Self {
+        let (embed, hidden, init) = (sizes.embed, sizes.hidden, sizes.init);
+        let mlp = |output: usize, hidden: usize, label: &str| {
+            MlpConfig::new(global, &[hidden], output).with_init(init).init(&mut rng.fork(label), device)
+        };
         Self {
-            w1: MlpConfig::new(global, &[hidden], inputs * embed).init(&mut rng.fork("w1"), device),
-            b1: linear(global, embed, &mut rng.fork("b1"), device),
-            w2: MlpConfig::new(global, &[hidden], embed).init(&mut rng.fork("w2"), device),
-            value: MlpConfig::new(global, &[embed], 1).init(&mut rng.fork("v"), device),
+            w1: mlp(inputs * embed, hidden, "w1"),
+            b1: linear_with(init, global, embed, &mut rng.fork("b1"), device),
+            w2: mlp(embed, hidden, "w2"),
+            value: mlp(1, embed, "v"),
             inputs,
             embed,
             monotonic,

@@ -151,6 +151,6 @@ inventory::submit! {
         kind: PluginKind::Value,
         name: "lve",
         summary: "local value estimation: a twin critic per modality, mixed by attention weights + state bias",
-        example: "kind = \"lve\"\nhidden = [256, 256]\nmixer = { embed = 32, hidden = 64 }\n",
+        example: "kind = \"lve\"\nhidden = [256, 256]\nmixer = { embed = 32, hidden = 64, init = \"pytorch\" }\n",
     }
 }

@@ -4,7 +4,7 @@
 //! shared by all modalities and no gradient into the latents; w = softmax_i(q . k_i / sqrt(32));
 //! state bias c(f^g): G -> 32 -> ReLU -> 1. Q_LVE = sum_i w_i Q_i + c(f^g).
 
-use crate::engine::{InitRng, Mlp, MlpConfig, linear, stable_softmax};
+use crate::engine::{InitRng, LinearInit, Mlp, MlpConfig, linear_with, stable_softmax};
 use burn::module::Module;
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor};
@@ -18,11 +18,13 @@ pub struct MixerSizes {
     pub query_hidden: usize,
     /// Hidden width of the state-bias MLP.
     pub bias_hidden: usize,
+    /// How every layer starts.
+    pub init: LinearInit,
 }
 
 impl Default for MixerSizes {
     fn default() -> Self {
-        Self { embed: 32, query_hidden: 64, bias_hidden: 32 }
+        Self { embed: 32, query_hidden: 64, bias_hidden: 32, init: LinearInit::Pytorch }
     }
 }
 
@@ -40,9 +42,13 @@ impl AttentionMixer {
     /// A mixer reading f^g of width `global` and latents of width `latent`.
     pub fn new(global: usize, latent: usize, sizes: MixerSizes, rng: &InitRng, device: &Device) -> Self {
         Self {
-            query: MlpConfig::new(global, &[sizes.query_hidden], sizes.embed).init(&mut rng.fork("query"), device),
-            key: linear(latent, sizes.embed, &mut rng.fork("key"), device),
-            bias: MlpConfig::new(global, &[sizes.bias_hidden], 1).init(&mut rng.fork("bias"), device),
+            query: MlpConfig::new(global, &[sizes.query_hidden], sizes.embed)
+                .with_init(sizes.init)
+                .init(&mut rng.fork("query"), device),
+            key: linear_with(sizes.init, latent, sizes.embed, &mut rng.fork("key"), device),
+            bias: MlpConfig::new(global, &[sizes.bias_hidden], 1)
+                .with_init(sizes.init)
+                .init(&mut rng.fork("bias"), device),
             embed: sizes.embed,
         }
     }

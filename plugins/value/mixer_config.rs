@@ -1,11 +1,13 @@
 //! Config pieces the mixing value plugins share.
 
 use super::lve_mixer::MixerSizes;
+use crate::engine::LinearInit;
 use crate::plugin::error::width;
 use crate::plugin::{InvalidConfig, ValueSpec};
 use serde::{Deserialize, Serialize};
 
-/// `mixer = { embed = 32, hidden = 64 }`: attention (or hypernetwork) widths.
+/// `mixer = { embed = 32, hidden = 64, init = "pytorch" }`: attention (or hypernetwork) widths and
+/// how their layers start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MixerConfig {
@@ -13,11 +15,14 @@ pub struct MixerConfig {
     pub embed: usize,
     /// Hidden width of the query / hyper-weight MLPs.
     pub hidden: usize,
+    /// Layer initialisation: `pytorch` (default; the released code leaves the mixers and H at
+    /// `nn.Linear`'s default) or `orthogonal` (SAC-AE's `weight_init`, mmrl's earlier default).
+    pub init: LinearInit,
 }
 
 impl Default for MixerConfig {
     fn default() -> Self {
-        Self { embed: 32, hidden: 64 }
+        Self { embed: 32, hidden: 64, init: LinearInit::Pytorch }
     }
 }
 
@@ -30,7 +35,7 @@ impl MixerConfig {
 
     /// The attention mixer's sizes.
     pub fn attention(&self) -> MixerSizes {
-        MixerSizes { embed: self.embed, query_hidden: self.hidden, bias_hidden: self.embed }
+        MixerSizes { embed: self.embed, query_hidden: self.hidden, bias_hidden: self.embed, init: self.init }
     }
 }
 

@@ -13,7 +13,7 @@ use super::gve::{check_hidden, default_hidden};
 use super::lve_mixer::{AttentionMixer, named_columns};
 use super::mixer_config::{MixerConfig, shared_latent_width};
 use super::twin_q::{LocalHeads, TwinQ};
-use crate::engine::{Mlp, MlpConfig, Net, linear, stable_softmax};
+use crate::engine::{Mlp, MlpConfig, Net, linear_with, stable_softmax};
 use crate::plugin::{
     BranchTargets, BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator,
     ValueInput, ValueModule, ValueOutput, ValueSpec, branch_target,
@@ -100,15 +100,15 @@ impl UniLevelConfig {
         self.validate(spec)?;
         let latent = shared_latent_width(spec)?;
         let widths: Vec<usize> = spec.locals.iter().map(|(_, w)| *w).collect();
-        let (e, h) = (self.mixer.embed, self.mixer.hidden);
+        let (e, h, init) = (self.mixer.embed, self.mixer.hidden, self.mixer.init);
         let device = &ctx.device;
         Ok(UniLevel {
             global: TwinQ::new(spec.global, spec.action, &self.hidden, &mut ctx.rng.fork("global"), device),
             heads: LocalHeads::new(&widths, spec.action, &self.hidden, &ctx.rng.fork("locals"), device),
-            query: MlpConfig::new(spec.global, &[h], e).init(&mut ctx.rng.fork("query"), device),
-            global_key: linear(spec.global, e, &mut ctx.rng.fork("global_key"), device),
-            local_key: linear(latent, e, &mut ctx.rng.fork("local_key"), device),
-            bias: MlpConfig::new(spec.global, &[e], 1).init(&mut ctx.rng.fork("bias"), device),
+            query: MlpConfig::new(spec.global, &[h], e).with_init(init).init(&mut ctx.rng.fork("query"), device),
+            global_key: linear_with(init, spec.global, e, &mut ctx.rng.fork("global_key"), device),
+            local_key: linear_with(init, latent, e, &mut ctx.rng.fork("local_key"), device),
+            bias: MlpConfig::new(spec.global, &[e], 1).with_init(init).init(&mut ctx.rng.fork("bias"), device),
             embed: e,
             names: spec.locals.iter().map(|(n, _)| n.clone()).collect(),
         })
@@ -133,6 +133,6 @@ inventory::submit! {
         kind: PluginKind::Value,
         name: "uni-level",
         summary: "one attention weighting over [Q_g, Q_1..Q_d] at a single level (Fig. A7), plus state bias",
-        example: "kind = \"uni-level\"\nhidden = [256, 256]\nmixer = { embed = 32, hidden = 64 }\n",
+        example: "kind = \"uni-level\"\nhidden = [256, 256]\nmixer = { embed = 32, hidden = 64, init = \"pytorch\" }\n",
     }
 }

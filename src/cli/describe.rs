@@ -50,6 +50,34 @@ pub(super) fn describe(study: &Study) -> String {
         }
         let _ = writeln!(out, "  fusion {} -> f^g width {}", v.config.fusion.typetag_name(), v.global_dim);
         let _ = writeln!(out, "  value {} on (f^g, {{f^M_i}}, a)", v.config.value.typetag_name());
+        let sac = &v.config.sac;
+        let schedule = match sac.schedule {
+            crate::config::UpdateSchedule::Paper => {
+                "paper (critic step, then a separate encoder step on the aux losses, then the actor on re-encoded features)"
+            }
+            crate::config::UpdateSchedule::Fused => "fused (one encoder pass and one backward for critic + aux losses)",
+        };
+        let _ = writeln!(out, "  update schedule {schedule}");
+        let mut aux = Vec::new();
+        if sac.aux.transition_global {
+            aux.push("global transition".to_string());
+        }
+        if v.runs_local_transitions() {
+            aux.push("per-modality transitions".to_string());
+        }
+        if sac.aux.reward {
+            aux.push("reward".to_string());
+        }
+        let aux = if aux.is_empty() { "none".to_string() } else { aux.join(", ") };
+        let _ = writeln!(out, "  aux losses: {aux}");
+        if sac.aux.transition_local && !v.runs_local_transitions() {
+            let _ = writeln!(
+                out,
+                "    per-modality transitions skipped: fusion {} and value {} read no per-modality latent",
+                v.config.fusion.typetag_name(),
+                v.config.value.typetag_name()
+            );
+        }
         let items = crate::experiment::memory::estimate(v);
         let total = items.iter().map(|i| i.bytes).fold(0u64, u64::saturating_add);
         let parts: Vec<String> =

@@ -21,5 +21,5 @@ pub mod variant;
 
 pub use error::ConfigError;
 pub use resolve::{ResolvedVariant, RunSpec, Study, load_study, parse_study};
-pub use sac::{AuxConfig, CriticTarget, Policy, SacConfig};
+pub use sac::{AuxConfig, CriticTarget, Policy, SacConfig, UpdateSchedule};
 pub use schema::{StudyFile, StudySettings};

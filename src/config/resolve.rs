@@ -42,6 +42,19 @@ impl ResolvedVariant {
         toml::to_string(&doc).expect("tables serialise")
     }
 
+    /// Whether the critic reads the per-modality latents f^{M_i} (through the fusion or the value
+    /// estimator). Without that the per-modality transition losses are skipped: they would only
+    /// train projection heads that nothing else reads.
+    pub fn critic_reads_local_latents(&self) -> bool {
+        self.config.fusion.reads_latents() || self.config.value.reads_locals()
+    }
+
+    /// Whether the per-modality transition losses run (`[sac.aux] transition_local` and the critic
+    /// reads the latents they train).
+    pub fn runs_local_transitions(&self) -> bool {
+        self.config.sac.aux.transition_local && self.critic_reads_local_latents()
+    }
+
     fn encoder_table(&self) -> toml::Table {
         self.env
             .modalities

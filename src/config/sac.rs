@@ -16,6 +16,21 @@ pub enum CriticTarget {
     MixedTargets,
 }
 
+/// The order of the optimiser steps inside one update.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum UpdateSchedule {
+    /// The released code's (SAC-AE lineage): critic loss -> critic Adam steps the critic and the
+    /// encoders (`critic_lr`); auxiliary losses on a fresh encoder pass -> a second, separate
+    /// encoder Adam (`encoder_lr`) plus the aux models; then actor and temperature on features
+    /// re-encoded by the twice-updated encoders (detached). Encoders and fusion step twice.
+    #[default]
+    Paper,
+    /// One encoder pass and one backward for critic + auxiliary losses, one encoder step
+    /// (`encoder_lr`); the actor reads the maps computed before that step. Cheaper.
+    Fused,
+}
+
 /// What acts in the env.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -94,6 +109,8 @@ pub struct SacConfig {
     pub actor_hidden: Vec<usize>,
     /// TD-target mode.
     pub critic_target: CriticTarget,
+    /// Order of the optimiser steps in an update (`paper`, the released code's, or `fused`).
+    pub schedule: UpdateSchedule,
     /// Auxiliary losses.
     pub aux: AuxConfig,
     /// `sac` (default) or `random` (acts uniformly at random, never updates).
@@ -127,6 +144,7 @@ impl Default for SacConfig {
             log_std_max: 2.0,
             actor_hidden: vec![256, 256],
             critic_target: CriticTarget::Standard,
+            schedule: UpdateSchedule::Paper,
             aux: AuxConfig::default(),
             policy: Policy::Sac,
             augment: AugmentConfig::default(),

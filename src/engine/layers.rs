@@ -12,11 +12,38 @@ fn param<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) -
     Param::initialized(ParamId::new(), Tensor::<D>::from_data(TensorData::new(values, shape), device).require_grad())
 }
 
+/// How a linear layer's parameters are drawn, named in TOML as `orthogonal` or `pytorch`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinearInit {
+    /// SAC-AE's `weight_init`: orthogonal weight (gain 1), zero bias.
+    #[default]
+    Orthogonal,
+    /// PyTorch's `nn.Linear` default: weight and bias uniform in `+-1 / sqrt(d_in)`
+    /// (Kaiming-uniform with a = sqrt(5)).
+    Pytorch,
+}
+
 /// `Linear(d_in -> d_out)` with an orthogonal weight (gain 1) and zero bias.
 ///
 /// Forward: `[.., d_in] -> [.., d_out]`.
 pub fn linear(d_in: usize, d_out: usize, rng: &mut InitRng, device: &Device) -> Linear {
-    let w = orthogonal(d_out, d_in, 1.0, rng); // PyTorch layout [out, in]
+    linear_with(LinearInit::Orthogonal, d_in, d_out, rng, device)
+}
+
+/// `Linear(d_in -> d_out)` initialised by `init`.
+///
+/// Forward: `[.., d_in] -> [.., d_out]`.
+pub fn linear_with(init: LinearInit, d_in: usize, d_out: usize, rng: &mut InitRng, device: &Device) -> Linear {
+    let (w, bias) = match init {
+        LinearInit::Orthogonal => (orthogonal(d_out, d_in, 1.0, rng), vec![0.0; d_out]),
+        LinearInit::Pytorch => {
+            let bound = 1.0 / (d_in as f64).sqrt();
+            let mut draw = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.uniform(-bound, bound) as f32).collect() };
+            let w = draw(d_out * d_in);
+            (w, draw(d_out))
+        }
+    }; // w in PyTorch's layout [out, in]
     let mut t = vec![0f32; d_in * d_out]; // burn's row layout [in, out]
     for o in 0..d_out {
         for i in 0..d_in {
@@ -25,7 +52,7 @@ pub fn linear(d_in: usize, d_out: usize, rng: &mut InitRng, device: &Device) -> 
     }
     let mut layer = LinearConfig::new(d_in, d_out).init(device);
     layer.weight = param(t, [d_in, d_out], device);
-    layer.bias = Some(param(vec![0.0; d_out], [d_out], device));
+    layer.bias = Some(param(bias, [d_out], device));
     layer
 }
 
@@ -100,12 +127,26 @@ pub struct MlpConfig {
     pub output: usize,
     /// Activation between layers.
     pub activation: Activation,
+    /// How every layer is initialised (orthogonal unless changed).
+    pub linear_init: LinearInit,
 }
 
 impl MlpConfig {
     /// `input -> hidden.. -> output` with ReLU.
     pub fn new(input: usize, hidden: &[usize], output: usize) -> Self {
-        Self { input, hidden: hidden.to_vec(), output, activation: Activation::Relu }
+        Self {
+            input,
+            hidden: hidden.to_vec(),
+            output,
+            activation: Activation::Relu,
+            linear_init: LinearInit::Orthogonal,
+        }
+    }
+
+    /// The same sizes with another initialisation.
+    pub fn with_init(mut self, init: LinearInit) -> Self {
+        self.linear_init = init;
+        self
     }
 
     /// The same sizes with another activation.
@@ -114,12 +155,12 @@ impl MlpConfig {
         self
     }
 
-    /// Build with orthogonal weights drawn from `rng`.
+    /// Build with weights drawn from `rng` per `linear_init`.
     pub fn init(&self, rng: &mut InitRng, device: &Device) -> Mlp {
         let mut dims = vec![self.input];
         dims.extend(&self.hidden);
         dims.push(self.output);
-        let layers = dims.windows(2).map(|w| linear(w[0], w[1], rng, device)).collect();
+        let layers = dims.windows(2).map(|w| linear_with(self.linear_init, w[0], w[1], rng, device)).collect();
         Mlp { layers, activation: self.activation }
     }
 }

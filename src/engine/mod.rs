@@ -23,5 +23,5 @@ pub mod net;
 pub use checkpoint::{CheckpointError, NamedTensor, load_safetensors, save_safetensors};
 pub use device::{DeviceChoice, DeviceError};
 pub use init::InitRng;
-pub use layers::{Activation, Mlp, MlpConfig, conv2d, layer_norm, linear, stable_softmax};
-pub use net::{AdamSettings, Net, Trainable};
+pub use layers::{Activation, LinearInit, Mlp, MlpConfig, conv2d, layer_norm, linear, linear_with, stable_softmax};
+pub use net::{AdamSettings, Net, OptimizerSlot, Trainable};

@@ -41,6 +41,17 @@ impl AdamSettings {
     }
 }
 
+/// Which of a network's two Adam states a step uses. Every online network has both; only the
+/// `paper` update schedule uses `Encoder`, for the encoders' and fusion's auxiliary-loss step
+/// (the released code's separate encoder optimiser, next to the critic's).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OptimizerSlot {
+    /// The network's own optimiser (the critic's for encoders and fusion).
+    Main,
+    /// The second, encoder optimiser.
+    Encoder,
+}
+
 /// The object-safe face of a trainable network: what the training loop, the target-network
 /// bookkeeping and checkpoints need, whatever the plugin.
 pub trait Trainable: Send {
@@ -55,9 +66,14 @@ pub trait Trainable: Send {
     /// were loaded. A missing name or a shape mismatch is an error and leaves `self` unchanged.
     fn load_params(&mut self, prefix: &str, store: &HashMap<String, NamedTensor>) -> Result<usize, CheckpointError>;
 
-    /// One Adam step with learning rate `lr` on the gradients of this network's parameters,
-    /// which are removed from `grads`. Parameters without a gradient are left alone.
-    fn step(&mut self, grads: &mut Gradients, lr: f64);
+    /// One step of the `slot` Adam with learning rate `lr` on the gradients of this network's
+    /// parameters, which are removed from `grads`. Parameters without a gradient are left alone.
+    fn step_in(&mut self, slot: OptimizerSlot, grads: &mut Gradients, lr: f64);
+
+    /// [`Trainable::step_in`] with the main optimiser.
+    fn step(&mut self, grads: &mut Gradients, lr: f64) {
+        self.step_in(OptimizerSlot::Main, grads, lr);
+    }
 
     /// Move every parameter `tau` of the way toward the same parameter of `online`:
     /// `p <- (1 - tau) p + tau p_online`. Panics if `online` is a different network type.
@@ -71,11 +87,21 @@ pub trait Trainable: Send {
     /// right after building, before any step.
     fn assign_stable_ids(&mut self, prefix: &str);
 
-    /// The optimiser's state (burnpack bytes), or `None` for a target network.
-    fn optimizer_state(&self) -> Option<Vec<u8>>;
+    /// The `slot` optimiser's state (burnpack bytes), or `None` for a target network.
+    fn optimizer_state_in(&self, slot: OptimizerSlot) -> Option<Vec<u8>>;
 
-    /// Restore the optimiser's state from [`Trainable::optimizer_state`] bytes.
-    fn load_optimizer_state(&mut self, bytes: &[u8]) -> Result<(), CheckpointError>;
+    /// Restore the `slot` optimiser's state from [`Trainable::optimizer_state_in`] bytes.
+    fn load_optimizer_state_in(&mut self, slot: OptimizerSlot, bytes: &[u8]) -> Result<(), CheckpointError>;
+
+    /// The main optimiser's state, or `None` for a target network.
+    fn optimizer_state(&self) -> Option<Vec<u8>> {
+        self.optimizer_state_in(OptimizerSlot::Main)
+    }
+
+    /// Restore the main optimiser's state.
+    fn load_optimizer_state(&mut self, bytes: &[u8]) -> Result<(), CheckpointError> {
+        self.load_optimizer_state_in(OptimizerSlot::Main, bytes)
+    }
 
     /// Names (with `prefix`) of the parameters that have no gradient in `grads`: after a loss's
     /// backward, every trainable parameter the loss depends on must be absent from this list.
@@ -86,7 +112,10 @@ pub trait Trainable: Send {
 #[derive(Debug)]
 pub struct Net<M: Module> {
     module: Option<M>,
+    /// The main optimiser (`None` on a target network).
     optimizer: Option<OptimState>,
+    /// The encoder optimiser (`None` on a target network).
+    encoder_optimizer: Option<OptimState>,
 }
 
 struct OptimState(ModuleOptimizer);
@@ -102,7 +131,11 @@ impl<M: Module> Net<M> {
     pub fn new(module: M, adam: AdamSettings) -> Self {
         // Lazily initialised parameters (burn's own layer constructors make some) share state
         // between clones; materialise them so a target copy can never touch the online net.
-        Self { module: Some(module.materialize()), optimizer: Some(OptimState(adam.optimizer())) }
+        Self {
+            module: Some(module.materialize()),
+            optimizer: Some(OptimState(adam.optimizer())),
+            encoder_optimizer: Some(OptimState(adam.optimizer())),
+        }
     }
 
     /// The wrapped module, for forward passes.
@@ -113,7 +146,21 @@ impl<M: Module> Net<M> {
     /// A target copy: same parameter values in fresh, untracked tensors (so nothing done to it
     /// reaches the online net's autodiff state), no optimiser.
     pub fn target_copy(&self) -> Self {
-        Self { module: Some(self.module().clone().map(&mut FreshUntracked)), optimizer: None }
+        Self { module: Some(self.module().clone().map(&mut FreshUntracked)), optimizer: None, encoder_optimizer: None }
+    }
+
+    fn slot(&self, slot: OptimizerSlot) -> &Option<OptimState> {
+        match slot {
+            OptimizerSlot::Main => &self.optimizer,
+            OptimizerSlot::Encoder => &self.encoder_optimizer,
+        }
+    }
+
+    fn slot_mut(&mut self, slot: OptimizerSlot) -> &mut Option<OptimState> {
+        match slot {
+            OptimizerSlot::Main => &mut self.optimizer,
+            OptimizerSlot::Encoder => &mut self.encoder_optimizer,
+        }
     }
 }
 
@@ -151,8 +198,12 @@ impl<M: Module + 'static> Trainable for Net<M> {
         Ok(loaded)
     }
 
-    fn step(&mut self, grads: &mut Gradients, lr: f64) {
-        let Some(OptimState(optim)) = self.optimizer.as_mut() else {
+    fn step_in(&mut self, slot: OptimizerSlot, grads: &mut Gradients, lr: f64) {
+        let state = match slot {
+            OptimizerSlot::Main => &mut self.optimizer,
+            OptimizerSlot::Encoder => &mut self.encoder_optimizer,
+        };
+        let Some(OptimState(optim)) = state.as_mut() else {
             panic!("step() on a target network, which has no optimiser");
         };
         let module = self.module.take().expect("module present");
@@ -179,13 +230,13 @@ impl<M: Module + 'static> Trainable for Net<M> {
         self.module = Some(module.map(&mut StableIds { path: Vec::new(), prefix }));
     }
 
-    fn optimizer_state(&self) -> Option<Vec<u8>> {
-        let OptimState(optim) = self.optimizer.as_ref()?;
+    fn optimizer_state_in(&self, slot: OptimizerSlot) -> Option<Vec<u8>> {
+        let OptimState(optim) = self.slot(slot).as_ref()?;
         Some(optim.into_bytes().expect("optimiser state serialises").to_vec())
     }
 
-    fn load_optimizer_state(&mut self, bytes: &[u8]) -> Result<(), CheckpointError> {
-        let Some(OptimState(optim)) = self.optimizer.take() else {
+    fn load_optimizer_state_in(&mut self, slot: OptimizerSlot, bytes: &[u8]) -> Result<(), CheckpointError> {
+        let Some(OptimState(optim)) = self.slot_mut(slot).take() else {
             return Err(CheckpointError::Corrupt {
                 path: "optimizer".into(),
                 reason: "target networks have no optimiser".into(),
@@ -193,7 +244,7 @@ impl<M: Module + 'static> Trainable for Net<M> {
         };
         match optim.from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes.to_vec())) {
             Ok(o) => {
-                self.optimizer = Some(OptimState(o));
+                *self.slot_mut(slot) = Some(OptimState(o));
                 Ok(())
             }
             Err(e) => Err(CheckpointError::Corrupt { path: "optimizer state".into(), reason: format!("{e:?}") }),

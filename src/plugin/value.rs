@@ -15,6 +15,12 @@ pub trait ValueConfig: Debug + Send + Sync {
     fn validate(&self, spec: &ValueSpec) -> Result<(), InvalidConfig>;
     /// The runtime estimator.
     fn build(&self, spec: &ValueSpec, ctx: &BuildContext) -> Result<Box<dyn ValueEstimator>, InvalidConfig>;
+    /// Whether `estimate` reads the per-modality latents `locals` (true) or only f^g (false).
+    /// With neither this nor the fusion reading them, the agent skips the per-modality
+    /// transition losses (nothing the critic uses would be trained by them).
+    fn reads_locals(&self) -> bool {
+        true
+    }
 }
 
 /// The inputs of one evaluation.

@@ -4,18 +4,21 @@
 
 use super::actor::{LogAlpha, PolicyHead};
 use super::aux::AuxModel;
-use crate::config::{CriticTarget, ResolvedVariant, SacConfig};
-use crate::engine::{CheckpointError, InitRng, NamedTensor, Net, Trainable};
+use crate::config::{CriticTarget, ResolvedVariant, SacConfig, UpdateSchedule};
+use crate::engine::{CheckpointError, InitRng, NamedTensor, Net, OptimizerSlot, Trainable};
 use crate::plugin::{
     ActionSpec, BranchTargets, BuildContext, Encoder, Fusion, InvalidConfig, Modality, ModalitySpec, Projection,
     ValueEstimator, ValueInput,
 };
 use crate::replay::{Batch, FrameStacker};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Gradients, Tensor, TensorData};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use std::collections::{BTreeMap, HashMap};
+
+/// The name suffix of an encoder-optimiser state in [`Agent::optimizer_states`].
+pub const ENCODER_OPTIMIZER_SUFFIX: &str = "#encoder-optimizer";
 
 /// What one update measured (means over the batch), by CleanRL-style metric name.
 pub type UpdateMetrics = BTreeMap<String, f64>;
@@ -84,6 +87,40 @@ fn mse(a: Tensor<2>, b: Tensor<2>) -> Tensor<1> {
     (a - b).powi_scalar(2).mean()
 }
 
+/// The transition losses' 0.5 * mean((prediction - target)^2).
+fn half_mse(prediction: Tensor<2>, target: Tensor<2>) -> Tensor<1> {
+    mse(prediction, target).mul_scalar(0.5)
+}
+
+/// One update's batch as tensors: actions `[B, |A|]`, rewards and not-terminated masks `[B, 1]`,
+/// preprocessed observations and next observations `[B, C * k, H, W]` per modality.
+struct StepInputs {
+    action: Tensor<2>,
+    reward: Tensor<2>,
+    not_terminated: Tensor<2>,
+    obs: Vec<Tensor<4>>,
+    next_obs: Vec<Tensor<4>>,
+}
+
+/// One pass of the online encoders and fusion: maps `[B, C', h, w]` and latents `[B, L]` per
+/// modality, f^g `[B, G]`.
+struct Encoded {
+    maps: Vec<Tensor<4>>,
+    latents: Vec<Tensor<2>>,
+    global: Tensor<2>,
+}
+
+impl Encoded {
+    /// The same values cut from the graph.
+    fn detach(&self) -> Self {
+        Self {
+            maps: self.maps.iter().map(|m| m.clone().detach()).collect(),
+            latents: self.latents.iter().map(|z| z.clone().detach()).collect(),
+            global: self.global.clone().detach(),
+        }
+    }
+}
+
 impl Agent {
     /// Build every network of `variant` from `seed` on `device`.
     pub fn new(variant: &ResolvedVariant, seed: u64, device: &Device) -> Result<Self, InvalidConfig> {
@@ -117,7 +154,7 @@ impl Agent {
         let aux = |label: &str, input: usize, output: usize| {
             Net::new(AuxModel::new(input, h, output, &mut root.rng.fork(label), device), cfg.adam)
         };
-        let aux_local = if cfg.aux.transition_local {
+        let aux_local = if variant.runs_local_transitions() {
             variant
                 .encoded
                 .iter()
@@ -157,18 +194,43 @@ impl Agent {
         Ok(agent)
     }
 
-    /// Optimiser states by network prefix (target networks have none).
+    /// Optimiser states by network prefix (target networks have none); under the `paper`
+    /// schedule also the encoder optimiser of each encoder and the fusion, as
+    /// `<prefix>` + [`ENCODER_OPTIMIZER_SUFFIX`].
     pub fn optimizer_states(&self) -> Vec<(String, Vec<u8>)> {
-        self.networks().into_iter().filter_map(|(p, n)| n.optimizer_state().map(|s| (p, s))).collect()
+        let mut out: Vec<(String, Vec<u8>)> =
+            self.networks().into_iter().filter_map(|(p, n)| n.optimizer_state().map(|s| (p, s))).collect();
+        for (p, n) in self.networks() {
+            if self.uses_encoder_optimizer(&p) {
+                let state = n.optimizer_state_in(OptimizerSlot::Encoder).expect("online networks have both optimisers");
+                out.push((format!("{p}{ENCODER_OPTIMIZER_SUFFIX}"), state));
+            }
+        }
+        out
     }
 
-    /// Restore optimiser states saved by [`Agent::optimizer_states`].
+    /// Whether the network at `prefix` takes encoder-optimiser steps (encoders and fusion under
+    /// the `paper` schedule).
+    fn uses_encoder_optimizer(&self, prefix: &str) -> bool {
+        self.cfg.schedule == UpdateSchedule::Paper
+            && (prefix.starts_with("critic.encoder.") || prefix == "critic.fusion")
+    }
+
+    /// Restore optimiser states saved by [`Agent::optimizer_states`]; a missing one is an error.
     pub fn load_optimizer_states(&mut self, states: &[(String, Vec<u8>)]) -> Result<(), CheckpointError> {
+        let find = |name: &str| states.iter().find(|(p, _)| p == name).map(|(_, b)| b);
+        let encoder_slots: Vec<String> =
+            self.networks().into_iter().map(|(p, _)| p).filter(|p| self.uses_encoder_optimizer(p)).collect();
         for (prefix, net) in self.networks_mut() {
-            if let Some((_, bytes)) = states.iter().find(|(p, _)| *p == prefix) {
+            if let Some(bytes) = find(&prefix) {
                 net.load_optimizer_state(bytes)?;
             } else if net.optimizer_state().is_some() {
                 return Err(CheckpointError::Missing(format!("optimizer state of `{prefix}`")));
+            }
+            if encoder_slots.contains(&prefix) {
+                let name = format!("{prefix}{ENCODER_OPTIMIZER_SUFFIX}");
+                let bytes = find(&name).ok_or_else(|| CheckpointError::Missing(format!("optimizer state `{name}`")))?;
+                net.load_optimizer_state_in(OptimizerSlot::Encoder, bytes)?;
             }
         }
         Ok(())
@@ -243,61 +305,152 @@ impl Agent {
         self.log_alpha.module().value().exp().detach()
     }
 
-    /// One SAC update on `batch` (first augmented per `[sac.augment]`, drawing from the policy-noise
-    /// generator): critic + auxiliary losses (one backward, encoders included),
-    /// then every `actor_update_every` the actor and temperature, then every
-    /// `target_update_every` the soft target updates.
+    /// One SAC update on `batch` (first augmented per `[sac.augment]`, drawing from the
+    /// policy-noise generator), in the order of `[sac] schedule`:
+    ///
+    /// - `paper`: critic loss -> the critic Adam steps encoders (`critic_lr`), fusion and value
+    ///   estimator; auxiliary losses on a fresh encoder pass -> the encoder Adam steps encoders
+    ///   and fusion (`encoder_lr`) and the aux models theirs; then, every `actor_update_every`,
+    ///   actor and temperature on features re-encoded by the updated encoders (detached).
+    /// - `fused`: critic + auxiliary losses in one backward, one encoder step (`encoder_lr`); the
+    ///   actor reads the maps computed before that step.
+    ///
+    /// Every `target_update_every` updates the soft target updates follow.
     /// The batch is consumed: its observation stacks move into tensors without a copy.
     pub fn update(&mut self, mut batch: Batch) -> UpdateMetrics {
         crate::replay::augment::augment(&mut batch, &self.specs, &self.cfg.augment, &mut self.noise);
         let b = batch.size;
-        let cfg = self.cfg.clone();
         let mut metrics = UpdateMetrics::new();
         let dev = self.device.clone();
         let col = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [b, 1]), &dev);
-        let action = Tensor::<2>::from_data(TensorData::new(batch.actions, [b, self.action.dim()]), &dev);
-        let reward = col(&batch.rewards);
-        let not_terminated = col(&batch.not_terminated);
-        let obs = self.observations(batch.obs, b);
-        let next_obs = self.observations(batch.next_obs, b);
+        let step = StepInputs {
+            action: Tensor::<2>::from_data(TensorData::new(batch.actions, [b, self.action.dim()]), &dev),
+            reward: col(&batch.rewards),
+            not_terminated: col(&batch.not_terminated),
+            obs: self.observations(batch.obs, b),
+            next_obs: self.observations(batch.next_obs, b),
+        };
+        let (y, next_maps) = self.td_target(&step);
+        let alpha = self.alpha();
+        let actor_due = self.updates.is_multiple_of(self.cfg.actor_update_every as u64);
+        match self.cfg.schedule {
+            UpdateSchedule::Fused => {
+                let critic = self.encode(&step.obs);
+                let mut loss = self.critic_loss(&critic, &step, &y, &mut metrics);
+                if self.has_aux() {
+                    let next = self.encode_next(&next_maps);
+                    if let Some(aux) = self.aux_loss(&critic, &next, &step, &mut metrics) {
+                        loss = loss + aux;
+                    }
+                }
+                let mut grads = loss.backward();
+                let lr = self.cfg.encoder_lr;
+                self.step_critic(&mut grads, lr);
+                self.step_aux_models(&mut grads);
+                if actor_due {
+                    self.actor_and_temperature(&critic.detach(), &alpha, &mut metrics);
+                }
+            }
+            UpdateSchedule::Paper => {
+                let critic = self.encode(&step.obs);
+                let loss = self.critic_loss(&critic, &step, &y, &mut metrics);
+                let mut grads = loss.backward();
+                self.step_critic(&mut grads, self.cfg.critic_lr);
+                if self.has_aux() {
+                    let fresh = self.encode(&step.obs);
+                    let next = self.encode_next(&self.next_maps(&step.next_obs));
+                    if let Some(aux) = self.aux_loss(&fresh, &next, &step, &mut metrics) {
+                        let mut grads = aux.backward();
+                        let lr = self.cfg.encoder_lr;
+                        for e in &mut self.encoders {
+                            e.step_in(OptimizerSlot::Encoder, &mut grads, lr);
+                        }
+                        self.fusion.step_in(OptimizerSlot::Encoder, &mut grads, lr);
+                        self.step_aux_models(&mut grads);
+                    }
+                }
+                if actor_due {
+                    let encoded = self.encode(&step.obs).detach();
+                    self.actor_and_temperature(&encoded, &alpha, &mut metrics);
+                }
+            }
+        }
+        metrics.insert("losses/alpha".into(), scalar(self.alpha()));
 
-        // TD target (no gradient): a' ~ pi(s') from the online encoders, Q' from the targets.
-        let next_maps: Vec<Tensor<4>> =
-            self.encoders.iter().zip(&next_obs).map(|(e, o)| e.features(o.clone()).detach()).collect();
+        if self.updates.is_multiple_of(self.cfg.target_update_every as u64) {
+            self.soft_update_targets();
+        }
+        self.updates += 1;
+        metrics
+    }
+
+    /// Online feature maps of s' `[B, C', h, w]` per modality, detached.
+    fn next_maps(&self, next_obs: &[Tensor<4>]) -> Vec<Tensor<4>> {
+        self.encoders.iter().zip(next_obs).map(|(e, o)| e.features(o.clone()).detach()).collect()
+    }
+
+    /// The TD target y `[B, 1]` (no gradient): a' ~ pi(s') from the online encoders, Q' from the
+    /// targets. Also returns the online maps of s' (detached), which the fused schedule reuses.
+    fn td_target(&mut self, step: &StepInputs) -> (Tensor<2>, Vec<Tensor<4>>) {
+        let b = step.action.dims()[0];
+        let next_maps = self.next_maps(&step.next_obs);
         let noise = self.normal([b, self.action.dim()]);
         let next_pi = self.policy.module().sample(self.actor_state(&next_maps), noise);
         let target_maps: Vec<Tensor<4>> =
-            self.target_encoders.iter().zip(&next_obs).map(|(e, o)| e.features(o.clone())).collect();
+            self.target_encoders.iter().zip(&step.next_obs).map(|(e, o)| e.features(o.clone())).collect();
         let target_latents: Vec<Tensor<2>> =
             self.target_encoders.iter().zip(&target_maps).map(|(e, m)| e.project(m.clone())).collect();
         let target_global = self.target_fusion.fuse(&target_maps, &target_latents);
         let next_input = ValueInput { global: target_global, locals: target_latents, action: next_pi.action.detach() };
         let next_q = self.target_value.estimate(&next_input);
-        let alpha = self.alpha();
-        let entropy_term = next_pi.log_prob.detach() * alpha.clone().unsqueeze();
+        let entropy_term = next_pi.log_prob.detach() * self.alpha().unsqueeze();
+        let discount = self.cfg.discount;
         let td = |q1: Tensor<2>, q2: Tensor<2>| {
-            reward.clone() + not_terminated.clone() * (q1.min_pair(q2) - entropy_term.clone()).mul_scalar(cfg.discount)
+            step.reward.clone()
+                + step.not_terminated.clone() * (q1.min_pair(q2) - entropy_term.clone()).mul_scalar(discount)
         };
-        let y = match cfg.critic_target {
+        let y = match self.cfg.critic_target {
             CriticTarget::Standard => td(next_q.q1, next_q.q2),
             CriticTarget::MixedTargets => {
                 // One TD target per branch (same a' and log pi), mixed by the target mixers.
                 let targets: BranchTargets = next_q.branches.into_iter().map(|b| (b.name, td(b.q1, b.q2))).collect();
                 self.target_value.mix_targets(&next_input, &targets)
             }
-        }
-        .detach();
+        };
+        (y.detach(), next_maps)
+    }
 
-        // Critic.
-        let maps: Vec<Tensor<4>> = self.encoders.iter().zip(&obs).map(|(e, o)| e.features(o.clone())).collect();
+    /// The online encoders and fusion on preprocessed observations (with gradients).
+    fn encode(&self, obs: &[Tensor<4>]) -> Encoded {
+        let maps: Vec<Tensor<4>> = self.encoders.iter().zip(obs).map(|(e, o)| e.features(o.clone())).collect();
+        self.fuse_maps(maps)
+    }
+
+    fn fuse_maps(&self, maps: Vec<Tensor<4>>) -> Encoded {
         let latents: Vec<Tensor<2>> = self.encoders.iter().zip(&maps).map(|(e, m)| e.project(m.clone())).collect();
         let global = self.fusion.fuse(&maps, &latents);
+        Encoded { maps, latents, global }
+    }
+
+    /// The aux losses' targets from detached maps of s': latents and f^g, detached.
+    fn encode_next(&self, next_maps: &[Tensor<4>]) -> Encoded {
+        self.fuse_maps(next_maps.to_vec()).detach()
+    }
+
+    /// MSE(Q1, y) + MSE(Q2, y) on `critic`'s encoding; logs the loss, branch values and weights.
+    fn critic_loss(
+        &self,
+        critic: &Encoded,
+        step: &StepInputs,
+        y: &Tensor<2>,
+        metrics: &mut UpdateMetrics,
+    ) -> Tensor<1> {
         let out = self.value.estimate(&ValueInput {
-            global: global.clone(),
-            locals: latents.clone(),
-            action: action.clone(),
+            global: critic.global.clone(),
+            locals: critic.latents.clone(),
+            action: step.action.clone(),
         });
-        let qf_loss = mse(out.q1.clone(), y.clone()) + mse(out.q2.clone(), y.clone());
+        let qf_loss = mse(out.q1, y.clone()) + mse(out.q2, y.clone());
         metrics.insert("losses/qf_loss".into(), scalar(qf_loss.clone()));
         for br in &out.branches {
             metrics.insert(format!("values/q_{}", br.name), scalar(br.q1.clone().mean()));
@@ -305,77 +458,88 @@ impl Agent {
         for (name, w) in &out.weights {
             metrics.insert(format!("fusion/weight_{name}"), scalar(w.clone().mean()));
         }
+        qf_loss
+    }
 
-        // Auxiliary losses on the critic's latents; targets are the next latents, detached.
-        let mut loss = qf_loss;
-        let next_latents: Vec<Tensor<2>> =
-            self.encoders.iter().zip(&next_maps).map(|(e, m)| e.project(m.clone()).detach()).collect();
+    fn has_aux(&self) -> bool {
+        !self.aux_local.is_empty() || self.aux_global.is_some() || self.aux_reward.is_some()
+    }
+
+    /// The sum of the enabled auxiliary losses on `current` (targets from `next`), or `None`
+    /// when none is enabled; logs each term.
+    fn aux_loss(
+        &self,
+        current: &Encoded,
+        next: &Encoded,
+        step: &StepInputs,
+        metrics: &mut UpdateMetrics,
+    ) -> Option<Tensor<1>> {
+        let mut terms = Vec::new();
         for ((model, z), (z_next, spec)) in
-            self.aux_local.iter().zip(&latents).zip(next_latents.iter().zip(&self.specs))
+            self.aux_local.iter().zip(&current.latents).zip(next.latents.iter().zip(&self.specs))
         {
-            let l = (model.module().forward(z.clone(), action.clone()) - z_next.clone())
-                .powi_scalar(2)
-                .mean()
-                .mul_scalar(0.5);
+            let l = half_mse(model.module().forward(z.clone(), step.action.clone()), z_next.clone());
             metrics.insert(format!("losses/aux_transition_{}", spec.name), scalar(l.clone()));
-            loss = loss + l;
+            terms.push(l);
         }
         if let Some(model) = &self.aux_global {
-            let g_next = self.fusion.fuse(&next_maps, &next_latents).detach();
-            let l =
-                (model.module().forward(global.clone(), action.clone()) - g_next).powi_scalar(2).mean().mul_scalar(0.5);
+            let l = half_mse(model.module().forward(current.global.clone(), step.action.clone()), next.global.clone());
             metrics.insert("losses/aux_transition_global".into(), scalar(l.clone()));
-            loss = loss + l;
+            terms.push(l);
         }
         if let Some(model) = &self.aux_reward {
-            let l = mse(model.module().forward(global.clone(), action.clone()), reward);
+            let l = mse(model.module().forward(current.global.clone(), step.action.clone()), step.reward.clone());
             metrics.insert("losses/aux_reward".into(), scalar(l.clone()));
-            loss = loss + l;
+            terms.push(l);
         }
-        let mut grads = loss.backward();
+        terms.into_iter().reduce(|a, b| a + b)
+    }
+
+    /// The critic's optimiser step: encoders (main Adam) at `encoder_lr`, fusion and value
+    /// estimator at `critic_lr`.
+    fn step_critic(&mut self, grads: &mut Gradients, encoder_lr: f64) {
         for e in &mut self.encoders {
-            e.step(&mut grads, cfg.encoder_lr);
+            e.step(grads, encoder_lr);
         }
-        self.fusion.step(&mut grads, cfg.critic_lr);
-        self.value.step(&mut grads, cfg.critic_lr);
+        self.fusion.step(grads, self.cfg.critic_lr);
+        self.value.step(grads, self.cfg.critic_lr);
+    }
+
+    fn step_aux_models(&mut self, grads: &mut Gradients) {
+        let lr = self.cfg.aux_lr;
         for m in self.aux_local.iter_mut().chain(self.aux_global.as_mut()).chain(self.aux_reward.as_mut()) {
-            m.step(&mut grads, cfg.aux_lr);
+            m.step(grads, lr);
         }
+    }
 
-        // Actor and temperature.
-        if self.updates.is_multiple_of(cfg.actor_update_every as u64) {
-            let state = self.actor_state(&maps);
-            let noise = self.normal([b, self.action.dim()]);
-            let pi = self.policy.module().sample(state, noise);
-            let q = self.value.estimate(&ValueInput {
-                global: global.detach(),
-                locals: latents.iter().map(|z| z.clone().detach()).collect(),
-                action: pi.action.clone(),
-            });
-            let actor_loss = (pi.log_prob.clone() * alpha.clone().unsqueeze() - q.q1.min_pair(q.q2)).mean();
-            metrics.insert("losses/actor_loss".into(), scalar(actor_loss.clone()));
-            let mut grads = actor_loss.backward();
-            for h in &mut self.actor_heads {
-                h.step(&mut grads, cfg.actor_lr);
-            }
-            self.actor_fusion.step(&mut grads, cfg.actor_lr);
-            self.policy.step(&mut grads, cfg.actor_lr);
-
-            let target_entropy = -(self.action.dim() as f64);
-            let entropy_gap = pi.log_prob.detach().add_scalar(target_entropy);
-            let alpha_loss = (self.log_alpha.module().value().exp().unsqueeze::<2>() * entropy_gap).mean().neg();
-            metrics.insert("losses/alpha_loss".into(), scalar(alpha_loss.clone()));
-            let mut grads = alpha_loss.backward();
-            self.log_alpha.step(&mut grads, cfg.alpha_lr);
+    /// Actor loss mean(alpha log pi - min Q) on detached features (only the actor's heads, fusion
+    /// and policy step), then the temperature loss -mean(alpha (log pi + target entropy)).
+    fn actor_and_temperature(&mut self, encoded: &Encoded, alpha: &Tensor<1>, metrics: &mut UpdateMetrics) {
+        let b = encoded.global.dims()[0];
+        let state = self.actor_state(&encoded.maps);
+        let noise = self.normal([b, self.action.dim()]);
+        let pi = self.policy.module().sample(state, noise);
+        let q = self.value.estimate(&ValueInput {
+            global: encoded.global.clone(),
+            locals: encoded.latents.clone(),
+            action: pi.action.clone(),
+        });
+        let actor_loss = (pi.log_prob.clone() * alpha.clone().unsqueeze() - q.q1.min_pair(q.q2)).mean();
+        metrics.insert("losses/actor_loss".into(), scalar(actor_loss.clone()));
+        let mut grads = actor_loss.backward();
+        let lr = self.cfg.actor_lr;
+        for h in &mut self.actor_heads {
+            h.step(&mut grads, lr);
         }
-        metrics.insert("losses/alpha".into(), scalar(self.alpha()));
+        self.actor_fusion.step(&mut grads, lr);
+        self.policy.step(&mut grads, lr);
 
-        // Targets.
-        if self.updates.is_multiple_of(cfg.target_update_every as u64) {
-            self.soft_update_targets();
-        }
-        self.updates += 1;
-        metrics
+        let target_entropy = -(self.action.dim() as f64);
+        let entropy_gap = pi.log_prob.detach().add_scalar(target_entropy);
+        let alpha_loss = (self.log_alpha.module().value().exp().unsqueeze::<2>() * entropy_gap).mean().neg();
+        metrics.insert("losses/alpha_loss".into(), scalar(alpha_loss.clone()));
+        let mut grads = alpha_loss.backward();
+        self.log_alpha.step(&mut grads, self.cfg.alpha_lr);
     }
 
     /// Move every target network toward its online twin (encoders by `encoder_tau`, fusion by
