@@ -1,9 +1,11 @@
-//! One full SAC update (critic + aux, actor + alpha, target update) per method, at the paper's
-//! scale (RGB 9 + events 15 channels, 128 x 128, batch 128) and at 64 x 64, plus a matmul bench
-//! of the machine's fp32 peak through burn in the same run. FLOPs per update are counted
-//! analytically in `update_gflop` and printed, so GFLOP/s = GFLOP / median time.
+//! One full SAC update (critic + aux, actor + alpha, target update) per method and update
+//! schedule (`paper`, `fused`), at the paper's scale (RGB 9 + events 15 channels, 128 x 128,
+//! batch 128, conv4) and at 64 x 64, plus the small scale users train on a CPU (32 x 32,
+//! `sac-ae`, batch 32) and a matmul bench of the machine's fp32 peak through burn in the same run.
+//! FLOPs per update are counted analytically in `update_gflop` and printed, so GFLOP/s = GFLOP /
+//! median time.
 //!
-//! Filter with criterion's argument, e.g. `cargo bench --bench update_step -- 64px`.
+//! Filter with criterion's argument, e.g. `cargo bench --bench update_step -- "HAVE paper 64px"`.
 
 use burn::tensor::{Distribution, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -25,12 +27,17 @@ const METHODS: [(&str, &str, &str); 5] = [
     ("EFNet", "efnet", "gve"),
 ];
 
-fn study(side: usize, fusion: &str, value: &str) -> Study {
+const SCHEDULES: [&str; 2] = ["paper", "fused"];
+
+/// The bench's study: `encoder` for both modalities, `batch` per update.
+fn study(side: usize, encoder: &str, batch: usize, fusion: &str, value: &str, schedule: &str) -> Study {
     let text = format!(
         "[study]\nname = \"bench\"\nseeds = 1\n[env]\nkind = \"synthetic\"\n\
          [[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
          [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
-         [fusion]\nkind = \"{fusion}\"\n[value]\nkind = \"{value}\"\n[sac]\nbatch_size = 128\nreplay_capacity = 1000\n"
+         [encoder]\nkind = \"{encoder}\"\n\
+         [fusion]\nkind = \"{fusion}\"\n[value]\nkind = \"{value}\"\n\
+         [sac]\nbatch_size = {batch}\nreplay_capacity = 1000\nschedule = \"{schedule}\"\n"
     );
     parse_study(Path::new("bench.toml"), &text).unwrap()
 }
@@ -47,17 +54,26 @@ fn conv_gflop(channels_in: usize, side: usize, b: usize) -> f64 {
     flop / 1e9
 }
 
-/// This implementation runs each modality's encoder forward 3 times per update (observations
-/// with gradient, next observations online, next observations target) and backward once
-/// (about 2 forwards): 5 forward-equivalents. Value heads and mixers are < 1 % and not counted.
-fn update_gflop(side: usize, fusion: &str) -> f64 {
-    5.0 * (conv_gflop(9, side, 128) + conv_gflop(15, side, 128)) + 9.0 * fusion_gflop(fusion, side, 128)
+/// Forward-equivalents per update (a backward counts as about 2 forwards) of each encoder and of
+/// the fusion. `fused`: encoders forward 3 times (s with gradient, s' online, s' target) and
+/// backward once: 5; the fusion forwards 5 times (actor fusion on s' and s, target fusion on s',
+/// critic fusion on s and, for the global transition loss, on s') and backward twice (critic and
+/// actor losses): 9. `paper`: encoders forward 6 times (s for the critic, again for the aux
+/// losses and again for the actor; s' online for a', again for the aux targets, and target) and
+/// backward twice: 10; the fusion forwards 7 times and backward 3 times (critic, aux, actor): 13.
+/// Value heads and mixers are < 1 % and not counted.
+fn forward_equivalents(schedule: &str) -> (f64, f64) {
+    if schedule == "paper" { (10.0, 13.0) } else { (5.0, 9.0) }
+}
+
+/// GFLOP of one conv4 update at `side` px, batch 128.
+fn update_gflop(side: usize, fusion: &str, schedule: &str) -> f64 {
+    let (encoder, fusion_passes) = forward_equivalents(schedule);
+    encoder * (conv_gflop(9, side, 128) + conv_gflop(15, side, 128)) + fusion_passes * fusion_gflop(fusion, side, 128)
 }
 
 /// Matmul FLOPs of one forward of the attention fusions at their defaults (2 modalities of
-/// C = 256 channels), batch `b`; `concat` has none. A fusion runs 5 forwards per update (actor
-/// fusion on s' and s, target fusion on s', critic fusion on s and, for the global transition
-/// loss, on s') and 2 backwards (critic and actor losses, ~2 forwards each): 9 forward-equivalents.
+/// C = 256 channels), batch `b`; `concat` has none.
 ///
 /// - transfuser: T = 2 x 8^2 = 128 tokens, 2 blocks of q/k/v/out projections (8 T C^2), scores
 ///   and weighted sum (4 T^2 C) and an MLP of expansion 2 (8 T C^2);
@@ -105,16 +121,29 @@ fn benches(c: &mut Criterion) {
     c.bench_function("matmul 2048x2048 fp32 (peak reference)", |bench| {
         bench.iter(|| a.clone().matmul(b.clone()).into_data())
     });
+    let mut case = |name: String, s: Study, batch: usize| {
+        let mut agent = Agent::new(&s.variants[0], 0, &device).unwrap();
+        let buffer = filled(&s);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        c.bench_function(&name, |bench| bench.iter(|| agent.update(buffer.sample(batch, &mut rng))));
+    };
+    for schedule in SCHEDULES {
+        for value in ["have", "gve"] {
+            let name = format!("update {} {schedule} 32px sac-ae batch 32", value.to_uppercase());
+            case(name, study(32, "sac-ae", 32, "concat", value, schedule), 32);
+        }
+    }
     for side in [64, 128] {
         for (name, fusion, value) in METHODS {
-            println!("update {name} at {side}px: {:.0} GFLOP counted", update_gflop(side, fusion));
-            let s = study(side, fusion, value);
-            let mut agent = Agent::new(&s.variants[0], 0, &device).unwrap();
-            let buffer = filled(&s);
-            let mut rng = ChaCha8Rng::seed_from_u64(1);
-            c.bench_function(&format!("update {name} {side}px batch 128"), |bench| {
-                bench.iter(|| agent.update(buffer.sample(128, &mut rng)))
-            });
+            for schedule in SCHEDULES {
+                let gflop = update_gflop(side, fusion, schedule);
+                println!("update {name} {schedule} at {side}px: {gflop:.0} GFLOP counted");
+                case(
+                    format!("update {name} {schedule} {side}px batch 128"),
+                    study(side, "conv4", 128, fusion, value, schedule),
+                    128,
+                );
+            }
         }
     }
 }

@@ -41,16 +41,24 @@ fn every_fusion_and_value_pair_trains_end_to_end() {
 
 #[test]
 fn one_update_changes_every_parameter_and_targets_follow_their_twins() {
-    for v in plugins_of(PluginKind::Value) {
+    // transfuser, and the supplement's fc-concat f^g of the paper configs.
+    let fusions = ["kind = \"transfuser\"\nheads = 2\ngrid = 2\nlatent = 8", "kind = \"fc-concat\""];
+    for (f, v) in fusions.iter().flat_map(|f| plugins_of(PluginKind::Value).into_iter().map(move |v| (f, v))) {
         let tau = 0.25;
         let text = tiny_pixels(
-            "kind = \"transfuser\"\nheads = 2\ngrid = 2\nlatent = 8",
+            f,
             &small_value(v.example),
             &format!(
-                "actor_update_every = 1\ntarget_update_every = 1\ncritic_tau = {tau}\nencoder_tau = {tau}\nmixer_tau = {tau}"
+                // encoder_lr differs from critic_lr: under the paper schedule an encoder takes a
+                // critic step and an encoder step, each of about +-lr on Adam's first step, which
+                // would cancel exactly with equal rates where the two gradients have opposite signs.
+                "actor_update_every = 1\ntarget_update_every = 1\ncritic_tau = {tau}\nencoder_tau = {tau}\nmixer_tau = {tau}\nencoder_lr = 0.0007"
             ),
         );
         let s = study(&text);
+        // When neither the fusion nor the value estimator reads the per-modality latents (gve on
+        // a map-only fusion), the critic's projection heads feed nothing and stay as built.
+        let heads_unread = !s.variants[0].critic_reads_local_latents();
         let mut agent = Agent::new(&s.variants[0], 3, &cpu()).unwrap();
         let batch = filled_buffer(&s, 50, 1).sample(8, &mut ChaCha8Rng::seed_from_u64(2));
         let before = agent.named_params();
@@ -60,7 +68,12 @@ fn one_update_changes_every_parameter_and_targets_follow_their_twins() {
             |set: &[mmrl::engine::NamedTensor], n: &str| set.iter().find(|p| p.name == n).unwrap().values.clone();
         for (b, a) in before.iter().zip(&after) {
             assert_eq!(b.name, a.name);
-            assert_ne!(b.values, a.values, "{}: `{}` did not change after one update", v.name, b.name);
+            let unread_head = b.name.contains(".encoder.") && b.name.contains(".head.");
+            if heads_unread && unread_head {
+                assert_eq!(b.values, a.values, "{}: unread `{}` changed", v.name, b.name);
+                continue;
+            }
+            assert_ne!(b.values, a.values, "{} + {f}: `{}` did not change after one update", v.name, b.name);
             if let Some(online) = b.name.strip_prefix("target.") {
                 // Target was a copy of the online net; now (1 - tau) old + tau new online.
                 let (old, new) =

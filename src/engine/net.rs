@@ -70,6 +70,10 @@ pub trait Trainable: Send {
     /// parameters, which are removed from `grads`. Parameters without a gradient are left alone.
     fn step_in(&mut self, slot: OptimizerSlot, grads: &mut Gradients, lr: f64);
 
+    /// Steps the `slot` optimiser has taken since this network was built in this process (not
+    /// saved in checkpoints; for tests and diagnostics).
+    fn optimizer_steps(&self, slot: OptimizerSlot) -> u64;
+
     /// [`Trainable::step_in`] with the main optimiser.
     fn step(&mut self, grads: &mut Gradients, lr: f64) {
         self.step_in(OptimizerSlot::Main, grads, lr);
@@ -116,6 +120,8 @@ pub struct Net<M: Module> {
     optimizer: Option<OptimState>,
     /// The encoder optimiser (`None` on a target network).
     encoder_optimizer: Option<OptimState>,
+    /// Steps taken by the main and the encoder optimiser.
+    steps: [u64; 2],
 }
 
 struct OptimState(ModuleOptimizer);
@@ -135,6 +141,7 @@ impl<M: Module> Net<M> {
             module: Some(module.materialize()),
             optimizer: Some(OptimState(adam.optimizer())),
             encoder_optimizer: Some(OptimState(adam.optimizer())),
+            steps: [0; 2],
         }
     }
 
@@ -146,7 +153,12 @@ impl<M: Module> Net<M> {
     /// A target copy: same parameter values in fresh, untracked tensors (so nothing done to it
     /// reaches the online net's autodiff state), no optimiser.
     pub fn target_copy(&self) -> Self {
-        Self { module: Some(self.module().clone().map(&mut FreshUntracked)), optimizer: None, encoder_optimizer: None }
+        Self {
+            module: Some(self.module().clone().map(&mut FreshUntracked)),
+            optimizer: None,
+            encoder_optimizer: None,
+            steps: [0; 2],
+        }
     }
 
     fn slot(&self, slot: OptimizerSlot) -> &Option<OptimState> {
@@ -209,6 +221,11 @@ impl<M: Module + 'static> Trainable for Net<M> {
         let module = self.module.take().expect("module present");
         let params = GradientsParams::from_module(grads, &module);
         self.module = Some(optim.step(lr, module, params));
+        self.steps[slot as usize] += 1;
+    }
+
+    fn optimizer_steps(&self, slot: OptimizerSlot) -> u64 {
+        self.steps[slot as usize]
     }
 
     fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64) {

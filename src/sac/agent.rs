@@ -23,6 +23,21 @@ pub const ENCODER_OPTIMIZER_SUFFIX: &str = "#encoder-optimizer";
 /// What one update measured (means over the batch), by CleanRL-style metric name.
 pub type UpdateMetrics = BTreeMap<String, f64>;
 
+/// A batch's TD target and its parts (from [`Agent::td_terms`], for tests and diagnostics), each
+/// `[B]`: `target = reward + discount * not_terminated * (next_min_q - alpha * next_log_prob)`
+/// under the standard target.
+#[derive(Clone, Debug)]
+pub struct TdTerms {
+    /// y.
+    pub target: Vec<f32>,
+    /// min over the target twins of Q'(s', a'); `None` under `mixed-targets`.
+    pub next_min_q: Option<Vec<f32>>,
+    /// log pi(a' | s') of the sampled next action.
+    pub next_log_prob: Vec<f32>,
+    /// The temperature alpha used.
+    pub alpha: f64,
+}
+
 /// The exact state of a ChaCha8 generator.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct RngState {
@@ -77,6 +92,9 @@ pub struct Agent {
     aux_reward: Option<Net<AuxModel>>,
     noise: ChaCha8Rng,
     updates: u64,
+    /// The actor's last input maps, kept only while tracing (tests).
+    actor_trace: Option<Vec<Vec<f32>>>,
+    trace_actor: bool,
 }
 
 fn scalar<const D: usize>(t: Tensor<D>) -> f64 {
@@ -100,6 +118,15 @@ struct StepInputs {
     not_terminated: Tensor<2>,
     obs: Vec<Tensor<4>>,
     next_obs: Vec<Tensor<4>>,
+}
+
+/// The TD target y `[B, 1]` (detached) with the online maps of s' it computed, and under the
+/// standard target its parts `[B, 1]`.
+struct TdTarget {
+    y: Tensor<2>,
+    next_maps: Vec<Tensor<4>>,
+    next_min_q: Option<Tensor<2>>,
+    next_log_prob: Tensor<2>,
 }
 
 /// One pass of the online encoders and fusion: maps `[B, C', h, w]` and latents `[B, L]` per
@@ -187,6 +214,8 @@ impl Agent {
             aux_global,
             aux_reward,
             updates: 0,
+            actor_trace: None,
+            trace_actor: false,
         };
         for (prefix, net) in agent.networks_mut() {
             net.assign_stable_ids(&prefix);
@@ -319,18 +348,9 @@ impl Agent {
     /// The batch is consumed: its observation stacks move into tensors without a copy.
     pub fn update(&mut self, mut batch: Batch) -> UpdateMetrics {
         crate::replay::augment::augment(&mut batch, &self.specs, &self.cfg.augment, &mut self.noise);
-        let b = batch.size;
         let mut metrics = UpdateMetrics::new();
-        let dev = self.device.clone();
-        let col = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [b, 1]), &dev);
-        let step = StepInputs {
-            action: Tensor::<2>::from_data(TensorData::new(batch.actions, [b, self.action.dim()]), &dev),
-            reward: col(&batch.rewards),
-            not_terminated: col(&batch.not_terminated),
-            obs: self.observations(batch.obs, b),
-            next_obs: self.observations(batch.next_obs, b),
-        };
-        let (y, next_maps) = self.td_target(&step);
+        let step = self.step_inputs(batch);
+        let TdTarget { y, next_maps, .. } = self.td_target(&step);
         let alpha = self.alpha();
         let actor_due = self.updates.is_multiple_of(self.cfg.actor_update_every as u64);
         match self.cfg.schedule {
@@ -384,6 +404,68 @@ impl Agent {
         metrics
     }
 
+    fn step_inputs(&self, batch: Batch) -> StepInputs {
+        let b = batch.size;
+        let dev = &self.device;
+        let col = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [b, 1]), dev);
+        StepInputs {
+            action: Tensor::<2>::from_data(TensorData::new(batch.actions, [b, self.action.dim()]), dev),
+            reward: col(&batch.rewards),
+            not_terminated: col(&batch.not_terminated),
+            obs: self.observations(batch.obs, b),
+            next_obs: self.observations(batch.next_obs, b),
+        }
+    }
+
+    /// The TD target of `batch` and its parts, as [`Agent::update`] would form it first (no
+    /// augmentation; draws the next actions' noise). For tests and diagnostics.
+    pub fn td_terms(&mut self, batch: Batch) -> TdTerms {
+        let step = self.step_inputs(batch);
+        let t = self.td_target(&step);
+        let host = |x: Tensor<2>| x.into_data().try_to_vec::<f32>().expect("f32");
+        TdTerms {
+            target: host(t.y),
+            next_min_q: t.next_min_q.map(host),
+            next_log_prob: host(t.next_log_prob),
+            alpha: scalar(self.alpha()),
+        }
+    }
+
+    /// Only the actor-and-temperature half of an update, on the batch's observations encoded by
+    /// the current encoders (detached). For tests and diagnostics.
+    pub fn actor_step(&mut self, batch: Batch) -> UpdateMetrics {
+        let mut metrics = UpdateMetrics::new();
+        let step = self.step_inputs(batch);
+        let encoded = self.encode(&step.obs).detach();
+        let alpha = self.alpha();
+        self.actor_and_temperature(&encoded, &alpha, &mut metrics);
+        metrics.insert("losses/alpha".into(), scalar(self.alpha()));
+        metrics
+    }
+
+    /// The online encoders' feature maps of the batch's observations, `[B * C' * h * w]` per
+    /// modality (no augmentation). For tests and diagnostics.
+    pub fn feature_maps(&self, batch: &Batch) -> Vec<Vec<f32>> {
+        let obs = self.observations(batch.obs.clone(), batch.size);
+        self.encoders
+            .iter()
+            .zip(obs)
+            .map(|(e, o)| e.features(o).into_data().try_to_vec::<f32>().expect("f32"))
+            .collect()
+    }
+
+    /// Keep (or stop keeping) the feature maps the actor step of each update read, for
+    /// [`Agent::last_actor_inputs`]. For tests.
+    pub fn trace_actor_inputs(&mut self, on: bool) {
+        self.trace_actor = on;
+        self.actor_trace = None;
+    }
+
+    /// The feature maps the last traced actor step read, as [`Agent::feature_maps`] lays them out.
+    pub fn last_actor_inputs(&self) -> Option<&[Vec<f32>]> {
+        self.actor_trace.as_deref()
+    }
+
     /// Online feature maps of s' `[B, C', h, w]` per modality, detached.
     fn next_maps(&self, next_obs: &[Tensor<4>]) -> Vec<Tensor<4>> {
         self.encoders.iter().zip(next_obs).map(|(e, o)| e.features(o.clone()).detach()).collect()
@@ -391,7 +473,7 @@ impl Agent {
 
     /// The TD target y `[B, 1]` (no gradient): a' ~ pi(s') from the online encoders, Q' from the
     /// targets. Also returns the online maps of s' (detached), which the fused schedule reuses.
-    fn td_target(&mut self, step: &StepInputs) -> (Tensor<2>, Vec<Tensor<4>>) {
+    fn td_target(&mut self, step: &StepInputs) -> TdTarget {
         let b = step.action.dims()[0];
         let next_maps = self.next_maps(&step.next_obs);
         let noise = self.normal([b, self.action.dim()]);
@@ -403,21 +485,25 @@ impl Agent {
         let target_global = self.target_fusion.fuse(&target_maps, &target_latents);
         let next_input = ValueInput { global: target_global, locals: target_latents, action: next_pi.action.detach() };
         let next_q = self.target_value.estimate(&next_input);
-        let entropy_term = next_pi.log_prob.detach() * self.alpha().unsqueeze();
+        let next_log_prob = next_pi.log_prob.detach();
+        let entropy_term = next_log_prob.clone() * self.alpha().unsqueeze();
         let discount = self.cfg.discount;
-        let td = |q1: Tensor<2>, q2: Tensor<2>| {
-            step.reward.clone()
-                + step.not_terminated.clone() * (q1.min_pair(q2) - entropy_term.clone()).mul_scalar(discount)
+        let td = |min_q: Tensor<2>| {
+            step.reward.clone() + step.not_terminated.clone() * (min_q - entropy_term.clone()).mul_scalar(discount)
         };
-        let y = match self.cfg.critic_target {
-            CriticTarget::Standard => td(next_q.q1, next_q.q2),
+        let (y, next_min_q) = match self.cfg.critic_target {
+            CriticTarget::Standard => {
+                let min_q = next_q.q1.min_pair(next_q.q2);
+                (td(min_q.clone()), Some(min_q))
+            }
             CriticTarget::MixedTargets => {
                 // One TD target per branch (same a' and log pi), mixed by the target mixers.
-                let targets: BranchTargets = next_q.branches.into_iter().map(|b| (b.name, td(b.q1, b.q2))).collect();
-                self.target_value.mix_targets(&next_input, &targets)
+                let targets: BranchTargets =
+                    next_q.branches.into_iter().map(|b| (b.name, td(b.q1.min_pair(b.q2)))).collect();
+                (self.target_value.mix_targets(&next_input, &targets), None)
             }
         };
-        (y.detach(), next_maps)
+        TdTarget { y: y.detach(), next_maps, next_min_q, next_log_prob }
     }
 
     /// The online encoders and fusion on preprocessed observations (with gradients).
@@ -516,6 +602,10 @@ impl Agent {
     /// and policy step), then the temperature loss -mean(alpha (log pi + target entropy)).
     fn actor_and_temperature(&mut self, encoded: &Encoded, alpha: &Tensor<1>, metrics: &mut UpdateMetrics) {
         let b = encoded.global.dims()[0];
+        if self.trace_actor {
+            let host = |m: &Tensor<4>| m.clone().into_data().try_to_vec::<f32>().expect("f32");
+            self.actor_trace = Some(encoded.maps.iter().map(host).collect());
+        }
         let state = self.actor_state(&encoded.maps);
         let noise = self.normal([b, self.action.dim()]);
         let pi = self.policy.module().sample(state, noise);

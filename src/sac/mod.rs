@@ -8,4 +8,4 @@ pub mod actor;
 pub mod agent;
 pub mod aux;
 
-pub use agent::{Agent, AgentState, RngState, UpdateMetrics};
+pub use agent::{Agent, AgentState, ENCODER_OPTIMIZER_SUFFIX, RngState, TdTerms, UpdateMetrics};
