@@ -49,6 +49,23 @@ fn the_matrix_lists_variant_condition_seed() {
 
 #[cfg(not(feature = "cuda"))]
 #[test]
+fn validate_names_the_schedule_and_the_aux_losses_it_skips() {
+    let (ok, out, err) = mmrl(&["validate", "examples/have-start.toml"]);
+    assert!(ok, "{err}");
+    let section = |name: &str| {
+        let start = out.find(&format!("variant {name}\n")).unwrap_or_else(|| panic!("{out}"));
+        let rest = &out[start + 1..];
+        rest[..rest.find("\nvariant ").unwrap_or(rest.len())].to_string()
+    };
+    let (have, gve, before) = (section("HAVE"), section("GVE"), section("HAVE-before"));
+    assert!(have.contains("update schedule paper") && before.contains("update schedule fused"), "{out}");
+    assert!(have.contains("aux losses: global transition, per-modality transitions, reward"), "{have}");
+    assert!(gve.contains("aux losses: global transition, reward"), "{gve}");
+    assert!(gve.contains("per-modality transitions skipped: fusion fc-concat and value gve"), "{gve}");
+    assert!(!have.contains("skipped"), "{have}");
+}
+
+#[test]
 fn cuda_without_the_feature_is_a_clear_error() {
     let (ok, _, err) = mmrl(&["validate", "examples/pendulum.toml", "--device", "cuda"]);
     assert!(!ok);
