@@ -121,11 +121,15 @@ fn benches(c: &mut Criterion) {
     c.bench_function("matmul 2048x2048 fp32 (peak reference)", |bench| {
         bench.iter(|| a.clone().matmul(b.clone()).into_data())
     });
+    // Agents are built inside the bench closure, which criterion calls only for the cases its
+    // filter selects.
     let mut case = |name: String, s: Study, batch: usize| {
-        let mut agent = Agent::new(&s.variants[0], 0, &device).unwrap();
-        let buffer = filled(&s);
-        let mut rng = ChaCha8Rng::seed_from_u64(1);
-        c.bench_function(&name, |bench| bench.iter(|| agent.update(buffer.sample(batch, &mut rng))));
+        c.bench_function(&name, |bench| {
+            let mut agent = Agent::new(&s.variants[0], 0, &device).unwrap();
+            let buffer = filled(&s);
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            bench.iter(|| agent.update(buffer.sample(batch, &mut rng)))
+        });
     };
     for schedule in SCHEDULES {
         for value in ["have", "gve"] {

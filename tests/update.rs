@@ -46,11 +46,12 @@ fn the_td_target_equals_a_hand_computation_and_only_termination_stops_bootstrapp
     batch.truncated[1] = 1.0;
     let t = agent.td_terms(batch.clone());
     let min_q = t.next_min_q.as_ref().expect("the standard target has a min over twins");
-    for i in 0..8 {
-        let by_hand = batch.rewards[i] as f64
-            + 0.9 * batch.not_terminated[i] as f64 * (min_q[i] as f64 - t.alpha * t.next_log_prob[i] as f64);
-        assert!((t.target[i] as f64 - by_hand).abs() < 1e-5, "row {i}: {} vs {by_hand}", t.target[i]);
+    for (i, ((&y, &q), &log_prob)) in t.target.iter().zip(min_q).zip(&t.next_log_prob).enumerate() {
+        let by_hand =
+            batch.rewards[i] as f64 + 0.9 * batch.not_terminated[i] as f64 * (q as f64 - t.alpha * log_prob as f64);
+        assert!((y as f64 - by_hand).abs() < 1e-5, "row {i}: {y} vs {by_hand}");
     }
+    assert_eq!(t.target.len(), 8);
     assert_eq!(t.target[0], batch.rewards[0], "a terminated transition does not bootstrap");
     assert_ne!(t.target[1], batch.rewards[1], "a truncated one does");
     assert!((t.alpha - 0.01).abs() < 1e-7, "the initial temperature is used: {}", t.alpha);
