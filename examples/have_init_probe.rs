@@ -6,13 +6,17 @@
 //!   cargo run --release --example have_init_probe [-- SEEDS]
 //!
 //! Inputs stand in for a fresh agent's: f^g and each f^{M_i} are tanh(N(0, 1)) vectors of width
-//! 50 (the heads end in LayerNorm -> tanh), actions uniform in [-1, 1]^2, batch 256.
+//! 50 (the heads end in LayerNorm -> tanh), actions uniform in [-1, 1]^2, batch 256, all drawn
+//! from seeded generators (the same table on every run on a machine).
 
-use burn::tensor::{Distribution, Tensor};
+use burn::tensor::{Tensor, TensorData};
 use mmrl::engine::LinearInit;
 use mmrl::plugin::{BuildContext, ValueInput, ValueModule, ValueSpec};
 use mmrl::plugins::value::have::HaveConfig;
 use mmrl::plugins::value::mixer_config::MixerConfig;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 
 const BATCH: usize = 256;
 const LATENT: usize = 50;
@@ -60,10 +64,16 @@ fn probe(init: LinearInit, monotonic: bool, seed: u64) -> Probe {
     let spec = ValueSpec { global: LATENT, locals: vec![("rgb".into(), LATENT), ("events".into(), LATENT)], action: 2 };
     let have = cfg.module(&spec, &ctx).expect("valid sizes");
     let dev = &ctx.device;
-    let latent = || Tensor::<2>::random([BATCH, LATENT], Distribution::Normal(0.0, 1.0), dev).tanh();
+    // Inputs from their own seeded generator, so the table is the same on every run.
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7072_6f62_65);
+    let mut latent = || {
+        let v: Vec<f32> = (0..BATCH * LATENT).map(|_| rng.sample::<f32, _>(StandardNormal).tanh()).collect();
+        Tensor::<2>::from_data(TensorData::new(v, [BATCH, LATENT]), dev)
+    };
     let global = latent();
     let locals = vec![latent(), latent()];
-    let action = Tensor::<2>::random([BATCH, 2], Distribution::Uniform(-1.0, 1.0), dev).require_grad();
+    let a: Vec<f32> = (0..BATCH * 2).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    let action = Tensor::<2>::from_data(TensorData::new(a, [BATCH, 2]), dev).require_grad();
     let input = ValueInput { global: global.clone(), locals, action: action.clone() };
     let out = have.estimate(&input);
     let branch = |name: &str| out.branches.iter().find(|b| b.name == name).expect("branch").q1.clone();
@@ -100,7 +110,13 @@ fn main() {
     let seeds: u64 = std::env::args().nth(1).map(|s| s.parse().expect("SEEDS is a number")).unwrap_or(20);
     println!("HAVE at initialisation: means over {seeds} seeds, batch {BATCH}, |f^g| = |f^M| = {LATENT}, |A| = 2\n");
     println!(
-        "| mixers and H | std Q_g | std Q_LVE | std Q_HAVE | |H(0, 0; s)| / |Q_HAVE| | |dQ_HAVE/dQ_g| | share dQ_HAVE/dQ_g < 0 | |dQ_HAVE/dQ_LVE| | ||dQ_HAVE/da|| | ||dQ_g/da|| |"
+        "Columns: standard deviations of the branch values and of Q_HAVE over the batch; mean abs of\n\
+         H's state-only output H(0, 0; s) over mean abs Q_HAVE; mean abs of H's derivative in each\n\
+         branch value and the share of states where the one in Q_g is negative; mean L2 norm over the\n\
+         batch of the action gradient the actor gets from Q_HAVE and from the global branch alone.\n"
+    );
+    println!(
+        "| mixers and H | std Q_g | std Q_LVE | std Q_HAVE | H(0, 0; s) / Q_HAVE | dQ_HAVE/dQ_g | share dQ_HAVE/dQ_g < 0 | dQ_HAVE/dQ_LVE | dQ_HAVE/da | dQ_g/da |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for (name, init, monotonic) in [
