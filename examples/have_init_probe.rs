@@ -65,7 +65,7 @@ fn probe(init: LinearInit, monotonic: bool, seed: u64) -> Probe {
     let have = cfg.module(&spec, &ctx).expect("valid sizes");
     let dev = &ctx.device;
     // Inputs from their own seeded generator, so the table is the same on every run.
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7072_6f62_65);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0070_726f_6265);
     let mut latent = || {
         let v: Vec<f32> = (0..BATCH * LATENT).map(|_| rng.sample::<f32, _>(StandardNormal).tanh()).collect();
         Tensor::<2>::from_data(TensorData::new(v, [BATCH, LATENT]), dev)
