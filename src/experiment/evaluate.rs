@@ -12,9 +12,9 @@ use serde::{Deserialize, Serialize};
 /// Evaluation seeds live far from training seeds (training uses `seed * 1_000_003 + episode`).
 pub const EVAL_SEED_BASE: u64 = 0x8000_0000_0000_0000;
 
-/// Steps after which a collision counts as late (10 s at the driving env's 20 Hz): collisions
-/// spread over an episode, not just its first seconds, show that the task needs perception
-/// all the way.
+/// Simulator ticks after which a collision counts as late (10 s at the driving env's 20 Hz):
+/// collisions spread over an episode, not just its first seconds, show that the task needs
+/// perception all the way. An env step covers the ticks its `ticks` info says (1 when absent).
 pub const LATE_AFTER_STEPS: usize = 200;
 
 /// The outcome of one evaluation.
@@ -31,10 +31,12 @@ pub struct EvalResult {
     /// Each episode's summed `distance` info; empty when the env reports no `distance`
     /// (every env but the driving one).
     pub distances: Vec<f64>,
-    /// Each episode's count of steps with a collision (`collision` info > 0); empty when the env
+    /// Each episode's count of simulator ticks with a collision (the `collision_ticks` info, or,
+    /// where the env reports none, steps whose `collision` info is > 0); empty when the env
     /// reports no `collision`.
     pub collisions: Vec<f64>,
-    /// Each episode's count of collision steps after the first [`LATE_AFTER_STEPS`] steps;
+    /// Each episode's count of collision ticks after the first [`LATE_AFTER_STEPS`] ticks (a
+    /// step's ticks count as late when the step ends after it);
     /// empty when the env reports no `collision` (and in summaries written before it existed).
     #[serde(default)]
     pub late_collisions: Vec<f64>,
@@ -94,14 +96,14 @@ pub fn evaluate_observed(
                 None => agent.act(&stacker, true),
             };
             let t = env.step(&env.spec().action.scale(&unit));
-            steps += 1;
+            steps += t.info.get("ticks").map_or(1, |&n| n as usize);
             ret += f64::from(t.reward);
             if let Some(d) = t.info.get("distance") {
                 dist += d;
                 reports_distance = true;
             }
             if let Some(&c) = t.info.get("collision") {
-                let hit = f64::from(u8::from(c > 0.0));
+                let hit = t.info.get("collision_ticks").copied().unwrap_or(f64::from(u8::from(c > 0.0)));
                 coll += hit;
                 if steps > LATE_AFTER_STEPS {
                     late += hit;

@@ -111,9 +111,16 @@ pub struct HighwayConfig {
     /// How traffic is placed and kept (`[env.traffic]`).
     #[serde(default)]
     pub traffic: TrafficConfig,
-    /// Steps before truncation.
+    /// Simulator ticks (0.05 s each) before truncation.
     #[serde(default = "default_episode")]
     pub episode_length: usize,
+    /// Simulator ticks per agent step, the action held throughout (1, the supplement's Table
+    /// A2). With more, rewards and distance are summed over the ticks, the episode still ends
+    /// after `episode_length` ticks (so D stays comparable), the cameras still render every
+    /// tick (exposure adapts and the event camera fires as without repeat), and an observation
+    /// is the last tick's frames with the events of all the step's ticks.
+    #[serde(default = "default_action_repeat")]
+    pub action_repeat: usize,
     /// Speed limit (m/s); traffic wants 30-60 % more.
     #[serde(default = "default_speed_limit")]
     pub speed_limit: f32,
@@ -159,6 +166,9 @@ pub struct HighwayConfig {
 
 fn default_episode() -> usize {
     1000
+}
+fn default_action_repeat() -> usize {
+    1
 }
 fn default_speed_limit() -> f32 {
     25.0
@@ -369,8 +379,16 @@ impl Highway {
     }
 
     /// Render and develop this tick's frames (all sub-frames for the DVS) and build the observation.
+    /// The observation right after a reset or a one-tick step: this tick's frames and events.
     fn observe(&mut self, first: bool) -> Observation {
         self.events.clear();
+        self.sense(first);
+        self.frames(1)
+    }
+
+    /// Render this tick for the cameras (nothing without an image modality): develops the RGB
+    /// frame and appends the event camera's events of the tick to `self.events`.
+    fn sense(&mut self, first: bool) {
         if self.needs.image.is_some() {
             let weather = self.weather();
             let cars = self.scene_cars();
@@ -406,8 +424,13 @@ impl Highway {
             self.previous_cars = cars;
         }
         self.previous_ego = self.ego;
+    }
+
+    /// The observation now: the last rendered frames, the state, and the events gathered over
+    /// the last `ticks` ticks (voxelised over their time window).
+    fn frames(&self, ticks: usize) -> Observation {
         let t1 = self.time;
-        let t0 = t1 - f64::from(TICK);
+        let t0 = t1 - f64::from(TICK) * ticks as f64;
         let frames = self
             .spec
             .modalities
@@ -658,27 +681,45 @@ impl Env for Highway {
         let steer = action.first().copied().unwrap_or(0.0).clamp(-1.0, 1.0);
         let tb = action.get(1).copied().unwrap_or(0.0).clamp(-1.0, 1.0);
         let (throttle, brake) = (tb.max(0.0), (-tb).max(0.0));
-        let (impulse, contact) = self.tick(steer, throttle, brake);
-        self.steps += 1;
-        self.colliding_steps = if contact { self.colliding_steps + 1 } else { 0 };
-        let (_, d, h) = self.road.locate(self.ego.x, self.ego.y);
-        let (vx, vy) = self.ego.velocity();
-        let progress = vx * h.cos() + vy * h.sin();
-        let r = &self.cfg.reward;
-        let reward = progress * r.dt - r.collision * impulse - r.steer * steer.abs() - r.brake * brake;
-        let off_road = d.abs() > self.road.half_width + self.cfg.off_road_margin;
-        let stuck = self.steps.is_multiple_of(100) && self.ego.speed < 0.02;
-        let crashed = self.cfg.crash_impulse > 0.0 && impulse >= self.cfg.crash_impulse;
-        let terminated = self.colliding_steps >= self.cfg.collision_steps_to_end || crashed || off_road || stuck;
-        let truncated = !terminated && self.steps >= self.cfg.episode_length;
-        let observation = self.observe(false);
+        let r = self.cfg.reward.clone();
+        self.events.clear();
+        let (mut reward, mut distance, mut impulse_sum) = (0.0f32, 0.0f32, 0.0f32);
+        let (mut ticks, mut contact_ticks) = (0usize, 0usize);
+        let (mut terminated, mut truncated, mut lane_offset) = (false, false, 0.0f32);
+        while !(terminated || truncated) && ticks < self.cfg.action_repeat {
+            if ticks > 0 {
+                // The previous tick's frame: the cameras see every tick, the agent the last.
+                self.sense(false);
+            }
+            let (impulse, contact) = self.tick(steer, throttle, brake);
+            ticks += 1;
+            self.steps += 1;
+            self.colliding_steps = if contact { self.colliding_steps + 1 } else { 0 };
+            contact_ticks += usize::from(impulse > 0.0);
+            let (_, d, h) = self.road.locate(self.ego.x, self.ego.y);
+            let (vx, vy) = self.ego.velocity();
+            let progress = vx * h.cos() + vy * h.sin();
+            reward += progress * r.dt - r.collision * impulse - r.steer * steer.abs() - r.brake * brake;
+            distance += progress * TICK;
+            impulse_sum += impulse;
+            lane_offset = d;
+            let off_road = d.abs() > self.road.half_width + self.cfg.off_road_margin;
+            let stuck = self.steps.is_multiple_of(100) && self.ego.speed < 0.02;
+            let crashed = self.cfg.crash_impulse > 0.0 && impulse >= self.cfg.crash_impulse;
+            terminated = self.colliding_steps >= self.cfg.collision_steps_to_end || crashed || off_road || stuck;
+            truncated = !terminated && self.steps >= self.cfg.episode_length;
+        }
+        self.sense(false);
+        let observation = self.frames(ticks);
         let info = BTreeMap::from([
-            ("distance".to_string(), f64::from(progress * TICK)),
-            ("collision".to_string(), f64::from(impulse)),
+            ("distance".to_string(), f64::from(distance)),
+            ("collision".to_string(), f64::from(impulse_sum)),
+            ("collision_ticks".to_string(), contact_ticks as f64),
+            ("ticks".to_string(), ticks as f64),
             ("steer".to_string(), f64::from(steer)),
             ("brake".to_string(), f64::from(brake)),
             ("speed".to_string(), f64::from(self.ego.speed)),
-            ("lane_offset".to_string(), f64::from(d)),
+            ("lane_offset".to_string(), f64::from(lane_offset)),
         ]);
         Transition { observation, reward, terminated, truncated, info }
     }
@@ -728,6 +769,12 @@ fn needs(modalities: &[ModalitySpec]) -> Needs {
 impl EnvConfig for HighwayConfig {
     fn validate(&self, modalities: &[ModalitySpec]) -> Result<(), InvalidConfig> {
         positive("episode_length", self.episode_length)?;
+        if !(1..=100).contains(&self.action_repeat) {
+            return Err(InvalidConfig::new(
+                "action_repeat",
+                format!("must be a whole number of ticks in 1..=100, got {}", self.action_repeat),
+            ));
+        }
         positive("collision_steps_to_end", self.collision_steps_to_end)?;
         if let Some(cars) = self.cars
             && cars > 200
