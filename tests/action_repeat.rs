@@ -82,3 +82,42 @@ fn an_action_repeat_outside_its_range_is_refused_by_name() {
         assert!(err.contains("action_repeat") && err.contains("1..=100"), "{bad}: {err}");
     }
 }
+
+/// The synthetic env, reporting every step as 10 ticks of which 2 collide.
+struct TenTickSteps(Box<dyn Env>);
+
+impl Env for TenTickSteps {
+    fn spec(&self) -> &mmrl::plugin::EnvSpec {
+        self.0.spec()
+    }
+    fn reset(&mut self, seed: u64) -> mmrl::plugin::Observation {
+        self.0.reset(seed)
+    }
+    fn step(&mut self, action: &[f32]) -> Transition {
+        let mut t = self.0.step(action);
+        t.info.insert("ticks".into(), 10.0);
+        t.info.insert("collision".into(), 1.0);
+        t.info.insert("collision_ticks".into(), 2.0);
+        t
+    }
+}
+
+#[test]
+fn the_evaluator_counts_collisions_and_their_lateness_in_ticks() {
+    let study = mmrl::config::parse_study(
+        std::path::Path::new("t.toml"),
+        "[study]\nname = \"t\"\nsteps = 10\n[env]\nkind = \"synthetic\"\nepisode_length = 30\n\
+         [[modality]]\nkind = \"state\"\n[encoder]\nkind = \"mlp\"\n[fusion]\nkind = \"concat\"\n\
+         [value]\nkind = \"gve\"\n[sac]\npolicy = \"random\"\n",
+    )
+    .unwrap();
+    let v = &study.variants[0];
+    let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
+    let mut env = TenTickSteps(v.config.env.build(&specs, "default").unwrap());
+    let mut agent = mmrl::sac::Agent::new(v, 1, &mmrl::engine::device::cpu()).unwrap();
+    let r = mmrl::experiment::evaluate::evaluate(&mut agent, &mut env, 2, 0, 0);
+    // 30 steps of 10 ticks: 60 collision ticks, of which those of steps 21-30 (ending after tick
+    // 200) are late.
+    assert_eq!(r.collisions, [60.0, 60.0]);
+    assert_eq!(r.late_collisions, [20.0, 20.0]);
+}
