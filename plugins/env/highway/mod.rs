@@ -903,7 +903,7 @@ impl EnvConfig for HighwayConfig {
             modalities,
             action: ActionSpec::symmetric(2, 1.0),
             conditions: self.conditions(),
-            episode_length: self.episode_length,
+            episode_length: self.episode_length.div_ceil(self.action_repeat.max(1)),
         }
     }
 
