@@ -104,9 +104,18 @@ fn train_and_eval_round_trip_through_the_run_directory() {
     assert!(ok, "{err}");
     assert!(stdout.contains("final eval return"), "{stdout}");
     let run = dir.path().join("pendulum-tiny/base/default/seed-0");
-    let (ok, stdout, err) = mmrl(&["eval", run.to_str().unwrap(), "--episodes", "2"]);
+    let trace = dir.path().join("trace.csv");
+    let (ok, stdout, err) =
+        mmrl(&["eval", run.to_str().unwrap(), "--episodes", "2", "--trace", trace.to_str().unwrap()]);
     assert!(ok, "{err}");
     assert!(stdout.contains("over 2 episodes"), "{stdout}");
+    // --trace: a header, then one row per step of both episodes, numbered within each.
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert!(rows[0].starts_with("episode,step,reward,terminated,truncated"), "{}", rows[0]);
+    assert!(rows[1].starts_with("0,1,") && rows.last().unwrap().starts_with("1,"), "{text}");
+    let first_of_second = rows.iter().position(|r| r.starts_with("1,")).unwrap();
+    assert!(rows[first_of_second].starts_with("1,1,") && first_of_second > 2, "{text}");
     let (ok, _, err) = mmrl(&["eval", run.to_str().unwrap(), "--condition", "Foggy"]);
     assert!(!ok && err.contains("`Foggy`"), "{err}");
 }

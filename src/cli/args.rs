@@ -107,6 +107,10 @@ pub enum Command {
         /// Most steps the GIF holds (the episode is cut there; the evaluation is not).
         #[arg(long, default_value_t = 400, requires = "gif")]
         gif_steps: usize,
+        /// Also write every evaluation step as a CSV row (episode, step, reward, termination
+        /// and the env's info: speed, lane offset, collisions on the highway).
+        #[arg(long)]
+        trace: Option<PathBuf>,
     },
     /// One line per run of a study: done (final return), partial (step / budget, checkpoint
     /// age), missing, or from another config; totals and the core-hours left.

@@ -7,6 +7,7 @@ use crate::engine::checkpoint::write_atomically;
 use crate::experiment::evaluate_observed;
 use crate::experiment::recording::EpisodeRecorder;
 use crate::experiment::render::encode_gif;
+use crate::experiment::step_trace::StepTrace;
 use crate::plugin::Env;
 use crate::sac::Agent;
 use anyhow::{Context, Result, anyhow, bail};
@@ -23,6 +24,7 @@ pub(super) fn eval_command(
     device: &str,
     gif: Option<&Path>,
     gif_steps: usize,
+    trace: Option<&Path>,
 ) -> Result<()> {
     let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
     if episodes == 0 {
@@ -36,7 +38,11 @@ pub(super) fn eval_command(
     if gif.is_some() && !recorder.has_images() {
         bail!("--gif: the run's modalities include no camera (rgb, events or depth) to record");
     }
+    let mut steps = StepTrace::new();
     let r = evaluate_observed(&mut agent, env.as_mut(), episodes, seed, 0, &mut |event| {
+        if trace.is_some() {
+            steps.observe(event);
+        }
         if gif.is_some() {
             recorder.observe(event);
         }
@@ -48,6 +54,11 @@ pub(super) fn eval_command(
         r.std_return,
         r.returns.len()
     );
+    if let Some(path) = trace {
+        write_atomically(path, steps.to_csv().as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!("{}: every step of the {} episodes", path.display(), r.returns.len());
+    }
     if let Some(path) = gif {
         let bytes =
             encode_gif(&recorder.frames, GIF_DELAY_CS).map_err(|e| anyhow!("cannot encode {}: {e}", path.display()))?;

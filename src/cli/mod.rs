@@ -100,8 +100,14 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Eval { run_dir, episodes, condition, device, gif, gif_steps } => {
-            eval::eval_command(&run_dir, episodes, condition.as_deref(), &device, gif.as_deref(), gif_steps)
-        }
+        Command::Eval { run_dir, episodes, condition, device, gif, gif_steps, trace } => eval::eval_command(
+            &run_dir,
+            episodes,
+            condition.as_deref(),
+            &device,
+            gif.as_deref(),
+            gif_steps,
+            trace.as_deref(),
+        ),
     }
 }

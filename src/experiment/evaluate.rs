@@ -44,6 +44,7 @@ pub struct EvalResult {
 
 /// What [`evaluate_observed`] shows its observer: each episode's first observation, then each
 /// step's transition.
+#[derive(Clone, Copy)]
 pub enum EvalEvent<'a> {
     /// Episode `episode` was reset to this observation.
     Reset {

@@ -16,6 +16,7 @@ pub mod render;
 pub mod report;
 pub mod slurm;
 pub mod status;
+pub mod step_trace;
 pub mod study_runner;
 pub mod tensorboard;
 pub mod train;

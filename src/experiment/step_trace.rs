@@ -1,0 +1,92 @@
+//! Every step of evaluation episodes as CSV rows (`mmrl eval --trace`): what a policy does step
+//! by step (speed, lane offset, collisions on the highway), where a mean over episodes hides it.
+
+use super::EvalEvent;
+use std::fmt::Write;
+
+/// Collects `episode,step,reward,terminated,truncated,<info keys...>` rows; the info columns are
+/// the first step's keys in their (sorted) order, and a key a later step lacks is left empty.
+#[derive(Debug, Default)]
+pub struct StepTrace {
+    keys: Vec<String>,
+    rows: String,
+    step: usize,
+}
+
+impl StepTrace {
+    /// An empty trace.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Record one evaluation event (a reset restarts the step count).
+    pub fn observe(&mut self, event: EvalEvent<'_>) {
+        match event {
+            EvalEvent::Reset { .. } => self.step = 0,
+            EvalEvent::Step { episode, transition: t } => {
+                if self.rows.is_empty() && self.keys.is_empty() {
+                    self.keys = t.info.keys().cloned().collect();
+                }
+                self.step += 1;
+                let _ = write!(self.rows, "{episode},{},{},{},{}", self.step, t.reward, t.terminated, t.truncated);
+                for k in &self.keys {
+                    self.rows.push(',');
+                    if let Some(v) = t.info.get(k) {
+                        let _ = write!(self.rows, "{v}");
+                    }
+                }
+                self.rows.push('\n');
+            }
+        }
+    }
+
+    /// The CSV text, header first.
+    pub fn to_csv(&self) -> String {
+        let mut header = String::from("episode,step,reward,terminated,truncated");
+        for k in &self.keys {
+            header.push(',');
+            header.push_str(k);
+        }
+        header.push('\n');
+        header + &self.rows
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plugin::{Observation, Transition};
+    use std::collections::BTreeMap;
+
+    fn step(reward: f32, info: &[(&str, f64)], terminated: bool) -> Transition {
+        Transition {
+            observation: Observation { frames: vec![] },
+            reward,
+            terminated,
+            truncated: false,
+            info: info.iter().map(|(k, v)| (k.to_string(), *v)).collect::<BTreeMap<_, _>>(),
+        }
+    }
+
+    #[test]
+    fn rows_follow_episodes_and_steps_with_the_first_steps_info_columns() {
+        let obs = Observation { frames: vec![] };
+        let mut trace = StepTrace::new();
+        trace.observe(EvalEvent::Reset { episode: 0, observation: &obs });
+        trace.observe(EvalEvent::Step {
+            episode: 0,
+            transition: &step(1.5, &[("speed", 3.0), ("distance", 0.2)], false),
+        });
+        trace.observe(EvalEvent::Step { episode: 0, transition: &step(-1.0, &[("distance", 0.1)], true) });
+        trace.observe(EvalEvent::Reset { episode: 1, observation: &obs });
+        trace.observe(EvalEvent::Step {
+            episode: 1,
+            transition: &step(0.5, &[("speed", 4.0), ("distance", 0.3)], false),
+        });
+        assert_eq!(
+            trace.to_csv(),
+            "episode,step,reward,terminated,truncated,distance,speed\n\
+             0,1,1.5,false,false,0.2,3\n0,2,-1,true,false,0.1,\n1,1,0.5,false,false,0.3,4\n"
+        );
+    }
+}
