@@ -15,7 +15,7 @@ pub const EVAL_SEED_BASE: u64 = 0x8000_0000_0000_0000;
 /// Simulator ticks after which a collision counts as late (10 s at the driving env's 20 Hz):
 /// collisions spread over an episode, not just its first seconds, show that the task needs
 /// perception all the way. An env step covers the ticks its `ticks` info says (1 when absent).
-pub const LATE_AFTER_STEPS: usize = 200;
+pub const LATE_AFTER_TICKS: usize = 200;
 
 /// The outcome of one evaluation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -35,7 +35,7 @@ pub struct EvalResult {
     /// where the env reports none, steps whose `collision` info is > 0); empty when the env
     /// reports no `collision`.
     pub collisions: Vec<f64>,
-    /// Each episode's count of collision ticks after the first [`LATE_AFTER_STEPS`] ticks (a
+    /// Each episode's count of collision ticks after the first [`LATE_AFTER_TICKS`] ticks (a
     /// step's ticks count as late when the step ends after it);
     /// empty when the env reports no `collision` (and in summaries written before it existed).
     #[serde(default)]
@@ -90,14 +90,14 @@ pub fn evaluate_observed(
         stacker.reset(&obs);
         let mut random = agent.is_random().then(|| ChaCha8Rng::seed_from_u64(episode_seed ^ 0x6576_616c));
         let (mut ret, mut dist, mut coll, mut late) = (0.0, 0.0, 0.0, 0.0);
-        let mut steps = 0usize;
+        let mut ticks = 0usize;
         loop {
             let unit = match random.as_mut() {
                 Some(rng) => (0..env.spec().action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect(),
                 None => agent.act(&stacker, true),
             };
             let t = env.step(&env.spec().action.scale(&unit));
-            steps += t.info.get("ticks").map_or(1, |&n| n as usize);
+            ticks += t.info.get("ticks").map_or(1, |&n| n as usize);
             ret += f64::from(t.reward);
             if let Some(d) = t.info.get("distance") {
                 dist += d;
@@ -106,7 +106,7 @@ pub fn evaluate_observed(
             if let Some(&c) = t.info.get("collision") {
                 let hit = t.info.get("collision_ticks").copied().unwrap_or(f64::from(u8::from(c > 0.0)));
                 coll += hit;
-                if steps > LATE_AFTER_STEPS {
+                if ticks > LATE_AFTER_TICKS {
                     late += hit;
                 }
                 reports_collision = true;

@@ -24,7 +24,7 @@ impl StepTrace {
         match event {
             EvalEvent::Reset { .. } => self.step = 0,
             EvalEvent::Step { episode, transition: t } => {
-                if self.rows.is_empty() && self.keys.is_empty() {
+                if self.rows.is_empty() {
                     self.keys = t.info.keys().cloned().collect();
                 }
                 self.step += 1;

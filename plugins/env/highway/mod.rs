@@ -80,7 +80,7 @@ const RESTITUTION: f32 = 0.1;
 const LOW_BEAMS_CD: f32 = 40_000.0;
 
 /// Reward weights of supplement eq. (1).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
     /// lambda_c, per N s of collision impulse.
@@ -378,16 +378,16 @@ impl Highway {
         self.previous_camera = cam;
     }
 
-    /// Render and develop this tick's frames (all sub-frames for the DVS) and build the observation.
-    /// The observation right after a reset or a one-tick step: this tick's frames and events.
-    fn observe(&mut self, first: bool) -> Observation {
+    /// The observation right after a reset: this tick's frames and events.
+    fn first_observation(&mut self) -> Observation {
         self.events.clear();
-        self.sense(first);
+        self.sense(true);
         self.frames(1)
     }
 
-    /// Render this tick for the cameras (nothing without an image modality): develops the RGB
-    /// frame and appends the event camera's events of the tick to `self.events`.
+    /// Render and develop this tick's frames for the cameras (all sub-frames for the DVS; nothing
+    /// without an image modality) and append the event camera's events of the tick to
+    /// `self.events`.
     fn sense(&mut self, first: bool) {
         if self.needs.image.is_some() {
             let weather = self.weather();
@@ -674,14 +674,14 @@ impl Env for Highway {
         self.previous_ego = self.ego;
         self.previous_camera = self.camera_pose(&self.ego);
         self.previous_cars.clear();
-        self.observe(true)
+        self.first_observation()
     }
 
     fn step(&mut self, action: &[f32]) -> Transition {
         let steer = action.first().copied().unwrap_or(0.0).clamp(-1.0, 1.0);
         let tb = action.get(1).copied().unwrap_or(0.0).clamp(-1.0, 1.0);
         let (throttle, brake) = (tb.max(0.0), (-tb).max(0.0));
-        let r = self.cfg.reward.clone();
+        let r = self.cfg.reward;
         self.events.clear();
         let (mut reward, mut distance, mut impulse_sum) = (0.0f32, 0.0f32, 0.0f32);
         let (mut ticks, mut contact_ticks) = (0usize, 0usize);
