@@ -22,6 +22,9 @@ enum Driver {
     /// Stand for the given seconds, then hold a speed (a blind driver that waits for traffic
     /// spawned ahead of it to leave).
     WaitThenCruise(f32, f32),
+    /// Hold a speed and sweep between the start lane and the next one inwards with the given
+    /// period (s): what the blind SAC learner does (docs/results/calibration-repeat/traces/).
+    Weave(f32, f32),
     /// Keep the lane; slow to keep a gap behind the car ahead.
     Follow,
     /// Follow, and move to an adjacent lane with more room ahead when it is clear beside.
@@ -66,6 +69,9 @@ fn main() {
         ("blind: cruise 20 m/s", Driver::Cruise(20.0)),
         ("blind: cruise 25 m/s", Driver::Cruise(25.0)),
         ("blind: wait 8 s, then 30 m/s", Driver::WaitThenCruise(8.0, 30.0)),
+        ("blind: weave 12 m/s, 5 s", Driver::Weave(12.0, 5.0)),
+        ("blind: weave 17 m/s, 5 s", Driver::Weave(17.0, 5.0)),
+        ("blind: weave 17 m/s, 10 s", Driver::Weave(17.0, 10.0)),
         ("privileged: follow", Driver::Follow),
         ("privileged: follow + overtake", Driver::Overtake),
     ];
@@ -91,6 +97,13 @@ fn main() {
                         } else {
                             v0
                         }
+                    }
+                    Driver::Weave(v0, period) => {
+                        let start = lane_target.map_or(0.0, lane_of);
+                        let other = if start + 1.0 < lanes as f32 { start + 1.0 } else { start - 1.0 };
+                        let phase = (step as f32 * 0.05 / period).fract();
+                        want_d = centre(if phase < 0.5 { start } else { other });
+                        v0
                     }
                     Driver::Follow => follow_speed(v, lane_width, want_d - d_ego, speed),
                     Driver::Overtake => {

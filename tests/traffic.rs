@@ -345,6 +345,42 @@ fn a_rear_end_at_speed_is_a_crash_that_ends_the_episode_unless_the_rule_is_off()
 }
 
 #[test]
+fn a_lane_change_into_a_cars_side_is_a_crash_by_default_but_was_not_at_2500_n_s() {
+    // The ego drifts into the next lane at 1.2 m/s sideways, a car there 2 m ahead at its speed
+    // (level with it, the car would take the ego for its leader and brake away).
+    let outcome = |extra: &str| {
+        let cfg = config(&format!("cars = 1\n{extra}"));
+        let mut e = build(&cfg, &state_modality(""));
+        e.reset(0);
+        let (s, d) = (300.0, e.road().lane_centre(1));
+        let d_next = e.road().lane_centre(2);
+        let (x0, y0, h) = e.road().world(s, d);
+        let (x1, y1, _) = e.road().world(s, d + (d_next - d).signum());
+        let (lx, ly) = (x1 - x0, y1 - y0);
+        let (fx, fy) = (h.cos(), h.sin());
+        place_ego(&mut e, s, d, 15.0);
+        e.ego_mut().yaw = (15.0 * fy + 1.2 * ly).atan2(15.0 * fx + 1.2 * lx);
+        {
+            let car = &mut e.traffic_mut().cars[0];
+            (car.s, car.d, car.lane, car.speed, car.desired_speed) = (s + 2.0, d_next, 2, 15.0, 15.0);
+        }
+        for k in 0..60 {
+            let t = e.step(&[0.0, 0.0]);
+            if t.info["collision"] > 0.0 {
+                return (k, t.info["collision"], t.terminated);
+            }
+            assert!(!t.terminated, "ended at tick {k} before any contact");
+        }
+        panic!("the ego never reached the car beside it");
+    };
+    let (k, impulse, ended) = outcome("");
+    assert!((500.0..2500.0).contains(&impulse), "a 1.2 m/s side swipe gives {impulse} N s");
+    assert!(ended, "the side swipe at tick {k} ends the episode by default");
+    let (_, _, ended) = outcome("crash_impulse = 2500.0");
+    assert!(!ended, "at the old 2500 N s threshold the same swipe ended nothing");
+}
+
+#[test]
 fn a_state_agent_meets_the_same_episode_under_every_weather() {
     // State agents do not render, so a calibration study's ClearNight repeats its ClearNoon.
     let cfg = HighwayConfig::default();

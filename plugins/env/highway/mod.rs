@@ -130,10 +130,12 @@ pub struct HighwayConfig {
     /// Consecutive colliding steps that end an episode.
     #[serde(default = "default_collision_steps")]
     pub collision_steps_to_end: usize,
-    /// A crash ends the episode: a step whose collision impulse reaches this many N s (2500, about
-    /// a 3 m/s closing speed on a mid-size car; 0 turns the rule off, leaving the released
-    /// code's `collision_steps_to_end` alone). mmrl's contact model pushes cars apart instead of
-    /// pinning them as CARLA's does, so without it a rear-end at speed would not end anything.
+    /// A crash ends the episode: a step whose collision impulse reaches this many N s (500, about
+    /// a 0.6 m/s closing speed on a mid-size car, so a lane change into a car's side ends it as a
+    /// rear-end does; 0 turns the rule off, leaving the released code's `collision_steps_to_end`
+    /// alone). mmrl's contact model pushes cars apart instead of pinning them as CARLA's does, so
+    /// without it a collision would not end anything, and a blind agent could sweep across lanes
+    /// and shrug off the side swipes.
     #[serde(default = "default_crash_impulse")]
     pub crash_impulse: f32,
     /// How far (m) the ego's centre may stray beyond the outer lane lines before it has left the
@@ -180,7 +182,7 @@ fn default_collision_steps() -> usize {
     20
 }
 fn default_crash_impulse() -> f32 {
-    2500.0
+    500.0
 }
 fn default_off_road() -> f32 {
     0.0

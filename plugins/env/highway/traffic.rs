@@ -160,6 +160,9 @@ struct Slot {
 
 /// Length (m) of the band at the window's rear where cars re-spawn behind the ego.
 const REAR_BAND: f32 = 40.0;
+/// Bumper-to-bumper gap (m) within which a car does not start a lane change into a lane that
+/// another car is moving into.
+const CHANGE_CONFLICT_GAP: f32 = 30.0;
 /// Random placements a re-spawn tries in each of its three phases.
 const TRIES_PER_PHASE: usize = 32;
 
@@ -392,7 +395,7 @@ impl Traffic {
             let settled = (car.d - road.lane_centre(car.lane)).abs() < 0.05;
             if settled
                 && car.decide_in <= 0.0
-                && let Some(k) = self.lane_change(road, &all, i, accel[i])
+                && let Some(k) = self.lane_change(road, &all, &new_lane, i, accel[i])
             {
                 new_lane[i] = k;
             }
@@ -417,13 +420,24 @@ impl Traffic {
         }
     }
 
-    /// MOBIL: the adjacent lane to move to, if it is safe and gains enough.
-    fn lane_change(&self, road: &Road, all: &[Obstacle], i: usize, a_now: f32) -> Option<usize> {
+    /// MOBIL: the adjacent lane to move to, if it is safe and gains enough, and no car near it
+    /// is already moving into that lane (`heading[j]`: the lane car j heads for, this tick's
+    /// decisions included), as highway-env aborts a change that another car is making too.
+    fn lane_change(&self, road: &Road, all: &[Obstacle], heading: &[usize], i: usize, a_now: f32) -> Option<usize> {
         let me = all[i];
         let car = &self.cars[i];
         let mut best: Option<(usize, f32)> = None;
         for k in [car.lane.wrapping_sub(1), car.lane + 1] {
             if k >= road.lanes {
+                continue;
+            }
+            let contested = self.cars.iter().enumerate().any(|(j, other)| {
+                j != i
+                    && heading[j] == k
+                    && (other.d - road.lane_centre(k)).abs() >= 0.05
+                    && gap(&me, &all[j]) < CHANGE_CONFLICT_GAP
+            });
+            if contested {
                 continue;
             }
             let (ahead, behind) = neighbours(road, all, i, me.s, k);

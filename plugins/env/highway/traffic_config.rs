@@ -5,8 +5,8 @@
 //!   around the ego for the whole episode. Cars that fall behind the window are re-spawned at
 //!   its far end ahead, beyond the cameras' car draw distance; cars that get ahead of it are
 //!   re-spawned at its rear end, behind the ego (the cameras look forward). Desired speeds are
-//!   drawn from `desired_speed` x the speed limit (0.3-1.3), many slower than the ego can go, so the ego has to
-//!   follow, change lanes or overtake all episode long.
+//!   drawn from `desired_speed` x the speed limit (0.1-1.3), many slower than the ego can go,
+//!   some crawling, so the ego has to follow, change lanes or overtake all episode long.
 //! - `released`: the authors' environment: `cars` cars at rest at s in [114, 300] m ahead of
 //!   the ego, desired speeds 1.3-1.6 x the limit, never re-spawned (they are gone after the
 //!   first seconds).
@@ -41,7 +41,7 @@ pub const DEFAULT_DENSITY: f32 = 12.0;
 /// Highest density the window can hold with room to re-spawn (cars per lane per km).
 pub const MAX_DENSITY: f32 = 40.0;
 /// Default desired speeds of the `persistent` preset, as fractions of the speed limit.
-pub const DEFAULT_DESIRED_SPEED: [f32; 2] = [0.3, 1.3];
+pub const DEFAULT_DESIRED_SPEED: [f32; 2] = [0.1, 1.3];
 /// The `released` preset's desired speeds (fractions of the limit) and spawn range (m).
 pub const RELEASED_DESIRED_SPEED: [f32; 2] = [1.3, 1.6];
 /// The `released` preset's spawn range of arc lengths (m).
@@ -68,7 +68,7 @@ pub struct TrafficConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub behind: Option<f32>,
     /// Desired speeds as `[low, high]` fractions of the speed limit, drawn uniformly
-    /// (`persistent` [0.3, 1.3]; `released` [1.3, 1.6]).
+    /// (`persistent` [0.1, 1.3]; `released` [1.3, 1.6]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub desired_speed: Option<[f32; 2]>,
 }
