@@ -312,6 +312,50 @@ fn persistent_traffic_is_deterministic_and_independent_of_the_sensors() {
 }
 
 #[test]
+fn the_ego_lane_view_puts_the_lanes_beside_and_at_the_ego_in_fixed_places() {
+    use mmrl::plugins::env::highway::EGO_LANE_FEATURES;
+    let cfg = config("cars = 3");
+    let mods = state_modality("ego_lanes = true");
+    assert_eq!(cfg.spec(&mods).modalities[0].frame_len(), STATE_DIM + EGO_LANE_FEATURES);
+    let mut e = build(&cfg, &mods);
+    e.reset(0);
+    let s = 200.0;
+    let centre = |e: &Highway, k| e.road().lane_centre(k);
+    let (c0, c1, c2) = (centre(&e, 0), centre(&e, 1), centre(&e, 2));
+    {
+        let cars = &mut e.traffic_mut().cars;
+        // Lane 0: one 40 m ahead at 23 m/s; lane 1: one 30 m ahead at 14 m/s; lane 2: one 25 m
+        // behind at 26 m/s.
+        (cars[0].s, cars[0].d, cars[0].lane, cars[0].speed) = (s + 40.0, c0, 0, 23.0);
+        (cars[1].s, cars[1].d, cars[1].lane, cars[1].speed) = (s + 30.0, c1, 1, 14.0);
+        (cars[2].s, cars[2].d, cars[2].lane, cars[2].speed) = (s - 25.0, c2, 2, 26.0);
+    }
+    let close = |a: &[f32], b: &[f32]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-3);
+    let view = |e: &Highway| {
+        let mut v = Vec::new();
+        e.ego_lane_view(&mut v);
+        v
+    };
+    // In lane 1, 0.7 m off its centre towards lane 2: right is lane 0, own lane 1, left lane 2.
+    let offset = 0.7 * (c2 - c1).signum();
+    place_ego(&mut e, s, c1 + offset, 20.0);
+    let v = view(&e);
+    assert_eq!(v.len(), EGO_LANE_FEATURES);
+    assert!((v[0] - offset / 3.5).abs() < 1e-3, "offset {}", v[0]);
+    assert!(close(&v[1..8], &[1.0, 1.0, 0.4, 0.1, 0.0, 0.0, 0.0]), "right {:?}", &v[1..8]);
+    assert!(close(&v[8..15], &[1.0, 1.0, 0.3, -0.2, 0.0, 0.0, 0.0]), "own {:?}", &v[8..15]);
+    assert!(close(&v[15..22], &[1.0, 0.0, 0.0, 0.0, 1.0, -0.25, 0.2]), "left {:?}", &v[15..22]);
+    // In lane 0 the lane to its right does not exist, and the car 40 m ahead is its own.
+    place_ego(&mut e, s, c0, 20.0);
+    let v = view(&e);
+    assert!(close(&v[1..8], &[0.0; 7]), "no lane right of lane 0: {:?}", &v[1..8]);
+    assert!(close(&v[8..15], &[1.0, 1.0, 0.4, 0.1, 0.0, 0.0, 0.0]), "own {:?}", &v[8..15]);
+    // The observation carries it after the blind state.
+    let obs = e.reset(0).frames[0].clone();
+    assert_eq!(obs.len(), STATE_DIM + EGO_LANE_FEATURES);
+}
+
+#[test]
 fn a_rear_end_at_speed_is_a_crash_that_ends_the_episode_unless_the_rule_is_off() {
     let outcome = |extra: &str| {
         let cfg = config(&format!("cars = 1\n{extra}"));

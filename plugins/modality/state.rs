@@ -1,8 +1,9 @@
 //! `state`: a low-dimensional state vector (e.g. pendulum's [cos, sin, velocity]), passed
 //! through unchanged. Its length comes from the env unless `dim` pins it. On the driving env,
 //! `vehicles = N` adds the N nearest cars (relative position and velocity, with a presence
-//! flag) and `lanes = true` the nearest car ahead and behind in every lane: the privileged
-//! states of reference agents.
+//! flag), `lanes = true` the nearest car ahead and behind in every lane and `ego_lanes = true`
+//! the same for the lanes right of, at and left of the ego: the privileged states of
+//! reference agents.
 //!
 //! Shapes: `[B, dim * stack, 1, 1] -> [B, dim * stack, 1, 1]`.
 
@@ -34,6 +35,12 @@ pub struct StateConfig {
     /// (a lane-relative view of the traffic, 6 values per lane).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub lanes: bool,
+    /// The driving env only: also append the same traffic in the ego's frame: its offset from
+    /// its lane's centre, then for the lane to its right, its own and the one to its left
+    /// `[lane exists, ahead: present, ds, dv, behind: present, ds, dv]` (22 values), so that
+    /// the car ahead in the ego's own lane always sits in the same place.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub ego_lanes: bool,
 }
 
 fn default_name() -> String {
@@ -45,7 +52,7 @@ fn default_stack() -> usize {
 
 /// For envs without other vehicles: refuse a `state` modality that asks for them.
 pub fn refuse_vehicles(m: &ModalitySpec, env: &str) -> Result<(), InvalidConfig> {
-    for key in ["vehicles", "lanes"] {
+    for key in ["vehicles", "lanes", "ego_lanes"] {
         if m.kind == "state" && m.options.contains_key(key) {
             return Err(InvalidConfig::new(
                 format!("modality `{}`.{key}", m.name),
@@ -83,6 +90,9 @@ impl ModalityConfig for StateConfig {
         }
         if self.lanes {
             options.insert("lanes".to_string(), "true".to_string());
+        }
+        if self.ego_lanes {
+            options.insert("ego_lanes".to_string(), "true".to_string());
         }
         ModalitySpec {
             name: self.name.clone(),

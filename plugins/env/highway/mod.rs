@@ -71,6 +71,10 @@ pub const VEHICLE_FEATURES: usize = 5;
 pub const LANE_FEATURES: usize = 6;
 /// How far ahead and behind (m) the lane-relative view looks.
 pub const LANE_VIEW_RANGE: f32 = 150.0;
+/// Values of the ego-lane view: the ego's offset from its lane's centre, then for the lane to
+/// its right, its own and the one to its left `[lane exists, ahead: present, ds, dv, behind:
+/// present, ds, dv]`.
+pub const EGO_LANE_FEATURES: usize = 1 + 3 * 7;
 
 /// Most vehicles the privileged state may list.
 pub const MAX_STATE_VEHICLES: usize = 32;
@@ -210,6 +214,8 @@ struct Needs {
     vehicles: usize,
     /// The lane-relative traffic view in the privileged state.
     lanes: bool,
+    /// The ego-lane view in the privileged state.
+    ego_lanes: bool,
 }
 
 /// The highway env at run time.
@@ -451,7 +457,13 @@ impl Highway {
                     }
                     out
                 }
-                _ => self.state(self.needs.vehicles, self.needs.lanes),
+                _ => {
+                    let mut v = self.state(self.needs.vehicles, self.needs.lanes);
+                    if self.needs.ego_lanes {
+                        self.ego_lane_view(&mut v);
+                    }
+                    v
+                }
             })
             .collect();
         Observation { frames }
@@ -496,12 +508,39 @@ impl Highway {
         out
     }
 
-    /// Per lane (rightmost first): the nearest car ahead (ds >= 0) and the nearest behind within
-    /// [`LANE_VIEW_RANGE`], each `[present, ds / 100, (v - v_ego) / 30]`, zeros where none,
-    /// appended to `out`.
-    fn lane_view(&self, s: f32, ego_vs: f32, out: &mut Vec<f32>) {
+    /// The ego-lane view ([`EGO_LANE_FEATURES`] values) appended to `out`: the ego's offset
+    /// from the centre of the lane it is in (/ lane width), then for the lane to its right
+    /// (index - 1), its own and the one to its left (index + 1): `[1, ahead, behind]` with
+    /// ahead and behind as in the lane view (`[present, ds / 100, dv / 30]`), or zeros where
+    /// the road has no such lane. The same traffic as `lanes = true`, in the ego's frame, so
+    /// the car ahead in the ego's lane is always in the same place.
+    pub fn ego_lane_view(&self, out: &mut Vec<f32>) {
+        let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
+        let ego_vs = self.ego.speed * (self.ego.yaw - h).cos();
         let lanes = self.road.lanes;
-        // (ds, dv) of the nearest car ahead and behind, per lane.
+        let own = self.road.lane_at(d).unwrap_or(if d < 0.0 { 0 } else { lanes - 1 });
+        out.push((d - self.road.lane_centre(own)) / self.road.lane_width);
+        let (ahead, behind) = self.nearest_per_lane(s, ego_vs);
+        for lane in [own.wrapping_sub(1), own, own + 1] {
+            if lane >= lanes {
+                out.extend([0.0; 7]);
+                continue;
+            }
+            out.push(1.0);
+            for near in [ahead[lane], behind[lane]] {
+                match near {
+                    Some((ds, dv)) => out.extend([1.0, ds / 100.0, dv / 30.0]),
+                    None => out.extend([0.0; 3]),
+                }
+            }
+        }
+    }
+
+    /// Per lane: `(ds, dv)` of the nearest car ahead (ds >= 0) and of the nearest behind within
+    /// [`LANE_VIEW_RANGE`] of arc length `s`, relative to a speed along the road of `ego_vs`.
+    #[allow(clippy::type_complexity)]
+    fn nearest_per_lane(&self, s: f32, ego_vs: f32) -> (Vec<Option<(f32, f32)>>, Vec<Option<(f32, f32)>>) {
+        let lanes = self.road.lanes;
         let mut ahead: Vec<Option<(f32, f32)>> = vec![None; lanes];
         let mut behind: Vec<Option<(f32, f32)>> = vec![None; lanes];
         for c in &self.traffic.cars {
@@ -515,7 +554,15 @@ impl Highway {
                 *slot = Some((ds, c.speed - ego_vs));
             }
         }
-        for lane in 0..lanes {
+        (ahead, behind)
+    }
+
+    /// Per lane (rightmost first): the nearest car ahead (ds >= 0) and the nearest behind within
+    /// [`LANE_VIEW_RANGE`], each `[present, ds / 100, (v - v_ego) / 30]`, zeros where none,
+    /// appended to `out`.
+    fn lane_view(&self, s: f32, ego_vs: f32, out: &mut Vec<f32>) {
+        let (ahead, behind) = self.nearest_per_lane(s, ego_vs);
+        for lane in 0..self.road.lanes {
             for near in [ahead[lane], behind[lane]] {
                 match near {
                     Some((ds, dv)) => out.extend([1.0, ds / 100.0, dv / 30.0]),
@@ -744,11 +791,17 @@ fn state_lanes(m: &ModalitySpec) -> bool {
     m.options.get("lanes").is_some_and(|v| v == "true")
 }
 
+/// Whether a `state` modality asks for the ego-lane view.
+fn state_ego_lanes(m: &ModalitySpec) -> bool {
+    m.options.get("ego_lanes").is_some_and(|v| v == "true")
+}
+
 /// The state vector's length for a `state` modality on a road of `lanes` lanes.
 fn state_dim(m: &ModalitySpec, lanes: usize) -> usize {
     STATE_DIM
         + VEHICLE_FEATURES * state_vehicles(m).unwrap_or(0)
         + if state_lanes(m) { LANE_FEATURES * lanes } else { 0 }
+        + if state_ego_lanes(m) { EGO_LANE_FEATURES } else { 0 }
 }
 
 fn needs(modalities: &[ModalitySpec]) -> Needs {
@@ -762,6 +815,7 @@ fn needs(modalities: &[ModalitySpec]) -> Needs {
         if m.kind == "state" {
             n.vehicles = state_vehicles(m).unwrap_or(0);
             n.lanes = state_lanes(m);
+            n.ego_lanes = state_ego_lanes(m);
         }
     }
     n
@@ -866,7 +920,7 @@ impl EnvConfig for HighwayConfig {
                             format!(
                                 "highway's state vector with {vehicles} vehicles has {want} values \
                                  ({STATE_DIM} + {VEHICLE_FEATURES} per vehicle, + {LANE_FEATURES} per lane \
-                                 with `lanes`), the config says {dim}"
+                                 with `lanes`, + {EGO_LANE_FEATURES} with `ego_lanes`), the config says {dim}"
                             ),
                         ));
                     }

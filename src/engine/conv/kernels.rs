@@ -10,6 +10,7 @@
 
 use gemm::{Parallelism, gemm};
 use rayon::prelude::*;
+use std::cell::RefCell;
 
 /// The fewest gemm columns (batch items x output positions) one call gets, where the batch allows.
 pub const GEMM_COLUMNS: usize = 512;
@@ -92,6 +93,62 @@ impl ConvShape {
     }
 }
 
+thread_local! {
+    /// Per-thread scratch buffers (the patch matrix, the gathered output side), kept between
+    /// calls so that a layer neither allocates nor zeroes them on every pass.
+    static SCRATCH: RefCell<Vec<Vec<f32>>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` with two scratch buffers of at least `a` and `b` values, reused from earlier calls
+/// on this thread. Their contents are left over from those calls: every user writes a buffer
+/// fully before reading it.
+fn with_scratch<R>(a: usize, b: usize, f: impl FnOnce(&mut [f32], &mut [f32]) -> R) -> R {
+    let take = |len: usize| {
+        let mut v = SCRATCH.with(|s| s.borrow_mut().pop()).unwrap_or_default();
+        if v.len() < len {
+            v.resize(len, 0.0);
+        }
+        v
+    };
+    let (mut va, mut vb) = (take(a), take(b));
+    let out = f(&mut va[..a], &mut vb[..b]);
+    SCRATCH.with(|s| {
+        let mut pool = s.borrow_mut();
+        pool.push(vb);
+        pool.push(va);
+    });
+    out
+}
+
+/// `dst.copy_from_slice(src)` for the short rows of small maps, in fixed-size pieces the
+/// compiler inlines (a `memcpy` call per 9-15 value row cost more than the copy itself).
+#[inline]
+fn copy_short(dst: &mut [f32], src: &[f32]) {
+    let src = &src[..dst.len()];
+    let (mut d, mut s) = (dst, src);
+    while d.len() >= 8 {
+        let (dh, dt) = d.split_at_mut(8);
+        let (sh, st) = s.split_at(8);
+        dh.copy_from_slice(sh);
+        (d, s) = (dt, st);
+    }
+    if d.len() >= 4 {
+        let (dh, dt) = d.split_at_mut(4);
+        let (sh, st) = s.split_at(4);
+        dh.copy_from_slice(sh);
+        (d, s) = (dt, st);
+    }
+    if d.len() >= 2 {
+        let (dh, dt) = d.split_at_mut(2);
+        let (sh, st) = s.split_at(2);
+        dh.copy_from_slice(sh);
+        (d, s) = (dt, st);
+    }
+    if let (Some(a), Some(b)) = (d.first_mut(), s.first()) {
+        *a = *b;
+    }
+}
+
 /// `dst[t] = src[t * stride]`; strides 1, 2 and 3 get loops the compiler vectorises.
 #[inline]
 fn gather(dst: &mut [f32], src: &[f32], stride: usize) {
@@ -101,6 +158,7 @@ fn gather(dst: &mut [f32], src: &[f32], stride: usize) {
         }
     }
     match stride {
+        1 if dst.len() <= 64 => copy_short(dst, src),
         1 => dst.copy_from_slice(&src[..dst.len()]),
         2 => fixed::<2>(dst, src),
         3 => fixed::<3>(dst, src),
@@ -232,9 +290,8 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
     check_lengths(s, x, weight, bias);
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let mut y = vec![0f32; s.batch * s.output_len()];
-    y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
-        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
-        |(cols, scratch), (y_group, x_group)| {
+    y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each(|(y_group, x_group)| {
+        with_scratch(kk * group * l, s.c_out * group * l, |cols, scratch| {
             let n = x_group.len() / s.input_len() * l;
             for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
                 im2col(s, x_item, cols, n, g * l);
@@ -247,8 +304,8 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
             if n != l {
                 matrix_to_items(s, scratch, y_group);
             }
-        },
-    );
+        })
+    });
     y
 }
 
@@ -258,16 +315,17 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let mut gx = vec![0f32; s.batch * s.input_len()];
-    gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
-        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
-        |(cols, scratch), (gx_group, gy_group)| {
-            let n = gy_group.len() / s.output_len() * l;
-            let gy_matrix = items_as_matrix(s, gy_group, scratch);
-            // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
-            matmul([kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
-            for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
-                col2im_add(s, cols, n, g * l, gx_item);
-            }
+    gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each(
+        |(gx_group, gy_group)| {
+            with_scratch(kk * group * l, s.c_out * group * l, |cols, scratch| {
+                let n = gy_group.len() / s.output_len() * l;
+                let gy_matrix = items_as_matrix(s, gy_group, scratch);
+                // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
+                matmul([kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
+                for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
+                    col2im_add(s, cols, n, g * l, gx_item);
+                }
+            })
         },
     );
     gx
@@ -284,23 +342,24 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
         .into_par_iter()
         .map(|part| {
             let (mut gw, mut gb) = (vec![0f32; s.c_out * kk], vec![0f32; s.c_out]);
-            let (mut cols, mut scratch) = (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]);
-            for grp in part * groups / parts..(part + 1) * groups / parts {
-                let first = grp * group;
-                let items = group.min(s.batch - first);
-                let n = items * l;
-                let x_group = &x[first * s.input_len()..][..items * s.input_len()];
-                let gy_group = &gy[first * s.output_len()..][..items * s.output_len()];
-                for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
-                    im2col(s, x_item, &mut cols, n, g * l);
+            with_scratch(kk * group * l, s.c_out * group * l, |cols, scratch| {
+                for grp in part * groups / parts..(part + 1) * groups / parts {
+                    let first = grp * group;
+                    let items = group.min(s.batch - first);
+                    let n = items * l;
+                    let x_group = &x[first * s.input_len()..][..items * s.input_len()];
+                    let gy_group = &gy[first * s.output_len()..][..items * s.output_len()];
+                    for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
+                        im2col(s, x_item, cols, n, g * l);
+                    }
+                    let gy_matrix = items_as_matrix(s, gy_group, scratch);
+                    // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
+                    matmul([s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], cols, [1, n]);
+                    for (b, row) in gb.iter_mut().zip(gy_matrix.chunks_exact(n)) {
+                        *b += row.iter().sum::<f32>();
+                    }
                 }
-                let gy_matrix = items_as_matrix(s, gy_group, &mut scratch);
-                // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
-                matmul([s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], &cols, [1, n]);
-                for (b, row) in gb.iter_mut().zip(gy_matrix.chunks_exact(n)) {
-                    *b += row.iter().sum::<f32>();
-                }
-            }
+            });
             (gw, gb)
         })
         .collect();
@@ -407,6 +466,33 @@ mod tests {
                 let want: f32 = r.chunks(s.positions()).skip(co).step_by(s.c_out).flatten().sum();
                 assert!((g - want).abs() < 1e-3 * (1.0 + want.abs()), "db[{co}] {g} vs {want}");
             }
+        }
+    }
+
+    #[test]
+    fn short_copies_copy_every_length() {
+        for n in 0..40 {
+            let src: Vec<f32> = (0..n + 3).map(|i| i as f32).collect();
+            let mut dst = vec![-1.0; n];
+            copy_short(&mut dst, &src);
+            assert_eq!(dst, src[..n]);
+        }
+    }
+
+    #[test]
+    fn reused_scratch_leaves_no_trace_between_shapes() {
+        // The scratch buffers keep the previous call's values: a larger layer, then a smaller
+        // one, then the larger again must give what each gives alone.
+        let run = |(xd, wd, stride): ([usize; 4], [usize; 4], usize), seed| {
+            let s = ConvShape::new(xd, wd, stride);
+            let (x, w, b) =
+                (values(xd.iter().product(), seed), values(wd.iter().product(), seed + 1), values(wd[0], 3));
+            let r = values(s.batch * s.output_len(), seed + 2);
+            (forward(&s, &x, &w, &b), backward_input(&s, &w, &r), backward_params(&s, &x, &r))
+        };
+        let first: Vec<_> = SHAPES.iter().map(|&shape| run(shape, 10)).collect();
+        for (shape, want) in SHAPES.iter().rev().zip(first.iter().rev()) {
+            assert_eq!(&run(*shape, 10), want);
         }
     }
 
