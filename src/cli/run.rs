@@ -71,9 +71,10 @@ pub(super) fn run_study(
         }
     } else {
         let exe = std::env::current_exe()?;
+        let snapshot = crate::experiment::parallel::StudySnapshot::write(file, &root.join(&study.settings.name))?;
         let settings = crate::experiment::parallel::ChildSettings {
             exe: &exe,
-            study_file: file,
+            study_file: snapshot.path(),
             root: &root,
             steps,
             device,

@@ -12,12 +12,43 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// A copy of the study file that the children of one `mmrl run` read, so that editing the
+/// study file while a study runs changes none of its later runs (they were planned from the
+/// file as it was). Written into the study's output directory as `.study-<pid>.toml`, removed
+/// when dropped.
+#[derive(Debug)]
+pub struct StudySnapshot {
+    path: std::path::PathBuf,
+}
+
+impl StudySnapshot {
+    /// Copy `file` into `dir` (created if missing).
+    pub fn write(file: &Path, dir: &Path) -> std::io::Result<Self> {
+        let text = std::fs::read(file)?;
+        std::fs::create_dir_all(dir)?;
+        let path = dir.join(format!(".study-{}.toml", std::process::id()));
+        std::fs::write(&path, text)?;
+        Ok(Self { path })
+    }
+
+    /// Where the copy is.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for StudySnapshot {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
 /// How the children run.
 #[derive(Clone, Debug)]
 pub struct ChildSettings<'a> {
     /// The mmrl binary.
     pub exe: &'a Path,
-    /// The study file.
+    /// The study file the children read (a [`StudySnapshot`]'s copy).
     pub study_file: &'a Path,
     /// Output root.
     pub root: &'a Path,
