@@ -10,7 +10,6 @@ use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
-use std::sync::Arc;
 
 /// The forward pass on flex tensors: `[B, C, H, W]` x `[C_out, C, k, k]` + `[C_out]` ->
 /// `[B, C_out, oh, ow]`.
@@ -30,14 +29,12 @@ fn conv_shape(x: &FlexTensor, weight: &FlexTensor, stride: usize) -> ConvShape {
     ConvShape::new(dims(x), dims(weight), stride)
 }
 
-/// What the backward step needs: the input and the weight (shared storage, not copies), and
-/// the forward pass's patch matrices where they were small enough to keep.
+/// What the backward step needs: the input and the weight (shared storage, not copies).
 #[derive(Clone, Debug)]
 pub struct ConvState {
     x: FlexTensor,
     weight: FlexTensor,
     shape: ConvShape,
-    patches: Option<Arc<Vec<f32>>>,
 }
 
 /// The backward step of [`conv2d_tracked`].
@@ -50,16 +47,13 @@ impl Backward<Flex, 3> for ConvBackward {
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let [node_x, node_weight, node_bias] = ops.parents;
         let gy = contiguous(&grads.consume::<Flex>(&ops.node));
-        let ConvState { x, weight, shape, patches } = ops.state;
+        let ConvState { x, weight, shape } = ops.state;
         if let Some(node) = node_x {
             let gx = kernels::backward_input(&shape, values(&contiguous(&weight)), values(&gy));
             grads.register::<Flex>(node.id, flex_tensor(gx, [shape.batch, shape.c_in, shape.height, shape.width]));
         }
         if node_weight.is_some() || node_bias.is_some() {
-            let (gw, gb) = match &patches {
-                Some(p) => kernels::backward_params_from_patches(&shape, p, values(&gy)),
-                None => kernels::backward_params(&shape, values(&contiguous(&x)), values(&gy)),
-            };
+            let (gw, gb) = kernels::backward_params(&shape, values(&contiguous(&x)), values(&gy));
             if let Some(node) = node_weight {
                 grads.register::<Flex>(node.id, flex_tensor(gw, [shape.c_out, shape.c_in, shape.kernel, shape.kernel]));
             }
@@ -71,27 +65,14 @@ impl Backward<Flex, 3> for ConvBackward {
 }
 
 /// The convolution as a graph node: forward now, gradients for whichever inputs require them.
-/// A tracked pass keeps its patch matrices for the weight gradient when they hold at most
-/// [`kernels::PATCH_CACHE_VALUES`] values (the same gradient, without rebuilding them).
 pub fn conv2d_tracked(x: TrackedTensor, weight: TrackedTensor, bias: TrackedTensor, stride: usize) -> TrackedTensor {
     let shape = conv_shape(x.primitive(), weight.primitive(), stride);
+    let y = forward_flex(x.primitive(), weight.primitive(), bias.primitive(), stride);
     match ConvBackward.prepare::<NoCheckpointing>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
         OpsKind::Tracked(prep) => {
-            let keep = shape.patches_len() <= kernels::PATCH_CACHE_VALUES;
-            let (xc, wc, bc) =
-                (contiguous(x.primitive()), contiguous(weight.primitive()), contiguous(bias.primitive()));
-            let (y, patches) = kernels::forward_keeping_patches(&shape, values(&xc), values(&wc), values(&bc), keep);
-            let y = flex_tensor(y, [shape.batch, shape.c_out, shape.out_h, shape.out_w]);
-            let state = ConvState {
-                x: x.primitive().clone(),
-                weight: weight.primitive().clone(),
-                shape,
-                patches: patches.map(Arc::new),
-            };
+            let state = ConvState { x: x.primitive().clone(), weight: weight.primitive().clone(), shape };
             prep.finish(state, y)
         }
-        OpsKind::UnTracked(prep) => {
-            prep.finish(forward_flex(x.primitive(), weight.primitive(), bias.primitive(), stride))
-        }
+        OpsKind::UnTracked(prep) => prep.finish(y),
     }
 }

@@ -10,17 +10,12 @@
 
 use gemm::{Parallelism, gemm};
 use rayon::prelude::*;
-use std::cell::RefCell;
 
 /// The fewest gemm columns (batch items x output positions) one call gets, where the batch allows.
 pub const GEMM_COLUMNS: usize = 512;
 
 /// The weight / bias gradient is summed over this many contiguous batch parts, in order.
 const GRADIENT_PARTS: usize = 8;
-
-/// The most values (`C * k * k * B * oh * ow`) of patch matrices a tracked forward pass keeps
-/// for the weight gradient (32 MB): small maps keep them, large ones rebuild them.
-pub const PATCH_CACHE_VALUES: usize = 8 << 20;
 
 /// The sizes of one convolution: unpadded, square kernel and stride, no dilation, one group.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -91,70 +86,9 @@ impl ConvShape {
         2.0 * (self.batch * self.output_len() * self.patch_len()) as f64
     }
 
-    /// Values of every item's patch matrix: `C * k * k * B * oh * ow`.
-    pub fn patches_len(&self) -> usize {
-        self.patch_len() * self.batch * self.positions()
-    }
-
     /// Batch items per gemm.
     fn group(&self) -> usize {
         GEMM_COLUMNS.div_ceil(self.positions()).clamp(1, self.batch.max(1))
-    }
-}
-
-thread_local! {
-    /// Per-thread scratch buffers (the patch matrix, the gathered output side), kept between
-    /// calls so that a layer neither allocates nor zeroes them on every pass.
-    static SCRATCH: RefCell<Vec<Vec<f32>>> = const { RefCell::new(Vec::new()) };
-}
-
-/// Runs `f` with two scratch buffers of at least `a` and `b` values, reused from earlier calls
-/// on this thread. Their contents are left over from those calls: every user writes a buffer
-/// fully before reading it.
-fn with_scratch<R>(a: usize, b: usize, f: impl FnOnce(&mut [f32], &mut [f32]) -> R) -> R {
-    let take = |len: usize| {
-        let mut v = SCRATCH.with(|s| s.borrow_mut().pop()).unwrap_or_default();
-        if v.len() < len {
-            v.resize(len, 0.0);
-        }
-        v
-    };
-    let (mut va, mut vb) = (take(a), take(b));
-    let out = f(&mut va[..a], &mut vb[..b]);
-    SCRATCH.with(|s| {
-        let mut pool = s.borrow_mut();
-        pool.push(vb);
-        pool.push(va);
-    });
-    out
-}
-
-/// `dst.copy_from_slice(src)` for the short rows of small maps, in fixed-size pieces the
-/// compiler inlines (a `memcpy` call per 9-15 value row cost more than the copy itself).
-#[inline]
-fn copy_short(dst: &mut [f32], src: &[f32]) {
-    let src = &src[..dst.len()];
-    let (mut d, mut s) = (dst, src);
-    while d.len() >= 8 {
-        let (dh, dt) = d.split_at_mut(8);
-        let (sh, st) = s.split_at(8);
-        dh.copy_from_slice(sh);
-        (d, s) = (dt, st);
-    }
-    if d.len() >= 4 {
-        let (dh, dt) = d.split_at_mut(4);
-        let (sh, st) = s.split_at(4);
-        dh.copy_from_slice(sh);
-        (d, s) = (dt, st);
-    }
-    if d.len() >= 2 {
-        let (dh, dt) = d.split_at_mut(2);
-        let (sh, st) = s.split_at(2);
-        dh.copy_from_slice(sh);
-        (d, s) = (dt, st);
-    }
-    if let (Some(a), Some(b)) = (d.first_mut(), s.first()) {
-        *a = *b;
     }
 }
 
@@ -167,7 +101,6 @@ fn gather(dst: &mut [f32], src: &[f32], stride: usize) {
         }
     }
     match stride {
-        1 if dst.len() <= 64 => copy_short(dst, src),
         1 => dst.copy_from_slice(&src[..dst.len()]),
         2 => fixed::<2>(dst, src),
         3 => fixed::<3>(dst, src),
@@ -296,52 +229,27 @@ fn matrix_to_items(s: &ConvShape, matrix: &[f32], items: &mut [f32]) {
 
 /// Forward: `y = conv(x, weight) + bias`, `[B, C, H, W] -> [B, C_out, oh, ow]`.
 pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f32> {
-    forward_keeping_patches(s, x, weight, bias, false).0
-}
-
-/// [`forward`], also returning the patch matrices (`[C * k * k, n]` per gemm group of `n`
-/// columns, groups in batch order: [`ConvShape::patches_len`] values) when `keep` is set, for
-/// [`backward_params_from_patches`] to reuse instead of rebuilding them.
-pub fn forward_keeping_patches(
-    s: &ConvShape,
-    x: &[f32],
-    weight: &[f32],
-    bias: &[f32],
-    keep: bool,
-) -> (Vec<f32>, Option<Vec<f32>>) {
     check_lengths(s, x, weight, bias);
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let mut y = vec![0f32; s.batch * s.output_len()];
-    let mut kept = keep.then(|| vec![0f32; s.patches_len()]);
-    let mut no_patches: Vec<&mut [f32]> = Vec::new();
-    let patch_groups: Vec<&mut [f32]> = match kept.as_mut() {
-        Some(p) => p.chunks_mut(kk * group * l).collect(),
-        None => {
-            no_patches.resize_with(s.batch.div_ceil(group), Default::default);
-            no_patches
-        }
-    };
-    y.par_chunks_mut(group * s.output_len())
-        .zip(x.par_chunks(group * s.input_len()))
-        .zip(patch_groups.into_par_iter())
-        .for_each(|((y_group, x_group), patches)| {
-            with_scratch(if keep { 0 } else { kk * group * l }, s.c_out * group * l, |own_cols, scratch| {
-                let cols = if keep { patches } else { own_cols };
-                let n = x_group.len() / s.input_len() * l;
-                for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
-                    im2col(s, x_item, cols, n, g * l);
-                }
-                let out: &mut [f32] = if n == l { y_group } else { scratch };
-                for (row, b) in out.chunks_exact_mut(n).zip(bias) {
-                    row.fill(*b);
-                }
-                matmul([s.c_out, n, kk], out, n, true, weight, [kk, 1], cols, [n, 1]);
-                if n != l {
-                    matrix_to_items(s, scratch, y_group);
-                }
-            })
-        });
-    (y, kept)
+    y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
+        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
+        |(cols, scratch), (y_group, x_group)| {
+            let n = x_group.len() / s.input_len() * l;
+            for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
+                im2col(s, x_item, cols, n, g * l);
+            }
+            let out: &mut [f32] = if n == l { y_group } else { scratch };
+            for (row, b) in out.chunks_exact_mut(n).zip(bias) {
+                row.fill(*b);
+            }
+            matmul([s.c_out, n, kk], out, n, true, weight, [kk, 1], cols, [n, 1]);
+            if n != l {
+                matrix_to_items(s, scratch, y_group);
+            }
+        },
+    );
+    y
 }
 
 /// Input gradient: `dL/dx` `[B, C, H, W]` from the output gradient `gy` `[B, C_out, oh, ow]`.
@@ -350,17 +258,16 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let mut gx = vec![0f32; s.batch * s.input_len()];
-    gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each(
-        |(gx_group, gy_group)| {
-            with_scratch(kk * group * l, s.c_out * group * l, |cols, scratch| {
-                let n = gy_group.len() / s.output_len() * l;
-                let gy_matrix = items_as_matrix(s, gy_group, scratch);
-                // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
-                matmul([kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
-                for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
-                    col2im_add(s, cols, n, g * l, gx_item);
-                }
-            })
+    gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
+        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
+        |(cols, scratch), (gx_group, gy_group)| {
+            let n = gy_group.len() / s.output_len() * l;
+            let gy_matrix = items_as_matrix(s, gy_group, scratch);
+            // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
+            matmul([kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
+            for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
+                col2im_add(s, cols, n, g * l, gx_item);
+            }
         },
     );
     gx
@@ -369,26 +276,6 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
 /// Weight and bias gradients, `[C_out, C, k, k]` and `[C_out]`, summed over the batch.
 pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f32>) {
     assert_eq!(x.len(), s.batch * s.input_len(), "conv2d input length");
-    params_gradient(s, Patches::Build(x), gy)
-}
-
-/// [`backward_params`] from the patch matrices [`forward_keeping_patches`] kept: the same
-/// gemms in the same order, so the same values, without rebuilding the patches.
-pub fn backward_params_from_patches(s: &ConvShape, patches: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f32>) {
-    assert_eq!(patches.len(), s.patches_len(), "conv2d patch-matrix length");
-    params_gradient(s, Patches::Kept(patches), gy)
-}
-
-/// Where the weight gradient's patch matrices come from.
-#[derive(Clone, Copy)]
-enum Patches<'a> {
-    /// Built from the input `[B, C, H, W]`.
-    Build(&'a [f32]),
-    /// Kept by the forward pass.
-    Kept(&'a [f32]),
-}
-
-fn params_gradient(s: &ConvShape, source: Patches, gy: &[f32]) -> (Vec<f32>, Vec<f32>) {
     assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let groups = s.batch.div_ceil(group);
@@ -397,31 +284,23 @@ fn params_gradient(s: &ConvShape, source: Patches, gy: &[f32]) -> (Vec<f32>, Vec
         .into_par_iter()
         .map(|part| {
             let (mut gw, mut gb) = (vec![0f32; s.c_out * kk], vec![0f32; s.c_out]);
-            let own = if matches!(source, Patches::Build(_)) { kk * group * l } else { 0 };
-            with_scratch(own, s.c_out * group * l, |own_cols, scratch| {
-                for grp in part * groups / parts..(part + 1) * groups / parts {
-                    let first = grp * group;
-                    let items = group.min(s.batch - first);
-                    let n = items * l;
-                    let gy_group = &gy[first * s.output_len()..][..items * s.output_len()];
-                    let cols: &[f32] = match source {
-                        Patches::Build(x) => {
-                            let x_group = &x[first * s.input_len()..][..items * s.input_len()];
-                            for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
-                                im2col(s, x_item, own_cols, n, g * l);
-                            }
-                            own_cols
-                        }
-                        Patches::Kept(p) => &p[kk * first * l..][..kk * n],
-                    };
-                    let gy_matrix = items_as_matrix(s, gy_group, scratch);
-                    // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
-                    matmul([s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], cols, [1, n]);
-                    for (b, row) in gb.iter_mut().zip(gy_matrix.chunks_exact(n)) {
-                        *b += row.iter().sum::<f32>();
-                    }
+            let (mut cols, mut scratch) = (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]);
+            for grp in part * groups / parts..(part + 1) * groups / parts {
+                let first = grp * group;
+                let items = group.min(s.batch - first);
+                let n = items * l;
+                let x_group = &x[first * s.input_len()..][..items * s.input_len()];
+                let gy_group = &gy[first * s.output_len()..][..items * s.output_len()];
+                for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
+                    im2col(s, x_item, &mut cols, n, g * l);
                 }
-            });
+                let gy_matrix = items_as_matrix(s, gy_group, &mut scratch);
+                // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
+                matmul([s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], &cols, [1, n]);
+                for (b, row) in gb.iter_mut().zip(gy_matrix.chunks_exact(n)) {
+                    *b += row.iter().sum::<f32>();
+                }
+            }
             (gw, gb)
         })
         .collect();
@@ -528,47 +407,6 @@ mod tests {
                 let want: f32 = r.chunks(s.positions()).skip(co).step_by(s.c_out).flatten().sum();
                 assert!((g - want).abs() < 1e-3 * (1.0 + want.abs()), "db[{co}] {g} vs {want}");
             }
-        }
-    }
-
-    #[test]
-    fn short_copies_copy_every_length() {
-        for n in 0..40 {
-            let src: Vec<f32> = (0..n + 3).map(|i| i as f32).collect();
-            let mut dst = vec![-1.0; n];
-            copy_short(&mut dst, &src);
-            assert_eq!(dst, src[..n]);
-        }
-    }
-
-    #[test]
-    fn reused_scratch_leaves_no_trace_between_shapes() {
-        // The scratch buffers keep the previous call's values: a larger layer, then a smaller
-        // one, then the larger again must give what each gives alone.
-        let run = |(xd, wd, stride): ([usize; 4], [usize; 4], usize), seed| {
-            let s = ConvShape::new(xd, wd, stride);
-            let (x, w, b) =
-                (values(xd.iter().product(), seed), values(wd.iter().product(), seed + 1), values(wd[0], 3));
-            let r = values(s.batch * s.output_len(), seed + 2);
-            (forward(&s, &x, &w, &b), backward_input(&s, &w, &r), backward_params(&s, &x, &r))
-        };
-        let first: Vec<_> = SHAPES.iter().map(|&shape| run(shape, 10)).collect();
-        for (shape, want) in SHAPES.iter().rev().zip(first.iter().rev()) {
-            assert_eq!(&run(*shape, 10), want);
-        }
-    }
-
-    #[test]
-    fn kept_patches_give_the_same_weight_gradient_bit_for_bit() {
-        for (xd, wd, stride) in SHAPES {
-            let s = ConvShape::new(xd, wd, stride);
-            let (x, w, b) = (values(xd.iter().product(), 7), values(wd.iter().product(), 8), values(wd[0], 9));
-            let r = values(s.batch * s.output_len(), 11);
-            let (y, patches) = forward_keeping_patches(&s, &x, &w, &b, true);
-            assert_eq!(y, forward(&s, &x, &w, &b), "keeping the patches changes no output");
-            let patches = patches.expect("kept");
-            assert_eq!(patches.len(), s.patches_len());
-            assert_eq!(backward_params_from_patches(&s, &patches, &r), backward_params(&s, &x, &r));
         }
     }
 
