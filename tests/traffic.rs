@@ -444,3 +444,16 @@ fn a_state_agent_meets_the_same_episode_under_every_weather() {
         assert_eq!(noon, run(condition), "{condition}");
     }
 }
+
+#[test]
+fn the_highway_example_shows_the_default_task() {
+    // `mmrl example highway` is what users copy: its crash rule and traffic must be the defaults.
+    let info = mmrl::plugin::registry::find("highway").into_iter().next().expect("highway is registered");
+    let mut table: toml::Table = toml::from_str(info.example).unwrap();
+    assert_eq!(table.remove("kind").and_then(|k| k.as_str().map(String::from)).as_deref(), Some("highway"));
+    let shown: HighwayConfig = table.try_into().unwrap();
+    let default = HighwayConfig::default();
+    assert_eq!(shown.crash_impulse, default.crash_impulse);
+    assert_eq!(shown.traffic.plan(None, 4).unwrap(), default.traffic.plan(None, 4).unwrap());
+    assert_eq!(shown.action_repeat, default.action_repeat);
+}

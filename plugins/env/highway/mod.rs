@@ -1017,8 +1017,10 @@ inventory::submit! {
         name: "highway",
         summary: "built-in CARLA-like four-lane highway: IDM/MOBIL traffic, CARLA weathers, ray-cast rgb / events / depth cameras",
         example: "kind = \"highway\"\nepisode_length = 1000\naction_repeat = 1\nspeed_limit = 25.0\nego_lights = true\noff_road_margin = 0.0\n\
+                  # A step with a collision impulse of this many N s or more is a crash (side swipes included).\n\
+                  crash_impulse = 500.0\n\
                   # Traffic kept around the ego all episode: density in cars per lane per km, desired speeds\n\
                   # x speed_limit. preset = \"released\" is the authors' 20 cars at rest ahead (set `cars` there).\n\
-                  traffic = { preset = \"persistent\", density = 12.0, ahead = 600.0, behind = 150.0, desired_speed = [0.3, 1.3] }\n",
+                  traffic = { preset = \"persistent\", density = 12.0, ahead = 600.0, behind = 150.0, desired_speed = [0.1, 1.3] }\n",
     }
 }
