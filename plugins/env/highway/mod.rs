@@ -457,13 +457,7 @@ impl Highway {
                     }
                     out
                 }
-                _ => {
-                    let mut v = self.state(self.needs.vehicles, self.needs.lanes);
-                    if self.needs.ego_lanes {
-                        self.ego_lane_view(&mut v);
-                    }
-                    v
-                }
+                _ => self.state_vector(self.needs.vehicles, self.needs.lanes, self.needs.ego_lanes),
             })
             .collect();
         Observation { frames }
@@ -474,11 +468,18 @@ impl Highway {
     /// dv_d / 30]` for the nearest cars by |ds| (nearest first, zeros where there are fewer).
     /// Relative values are the car's minus the ego's, in road coordinates.
     pub fn state(&self, vehicles: usize, lanes: bool) -> Vec<f32> {
+        self.state_vector(vehicles, lanes, false)
+    }
+
+    /// [`Self::state`], then the ego-lane view ([`Self::ego_lane_view`]) when `ego_lanes` is set;
+    /// the ego is located and the per-lane neighbours are found once for all the views.
+    fn state_vector(&self, vehicles: usize, lanes: bool, ego_lanes: bool) -> Vec<f32> {
         let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
         let lane_values = if lanes { LANE_FEATURES * self.road.lanes } else { 0 };
-        let mut out = Vec::with_capacity(STATE_DIM + VEHICLE_FEATURES * vehicles + lane_values);
+        let ego_lane_values = if ego_lanes { EGO_LANE_FEATURES } else { 0 };
+        let mut out = Vec::with_capacity(STATE_DIM + VEHICLE_FEATURES * vehicles + lane_values + ego_lane_values);
         out.extend([self.ego.speed / 30.0, d / self.road.half_width, self.ego.yaw - h, self.ego.wheel_angle]);
-        if vehicles == 0 && !lanes {
+        if vehicles == 0 && !lanes && !ego_lanes {
             return out;
         }
         let (ego_vs, ego_vd) = (self.ego.speed * (self.ego.yaw - h).cos(), self.ego.speed * (self.ego.yaw - h).sin());
@@ -502,8 +503,16 @@ impl Highway {
                 }
             }
         }
-        if lanes {
-            self.lane_view(s, ego_vs, &mut out);
+        if lanes || ego_lanes {
+            let near = self.nearest_per_lane(s, ego_vs);
+            if lanes {
+                for lane in 0..self.road.lanes {
+                    push_neighbours(&near, lane, &mut out);
+                }
+            }
+            if ego_lanes {
+                self.push_ego_lanes(d, &near, &mut out);
+            }
         }
         out
     }
@@ -516,30 +525,28 @@ impl Highway {
     /// the car ahead in the ego's lane is always in the same place.
     pub fn ego_lane_view(&self, out: &mut Vec<f32>) {
         let (s, d, h) = self.road.locate(self.ego.x, self.ego.y);
-        let ego_vs = self.ego.speed * (self.ego.yaw - h).cos();
+        let near = self.nearest_per_lane(s, self.ego.speed * (self.ego.yaw - h).cos());
+        self.push_ego_lanes(d, &near, out);
+    }
+
+    /// The ego-lane view of an ego at lane offset `d`, from the per-lane neighbours `near`.
+    fn push_ego_lanes(&self, d: f32, near: &LaneNeighbours, out: &mut Vec<f32>) {
         let lanes = self.road.lanes;
         let own = self.road.lane_at(d).unwrap_or(if d < 0.0 { 0 } else { lanes - 1 });
         out.push((d - self.road.lane_centre(own)) / self.road.lane_width);
-        let (ahead, behind) = self.nearest_per_lane(s, ego_vs);
         for lane in [own.wrapping_sub(1), own, own + 1] {
             if lane >= lanes {
                 out.extend([0.0; 7]);
-                continue;
-            }
-            out.push(1.0);
-            for near in [ahead[lane], behind[lane]] {
-                match near {
-                    Some((ds, dv)) => out.extend([1.0, ds / 100.0, dv / 30.0]),
-                    None => out.extend([0.0; 3]),
-                }
+            } else {
+                out.push(1.0);
+                push_neighbours(near, lane, out);
             }
         }
     }
 
     /// Per lane: `(ds, dv)` of the nearest car ahead (ds >= 0) and of the nearest behind within
     /// [`LANE_VIEW_RANGE`] of arc length `s`, relative to a speed along the road of `ego_vs`.
-    #[allow(clippy::type_complexity)]
-    fn nearest_per_lane(&self, s: f32, ego_vs: f32) -> (Vec<Option<(f32, f32)>>, Vec<Option<(f32, f32)>>) {
+    fn nearest_per_lane(&self, s: f32, ego_vs: f32) -> LaneNeighbours {
         let lanes = self.road.lanes;
         let mut ahead: Vec<Option<(f32, f32)>> = vec![None; lanes];
         let mut behind: Vec<Option<(f32, f32)>> = vec![None; lanes];
@@ -555,21 +562,6 @@ impl Highway {
             }
         }
         (ahead, behind)
-    }
-
-    /// Per lane (rightmost first): the nearest car ahead (ds >= 0) and the nearest behind within
-    /// [`LANE_VIEW_RANGE`], each `[present, ds / 100, (v - v_ego) / 30]`, zeros where none,
-    /// appended to `out`.
-    fn lane_view(&self, s: f32, ego_vs: f32, out: &mut Vec<f32>) {
-        let (ahead, behind) = self.nearest_per_lane(s, ego_vs);
-        for lane in 0..self.road.lanes {
-            for near in [ahead[lane], behind[lane]] {
-                match near {
-                    Some((ds, dv)) => out.extend([1.0, ds / 100.0, dv / 30.0]),
-                    None => out.extend([0.0; 3]),
-                }
-            }
-        }
     }
 
     /// The ego as traffic sees it (road coordinates, speed along the road, size), and the road's
@@ -771,6 +763,20 @@ impl Env for Highway {
             ("lane_offset".to_string(), f64::from(lane_offset)),
         ]);
         Transition { observation, reward, terminated, truncated, info }
+    }
+}
+
+/// Per lane, `(ds, dv)` of the nearest car ahead and of the nearest behind, if any.
+type LaneNeighbours = (Vec<Option<(f32, f32)>>, Vec<Option<(f32, f32)>>);
+
+/// Appends lane `lane`'s nearest car ahead and behind as `[present, ds / 100 m, dv / 30 m/s]`
+/// each (zeros where none): the lane view's 6 values per lane.
+fn push_neighbours((ahead, behind): &LaneNeighbours, lane: usize, out: &mut Vec<f32>) {
+    for near in [ahead[lane], behind[lane]] {
+        match near {
+            Some((ds, dv)) => out.extend([1.0, ds / 100.0, dv / 30.0]),
+            None => out.extend([0.0; 3]),
+        }
     }
 }
 
