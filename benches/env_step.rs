@@ -22,7 +22,7 @@ fn cameras(side: usize) -> Vec<ModalitySpec> {
 fn bench(c: &mut Criterion) {
     let cfg = HighwayConfig::default();
     // The released code's traffic (20 cars spawned once) beside the default persistent traffic
-    // (36 cars kept around the ego), measured in the same run: what the traffic costs.
+    // (54 cars kept around the ego), measured in the same run: what the traffic costs.
     let released: HighwayConfig = toml::from_str("traffic = { preset = \"released\" }").unwrap();
     // The camera pipeline before CARLA's bloom and the opt-in noise / depth blur (bit-identical
     // to the earlier defaults), beside today's defaults in the same run: what bloom costs.

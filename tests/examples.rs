@@ -47,5 +47,5 @@ fn the_paper_configs_describe_the_papers_experiments() {
     let no_reward = &aux.variant("no-reward").unwrap().config.sac.aux;
     assert!(no_reward.transition_global && no_reward.transition_local && !no_reward.reward);
     let cars = load_study(&dir.join("more-cars.toml")).unwrap();
-    assert!(cars.variants[0].to_toml().contains("density = 18.0"), "{}", cars.variants[0].to_toml());
+    assert!(cars.variants[0].to_toml().contains("density = 27.0"), "{}", cars.variants[0].to_toml());
 }

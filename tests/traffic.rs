@@ -51,7 +51,7 @@ fn the_window_holds_its_density_for_a_whole_episode_at_any_ego_speed() {
     let TrafficPlan::Persistent { cars, ahead, behind, .. } = cfg.traffic.plan(cfg.cars, 4).unwrap() else {
         panic!("persistent is the default")
     };
-    assert_eq!(cars, 36, "12 cars per lane per km over 750 m and 4 lanes");
+    assert_eq!(cars, 54, "18 cars per lane per km over 750 m and 4 lanes");
     for speed in [0.0, 12.0, 25.0, 45.0] {
         let mut e = build(&cfg, &state_modality(""));
         e.reset(11);
@@ -251,7 +251,7 @@ fn the_nearest_cars_come_first_and_the_blind_state_has_none() {
     assert_eq!(v.len(), STATE_DIM + 6 * VEHICLE_FEATURES);
     let ds: Vec<f32> = (0..6).map(|k| v[STATE_DIM + k * VEHICLE_FEATURES + 1].abs()).collect();
     assert!(ds.windows(2).all(|w| w[0] <= w[1]), "sorted by |ds|: {ds:?}");
-    assert!((0..6).all(|k| v[STATE_DIM + k * VEHICLE_FEATURES] == 1.0), "36 cars fill 6 slots");
+    assert!((0..6).all(|k| v[STATE_DIM + k * VEHICLE_FEATURES] == 1.0), "54 cars fill 6 slots");
     let mut blind = build(&cfg, &state_modality(""));
     assert_eq!(blind.reset(4).frames[0].len(), STATE_DIM);
 }

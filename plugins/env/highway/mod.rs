@@ -597,10 +597,10 @@ impl Highway {
         self.time += f64::from(TICK);
         let (mut total, mut contact) = (0.0f32, false);
         let ego_box = self.ego.footprint();
+        let mut boxes: Vec<_> = self.traffic.cars.iter().map(|c| c.footprint(&self.road)).collect();
         for i in 0..self.traffic.cars.len() {
             let car = self.traffic.cars[i];
-            let car_box = car.footprint(&self.road);
-            if let Some(c) = ego_box.overlap(&car_box) {
+            if let Some(c) = ego_box.overlap(&boxes[i]) {
                 contact = true;
                 let n = (c.nx, c.ny);
                 let j = impulse(
@@ -615,6 +615,8 @@ impl Highway {
                 let hit = &mut self.traffic.cars[i];
                 hit.crashed = true;
                 hit.speed = 0.0;
+                // A stopped car's yaw loses its lane-change part: its box for the checks below.
+                boxes[i] = hit.footprint(&self.road);
                 total += j;
             }
         }
@@ -634,7 +636,6 @@ impl Highway {
             }
         }
         // Traffic among itself.
-        let boxes: Vec<_> = self.traffic.cars.iter().map(|c| c.footprint(&self.road)).collect();
         for i in 0..boxes.len() {
             for j in i + 1..boxes.len() {
                 if (self.traffic.cars[i].s - self.traffic.cars[j].s).abs() < 7.0
@@ -1027,6 +1028,6 @@ inventory::submit! {
                   crash_impulse = 500.0\n\
                   # Traffic kept around the ego all episode: density in cars per lane per km, desired speeds\n\
                   # x speed_limit. preset = \"released\" is the authors' 20 cars at rest ahead (set `cars` there).\n\
-                  traffic = { preset = \"persistent\", density = 12.0, ahead = 600.0, behind = 150.0, desired_speed = [0.1, 1.3] }\n",
+                  traffic = { preset = \"persistent\", density = 18.0, ahead = 600.0, behind = 150.0, desired_speed = [0.1, 1.3] }\n",
     }
 }

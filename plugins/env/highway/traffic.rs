@@ -190,24 +190,51 @@ fn occupies(road: &Road, o: &Obstacle, lane: usize) -> bool {
     (o.d - road.lane_centre(lane)).abs() < 0.5 * (road.lane_width + o.width) - 0.3
 }
 
-/// The nearest obstacle ahead of (and behind) arc length `s` occupying `lane`, skipping index `skip`.
-fn neighbours(road: &Road, all: &[Obstacle], skip: usize, s: f32, lane: usize) -> (Option<usize>, Option<usize>) {
-    let (mut ahead, mut behind) = (None, None);
-    let (mut da, mut db) = (f32::INFINITY, f32::INFINITY);
-    for (j, o) in all.iter().enumerate() {
-        if j == skip || !occupies(road, o, lane) {
-            continue;
+/// Per lane, the obstacles occupying it sorted by arc length (ties by index): the nearest
+/// neighbours of a car come from a binary search instead of a scan over every obstacle.
+struct LaneIndex {
+    /// `lanes[k]`: `(s, index into all)` of every obstacle occupying lane k, by `(s, index)`.
+    lanes: Vec<Vec<(f32, usize)>>,
+}
+
+impl LaneIndex {
+    fn new(road: &Road, all: &[Obstacle]) -> Self {
+        let lanes = (0..road.lanes)
+            .map(|k| {
+                let mut on: Vec<(f32, usize)> =
+                    all.iter().enumerate().filter(|(_, o)| occupies(road, o, k)).map(|(j, o)| (o.s, j)).collect();
+                on.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                on
+            })
+            .collect();
+        Self { lanes }
+    }
+
+    /// The nearest obstacle ahead of (at or beyond) arc length `s` occupying `lane`, and the
+    /// nearest behind it, skipping index `skip`. The same choice as a scan over every obstacle
+    /// keeping the first strictly nearer one: among obstacles at the same distance
+    /// `|o.s - s|` (as computed in f32), the lowest index.
+    fn neighbours(&self, skip: usize, s: f32, lane: usize) -> (Option<usize>, Option<usize>) {
+        let on = &self.lanes[lane];
+        let split = on.partition_point(|&(os, _)| os < s);
+        (nearest(on[split..].iter(), skip, s), nearest(on[..split].iter().rev(), skip, s))
+    }
+}
+
+/// The first of `candidates` (ordered by growing distance from `s`) other than `skip`, the lowest
+/// index among those at exactly its distance.
+fn nearest<'a>(mut candidates: impl Iterator<Item = &'a (f32, usize)>, skip: usize, s: f32) -> Option<usize> {
+    let &(first_s, mut best) = candidates.find(|&&(_, j)| j != skip)?;
+    let gap = (first_s - s).abs();
+    for &(os, j) in candidates {
+        if (os - s).abs() != gap {
+            break;
         }
-        let ds = o.s - s;
-        if ds >= 0.0 && ds < da {
-            da = ds;
-            ahead = Some(j);
-        } else if ds < 0.0 && -ds < db {
-            db = -ds;
-            behind = Some(j);
+        if j != skip {
+            best = best.min(j);
         }
     }
-    (ahead, behind)
+    Some(best)
 }
 
 fn gap(a: &Obstacle, b: &Obstacle) -> f32 {
@@ -376,9 +403,10 @@ impl Traffic {
     pub fn step(&mut self, road: &Road, dt: f32, others: &[Obstacle]) {
         let n = self.cars.len();
         let all: Vec<Obstacle> = self.cars.iter().map(Car::as_obstacle).chain(others.iter().copied()).collect();
+        let index = LaneIndex::new(road, &all);
         let leader_of = |i: usize, lane: usize| -> Option<(f32, f32)> {
             let me = &all[i];
-            neighbours(road, &all, i, me.s, lane).0.map(|j| (gap(me, &all[j]), all[j].speed))
+            index.neighbours(i, me.s, lane).0.map(|j| (gap(me, &all[j]), all[j].speed))
         };
         let mut accel = vec![0.0f32; n];
         let mut new_lane: Vec<usize> = self.cars.iter().map(|c| c.lane).collect();
@@ -395,7 +423,7 @@ impl Traffic {
             let settled = (car.d - road.lane_centre(car.lane)).abs() < 0.05;
             if settled
                 && car.decide_in <= 0.0
-                && let Some(k) = self.lane_change(road, &all, &new_lane, i, accel[i])
+                && let Some(k) = self.lane_change(road, &all, &index, &new_lane, i, accel[i])
             {
                 new_lane[i] = k;
             }
@@ -423,7 +451,15 @@ impl Traffic {
     /// MOBIL: the adjacent lane to move to, if it is safe and gains enough, and no car near it
     /// is already moving into that lane (`heading[j]`: the lane car j heads for, this tick's
     /// decisions included), as highway-env aborts a change that another car is making too.
-    fn lane_change(&self, road: &Road, all: &[Obstacle], heading: &[usize], i: usize, a_now: f32) -> Option<usize> {
+    fn lane_change(
+        &self,
+        road: &Road,
+        all: &[Obstacle],
+        index: &LaneIndex,
+        heading: &[usize],
+        i: usize,
+        a_now: f32,
+    ) -> Option<usize> {
         let me = all[i];
         let car = &self.cars[i];
         let mut best: Option<(usize, f32)> = None;
@@ -440,7 +476,7 @@ impl Traffic {
             if contested {
                 continue;
             }
-            let (ahead, behind) = neighbours(road, all, i, me.s, k);
+            let (ahead, behind) = index.neighbours(i, me.s, k);
             // Room: no overlap with either neighbour, and a jam gap to spare.
             if ahead.is_some_and(|j| gap(&me, &all[j]) < self.idm.jam_gap)
                 || behind.is_some_and(|j| gap(&me, &all[j]) < self.idm.jam_gap)
@@ -477,6 +513,65 @@ mod tests {
     use super::*;
     use crate::plugins::env::highway::road::RoadConfig;
     use rand::SeedableRng;
+
+    /// The nearest obstacle ahead / behind by a scan over every obstacle: the lane index's oracle.
+    fn scan_neighbours(
+        road: &Road,
+        all: &[Obstacle],
+        skip: usize,
+        s: f32,
+        lane: usize,
+    ) -> (Option<usize>, Option<usize>) {
+        let (mut ahead, mut behind) = (None, None);
+        let (mut da, mut db) = (f32::INFINITY, f32::INFINITY);
+        for (j, o) in all.iter().enumerate() {
+            if j == skip || !occupies(road, o, lane) {
+                continue;
+            }
+            let ds = o.s - s;
+            if ds >= 0.0 && ds < da {
+                (da, ahead) = (ds, Some(j));
+            } else if ds < 0.0 && -ds < db {
+                (db, behind) = (-ds, Some(j));
+            }
+        }
+        (ahead, behind)
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_lane_index_finds_the_neighbours_a_scan_over_every_obstacle_finds(
+            cars in proptest::collection::vec((0u32..40, 0.0f32..14.0, 0usize..4), 0..60),
+            skip in 0usize..60,
+        ) {
+            let road = Road::new(&RoadConfig::default());
+            // Arc lengths on a 2.5 m grid, so that ties (cars side by side, the same distance
+            // ahead and behind) occur.
+            let all: Vec<Obstacle> = cars
+                .iter()
+                .map(|&(slot, d, kind)| Obstacle {
+                    s: 100.0 + 2.5 * slot as f32,
+                    d,
+                    speed: 20.0,
+                    length: [4.5, 5.0, 3.8, 12.0][kind],
+                    width: [1.8, 2.0, 1.6, 2.5][kind],
+                })
+                .collect();
+            let index = LaneIndex::new(&road, &all);
+            for i in 0..all.len().max(1) {
+                let skip = if all.is_empty() { skip } else { i };
+                for s in [all.get(i).map_or(150.0, |o| o.s), 101.25, 199.0] {
+                    for lane in 0..road.lanes {
+                        proptest::prop_assert_eq!(
+                            index.neighbours(skip, s, lane),
+                            scan_neighbours(&road, &all, skip, s, lane),
+                            "skip {} s {} lane {}", skip, s, lane
+                        );
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn idm_brakes_behind_a_stopped_leader_and_cruises_on_a_free_road() {

@@ -37,7 +37,7 @@ impl TrafficPreset {
 }
 
 /// Default density of the `persistent` preset (cars per lane per km).
-pub const DEFAULT_DENSITY: f32 = 12.0;
+pub const DEFAULT_DENSITY: f32 = 18.0;
 /// Highest density the window can hold with room to re-spawn (cars per lane per km).
 pub const MAX_DENSITY: f32 = 40.0;
 /// Default desired speeds of the `persistent` preset, as fractions of the speed limit.
@@ -56,7 +56,7 @@ pub struct TrafficConfig {
     /// `persistent` (default) or `released`.
     #[serde(default)]
     pub preset: TrafficPreset,
-    /// Cars per lane per km kept in the window (`persistent`; 12). The env's `cars`, when set,
+    /// Cars per lane per km kept in the window (`persistent`; 18). The env's `cars`, when set,
     /// gives the number of cars in the window instead.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f32>,
@@ -197,11 +197,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_default_is_persistent_at_twelve_cars_per_lane_km_over_750_m() {
+    fn the_default_is_persistent_at_eighteen_cars_per_lane_km_over_750_m() {
         let plan = TrafficConfig::default().plan(None, 4).unwrap();
         assert_eq!(
             plan,
-            TrafficPlan::Persistent { cars: 36, ahead: 600.0, behind: 150.0, desired_speed: DEFAULT_DESIRED_SPEED }
+            TrafficPlan::Persistent { cars: 54, ahead: 600.0, behind: 150.0, desired_speed: DEFAULT_DESIRED_SPEED }
         );
     }
 
