@@ -49,3 +49,16 @@ fn the_paper_configs_describe_the_papers_experiments() {
     let cars = load_study(&dir.join("more-cars.toml")).unwrap();
     assert!(cars.variants[0].to_toml().contains("density = 27.0"), "{}", cars.variants[0].to_toml());
 }
+
+#[test]
+fn a_runs_config_names_the_traffic_the_default_chose() {
+    // The quickstart leaves `[env.traffic]` unset; its runs' config.toml still names the density,
+    // window and desired speeds, so that runs made under an earlier default read as another config.
+    let quickstart = load_study(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/quickstart.toml")).unwrap();
+    let toml = quickstart.variants[0].to_toml();
+    let table: toml::Table = toml::from_str(&toml).unwrap();
+    let traffic = &table["env"]["traffic"];
+    assert_eq!(traffic["density"].as_float(), Some(18.0), "{toml}");
+    assert_eq!(traffic["ahead"].as_float(), Some(600.0), "{toml}");
+    assert_eq!(traffic["desired_speed"].as_array().map(Vec::len), Some(2), "{toml}");
+}

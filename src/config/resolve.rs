@@ -37,6 +37,9 @@ impl ResolvedVariant {
     /// The fully resolved config as TOML (what a run directory's `config.toml` holds).
     pub fn to_toml(&self) -> String {
         let mut doc = toml::Table::try_from(&self.config).expect("configs serialise");
+        if let Some(toml::Value::Table(env)) = doc.get_mut("env") {
+            self.config.env.fill_resolved(env);
+        }
         doc.insert("encoders".into(), toml::Value::Table(self.encoder_table()));
         doc.remove("encoder");
         toml::to_string(&doc).expect("tables serialise")

@@ -17,6 +17,11 @@ pub trait EnvConfig: Debug + Send + Sync {
     fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec;
     /// An env rendering `modalities` under `condition` (one of [`EnvConfig::conditions`]).
     fn build(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Box<dyn Env>, InvalidConfig>;
+    /// Write into `table` (this config as serialised: `[env]` of a run's `config.toml`) the values
+    /// it leaves unset because their defaults depend on other fields (a preset's), so that
+    /// `config.toml` names every value the run used and a run made under another default is
+    /// recognised as another config. Default: nothing is left unset.
+    fn fill_resolved(&self, _table: &mut toml::Table) {}
     /// Why this binary cannot build the env (a cargo feature it was compiled without), if so;
     /// `build` then fails with this message. `None` (the default): it can.
     fn unavailable(&self) -> Option<String> {

@@ -830,6 +830,12 @@ fn needs(modalities: &[ModalitySpec]) -> Needs {
 
 #[typetag::serde(name = "highway")]
 impl EnvConfig for HighwayConfig {
+    fn fill_resolved(&self, table: &mut toml::Table) {
+        if let Ok(plan) = self.traffic.plan(self.cars, self.road.lanes) {
+            self.traffic.fill_resolved(&plan, self.cars.is_some(), table);
+        }
+    }
+
     fn validate(&self, modalities: &[ModalitySpec]) -> Result<(), InvalidConfig> {
         positive("episode_length", self.episode_length)?;
         if !(1..=100).contains(&self.action_repeat) {

@@ -108,6 +108,34 @@ impl TrafficPlan {
 }
 
 impl TrafficConfig {
+    /// Write the values `plan` resolved into `env` (the serialised `[env]` table): the car count
+    /// for `released` (the env's `cars`), and under `[env.traffic]` the density (unless the env
+    /// sets `cars`), the window and the desired speeds, so that a later change of a default
+    /// cannot make an old run's `config.toml` read as this one's.
+    pub fn fill_resolved(&self, plan: &TrafficPlan, cars_set: bool, env: &mut toml::Table) {
+        let float = |v: f32| toml::Value::Float(f64::from(v));
+        let speeds = |[lo, hi]: [f32; 2]| toml::Value::Array(vec![float(lo), float(hi)]);
+        let mut fill = toml::Table::new();
+        match *plan {
+            TrafficPlan::Persistent { ahead, behind, desired_speed, .. } => {
+                if !cars_set {
+                    fill.insert("density".into(), float(self.density.unwrap_or(DEFAULT_DENSITY)));
+                }
+                fill.insert("ahead".into(), float(ahead));
+                fill.insert("behind".into(), float(behind));
+                fill.insert("desired_speed".into(), speeds(desired_speed));
+            }
+            TrafficPlan::Released { cars, desired_speed, .. } => {
+                env.insert("cars".into(), toml::Value::Integer(cars as i64));
+                fill.insert("desired_speed".into(), speeds(desired_speed));
+            }
+        }
+        let traffic = env.entry("traffic").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(traffic) = traffic {
+            traffic.extend(fill);
+        }
+    }
+
     /// Resolve the preset with the fields set; `cars` is the env's `cars` (if set), `lanes` the
     /// road's lane count. Errors name the field under `traffic.` and the allowed values.
     pub fn plan(&self, cars: Option<usize>, lanes: usize) -> Result<TrafficPlan, InvalidConfig> {
@@ -203,6 +231,37 @@ mod tests {
             plan,
             TrafficPlan::Persistent { cars: 54, ahead: 600.0, behind: 150.0, desired_speed: DEFAULT_DESIRED_SPEED }
         );
+    }
+
+    /// `env` (an `[env]` table's text) filled as a run's `config.toml` holds it, and its traffic.
+    fn filled(env: &str) -> (toml::Table, TrafficConfig, Option<usize>) {
+        let mut table: toml::Table = toml::from_str(env).unwrap();
+        let traffic: TrafficConfig =
+            table.get("traffic").cloned().map_or(Ok(TrafficConfig::default()), |t| t.try_into()).unwrap();
+        let cars = table.get("cars").map(|c| c.as_integer().unwrap() as usize);
+        let plan = traffic.plan(cars, 4).unwrap();
+        traffic.fill_resolved(&plan, cars.is_some(), &mut table);
+        let refilled: TrafficConfig = table["traffic"].clone().try_into().unwrap();
+        let cars_after = table.get("cars").map(|c| c.as_integer().unwrap() as usize);
+        assert_eq!(refilled.plan(cars_after, 4).unwrap(), plan, "the filled table must mean the same traffic");
+        (table, refilled, cars_after)
+    }
+
+    #[test]
+    fn a_runs_config_names_every_traffic_value_its_preset_chose() {
+        let (_, t, cars) = filled("");
+        assert_eq!(t.density, Some(DEFAULT_DENSITY));
+        assert_eq!((t.ahead, t.behind, t.desired_speed), (Some(600.0), Some(150.0), Some(DEFAULT_DESIRED_SPEED)));
+        assert_eq!(cars, None);
+        // The env's car count replaces the density: writing both would be refused.
+        let (_, t, cars) = filled("cars = 30");
+        assert_eq!((t.density, cars), (None, Some(30)));
+        let (table, t, cars) = filled("traffic = { preset = \"released\" }");
+        assert_eq!((cars, t.desired_speed, t.density), (Some(RELEASED_CARS), Some(RELEASED_DESIRED_SPEED), None));
+        assert!(table["traffic"].get("ahead").is_none());
+        // A value set in the study file stays as set.
+        let (_, t, _) = filled("traffic = { density = 27.0, desired_speed = [0.5, 1.0] }");
+        assert_eq!((t.density, t.desired_speed), (Some(27.0), Some([0.5, 1.0])));
     }
 
     #[test]
