@@ -598,9 +598,9 @@ impl Highway {
         let (mut total, mut contact) = (0.0f32, false);
         let ego_box = self.ego.footprint();
         let mut boxes: Vec<_> = self.traffic.cars.iter().map(|c| c.footprint(&self.road)).collect();
-        for i in 0..self.traffic.cars.len() {
+        for (i, car_box) in boxes.iter_mut().enumerate() {
             let car = self.traffic.cars[i];
-            if let Some(c) = ego_box.overlap(&boxes[i]) {
+            if let Some(c) = ego_box.overlap(car_box) {
                 contact = true;
                 let n = (c.nx, c.ny);
                 let j = impulse(
@@ -616,7 +616,7 @@ impl Highway {
                 hit.crashed = true;
                 hit.speed = 0.0;
                 // A stopped car's yaw loses its lane-change part: its box for the checks below.
-                boxes[i] = hit.footprint(&self.road);
+                *car_box = hit.footprint(&self.road);
                 total += j;
             }
         }
