@@ -831,9 +831,7 @@ fn needs(modalities: &[ModalitySpec]) -> Needs {
 #[typetag::serde(name = "highway")]
 impl EnvConfig for HighwayConfig {
     fn fill_resolved(&self, table: &mut toml::Table) {
-        if let Ok(plan) = self.traffic.plan(self.cars, self.road.lanes) {
-            self.traffic.fill_resolved(&plan, self.cars.is_some(), table);
-        }
+        self.traffic.fill_resolved(self.cars, self.road.lanes, table);
     }
 
     fn validate(&self, modalities: &[ModalitySpec]) -> Result<(), InvalidConfig> {

@@ -108,17 +108,19 @@ impl TrafficPlan {
 }
 
 impl TrafficConfig {
-    /// Write the values `plan` resolved into `env` (the serialised `[env]` table): the car count
-    /// for `released` (the env's `cars`), and under `[env.traffic]` the density (unless the env
-    /// sets `cars`), the window and the desired speeds, so that a later change of a default
-    /// cannot make an old run's `config.toml` read as this one's.
-    pub fn fill_resolved(&self, plan: &TrafficPlan, cars_set: bool, env: &mut toml::Table) {
+    /// Write the values [`Self::plan`] resolves (with the env's `cars` and `lanes`) into `env`
+    /// (the serialised `[env]` table): the car count for `released` (the env's `cars`), and under
+    /// `[env.traffic]` the density (unless the env sets `cars`), the window and the desired
+    /// speeds, so that a later change of a default cannot make an old run's `config.toml` read
+    /// as this one's. An invalid config (which validation refuses anyway) is left as it is.
+    pub fn fill_resolved(&self, cars: Option<usize>, lanes: usize, env: &mut toml::Table) {
+        let Ok(plan) = self.plan(cars, lanes) else { return };
         let float = |v: f32| toml::Value::Float(f64::from(v));
         let speeds = |[lo, hi]: [f32; 2]| toml::Value::Array(vec![float(lo), float(hi)]);
         let mut fill = toml::Table::new();
-        match *plan {
+        match plan {
             TrafficPlan::Persistent { ahead, behind, desired_speed, .. } => {
-                if !cars_set {
+                if cars.is_none() {
                     fill.insert("density".into(), float(self.density.unwrap_or(DEFAULT_DENSITY)));
                 }
                 fill.insert("ahead".into(), float(ahead));
@@ -240,7 +242,7 @@ mod tests {
             table.get("traffic").cloned().map_or(Ok(TrafficConfig::default()), |t| t.try_into()).unwrap();
         let cars = table.get("cars").map(|c| c.as_integer().unwrap() as usize);
         let plan = traffic.plan(cars, 4).unwrap();
-        traffic.fill_resolved(&plan, cars.is_some(), &mut table);
+        traffic.fill_resolved(cars, 4, &mut table);
         let refilled: TrafficConfig = table["traffic"].clone().try_into().unwrap();
         let cars_after = table.get("cars").map(|c| c.as_integer().unwrap() as usize);
         assert_eq!(refilled.plan(cars_after, 4).unwrap(), plan, "the filled table must mean the same traffic");
