@@ -11,6 +11,7 @@ use burn::tensor::{Distribution, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
 use mmrl::config::{Study, parse_study};
 use mmrl::engine::device::cpu;
+use mmrl::engine::kernel_choice::with_im2col_convs;
 use mmrl::engine::layers::conv_output_size;
 use mmrl::plugins::encoder::conv4::LAYERS;
 use mmrl::replay::ReplayBuffer;
@@ -123,13 +124,19 @@ fn benches(c: &mut Criterion) {
     });
     // Agents are built inside the bench closure, which criterion calls only for the cases its
     // filter selects.
+    // `im2col`: the same update with the conv layer's direct kernels off (the route before them),
+    // so both are measured in one run.
     let mut case = |name: String, s: Study, batch: usize| {
-        c.bench_function(&name, |bench| {
-            let mut agent = Agent::new(&s.variants[0], 0, &device).unwrap();
-            let buffer = filled(&s);
-            let mut rng = ChaCha8Rng::seed_from_u64(1);
-            bench.iter(|| agent.update(buffer.sample(batch, &mut rng)))
-        });
+        for im2col in [false, true] {
+            let name = if im2col { format!("{name} im2col") } else { name.clone() };
+            c.bench_function(&name, |bench| {
+                let mut agent = Agent::new(&s.variants[0], 0, &device).unwrap();
+                let buffer = filled(&s);
+                let mut rng = ChaCha8Rng::seed_from_u64(1);
+                let mut update = || agent.update(buffer.sample(batch, &mut rng));
+                if im2col { bench.iter(|| with_im2col_convs(&mut update)) } else { bench.iter(&mut update) }
+            });
+        }
     };
     for schedule in SCHEDULES {
         for value in ["have", "gve"] {

@@ -25,7 +25,10 @@ struct Case {
 }
 
 fn cases() -> impl Strategy<Value = Case> {
-    (1usize..=40, 1usize..=6, 1usize..=8, 1usize..=5, 1usize..=3, 0usize..=10, 0usize..=10, any::<u64>()).prop_map(
+    // Channel counts of whole 8-lane registers and maps of 16+ positions reach the direct kernels.
+    let c_in = prop_oneof![1usize..=6, Just(8usize), Just(16)];
+    let c_out = prop_oneof![1usize..=8, Just(16usize), Just(24)];
+    (1usize..=40, c_in, c_out, 1usize..=5, 1usize..=3, 0usize..=14, 0usize..=14, any::<u64>()).prop_map(
         |(batch, c_in, c_out, kernel, stride, dh, dw, seed)| Case {
             batch,
             c_in,

@@ -9,18 +9,36 @@ use std::cell::Cell;
 
 thread_local! {
     static BURN_OPS: Cell<bool> = const { Cell::new(false) };
+    static IM2COL: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f` with `flag` set on this thread, restoring it afterwards (also after a panic).
+fn with_flag<T>(flag: &'static std::thread::LocalKey<Cell<bool>>, f: impl FnOnce() -> T) -> T {
+    struct Restore(&'static std::thread::LocalKey<Cell<bool>>, bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            self.0.with(|b| b.set(self.1));
+        }
+    }
+    let _restore = Restore(flag, flag.with(|b| b.replace(true)));
+    f()
 }
 
 /// Run `f` with the conv layer and GELU on burn's ops (the non-flex path) on this thread.
 pub fn with_burn_ops<T>(f: impl FnOnce() -> T) -> T {
-    struct Restore(bool);
-    impl Drop for Restore {
-        fn drop(&mut self) {
-            BURN_OPS.with(|b| b.set(self.0));
-        }
-    }
-    let _restore = Restore(BURN_OPS.with(|b| b.replace(true)));
-    f()
+    with_flag(&BURN_OPS, f)
+}
+
+/// Run `f` with the conv layer on im2col + gemm for every pass, the direct kernels off
+/// (`engine::conv::direct`), on this thread: the route before the direct kernels, for benches
+/// that compare both in one run.
+pub fn with_im2col_convs<T>(f: impl FnOnce() -> T) -> T {
+    with_flag(&IM2COL, f)
+}
+
+/// Whether [`with_im2col_convs`] is in force on this thread.
+pub fn im2col_forced() -> bool {
+    IM2COL.with(Cell::get)
 }
 
 /// Whether burn's ops are forced on this thread.
@@ -39,5 +57,7 @@ mod tests {
         assert!(!burn_ops_forced());
         let _ = std::panic::catch_unwind(|| with_burn_ops(|| panic!("inside")));
         assert!(!burn_ops_forced(), "restored by the guard");
+        assert!(with_im2col_convs(im2col_forced));
+        assert!(!im2col_forced() && !with_im2col_convs(burn_ops_forced));
     }
 }

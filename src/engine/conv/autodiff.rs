@@ -1,6 +1,8 @@
 //! The convolution as one node of burn's autodiff graph on the flex CPU backend: the forward and
-//! the backward step both call [`super::kernels`].
+//! the backward step both call the CPU kernels, [`super::direct`] for the passes it serves and
+//! [`super::kernels`] (im2col + gemm) for the rest.
 
+use super::direct;
 use super::kernels::{self, ConvShape};
 use crate::engine::flex::{TrackedTensor, contiguous, flex_tensor, values};
 use burn::backend::Flex;
@@ -16,7 +18,11 @@ use burn::backend::flex::FlexTensor;
 pub fn forward_flex(x: &FlexTensor, weight: &FlexTensor, bias: &FlexTensor, stride: usize) -> FlexTensor {
     let shape = conv_shape(x, weight, stride);
     let (x, weight, bias) = (contiguous(x), contiguous(weight), contiguous(bias));
-    let y = kernels::forward(&shape, values(&x), values(&weight), values(&bias));
+    let y = if direct::serves(&shape).forward_and_weight {
+        direct::forward(&shape, values(&x), values(&weight), values(&bias))
+    } else {
+        kernels::forward(&shape, values(&x), values(&weight), values(&bias))
+    };
     flex_tensor(y, [shape.batch, shape.c_out, shape.out_h, shape.out_w])
 }
 
@@ -48,12 +54,23 @@ impl Backward<Flex, 3> for ConvBackward {
         let [node_x, node_weight, node_bias] = ops.parents;
         let gy = contiguous(&grads.consume::<Flex>(&ops.node));
         let ConvState { x, weight, shape } = ops.state;
+        let served = direct::serves(&shape);
         if let Some(node) = node_x {
-            let gx = kernels::backward_input(&shape, values(&contiguous(&weight)), values(&gy));
+            let weight = contiguous(&weight);
+            let gx = if served.input {
+                direct::backward_input(&shape, values(&weight), values(&gy))
+            } else {
+                kernels::backward_input(&shape, values(&weight), values(&gy))
+            };
             grads.register::<Flex>(node.id, flex_tensor(gx, [shape.batch, shape.c_in, shape.height, shape.width]));
         }
         if node_weight.is_some() || node_bias.is_some() {
-            let (gw, gb) = kernels::backward_params(&shape, values(&contiguous(&x)), values(&gy));
+            let x = contiguous(&x);
+            let (gw, gb) = if served.forward_and_weight {
+                direct::backward_params(&shape, values(&x), values(&gy))
+            } else {
+                kernels::backward_params(&shape, values(&x), values(&gy))
+            };
             if let Some(node) = node_weight {
                 grads.register::<Flex>(node.id, flex_tensor(gw, [shape.c_out, shape.c_in, shape.kernel, shape.kernel]));
             }

@@ -9,6 +9,7 @@
 //! layer calls burn's `conv2d`, so results there are burn's.
 
 pub mod autodiff;
+pub mod direct;
 pub mod kernels;
 
 use crate::engine::flex::{TrackedTensor, all_f32};

@@ -1,0 +1,519 @@
+//! Direct convolution kernels for x86-64 with AVX2 + FMA: no patch matrix, no packing.
+//!
+//! The im2col route ([`super::kernels`]) copies every input value `k * k` times into a patch
+//! matrix and gemm copies it once more into its packed panels; on the encoders' small maps
+//! (15 x 15 to 9 x 9, 32 channels, batch 32) those copies and the zeroed buffers around them cost
+//! about as much as the arithmetic (ARCHITECTURE.md, "Where an update's time goes"). Here the
+//! micro-kernel reads the input where it lies:
+//!
+//! - forward: a tile of 16 output channels (two 8-lane registers) x 6 output positions of one
+//!   row, 12 accumulators; per patch entry `(c, i, j)` it loads the 16 weights (the weight is
+//!   transposed once per call to `[C k k, C_out]`) and broadcasts the 6 input values
+//!   `x[c, y s + i, (x0 + t) s + j]`. Each output value is one fixed-order sum over the patch,
+//!   bias first.
+//! - input gradient (stride 1): the full convolution of the zero-padded output gradient with the
+//!   flipped kernel, channels swapped, through the same forward kernel.
+//! - weight gradient: a tile of 16 output channels x 6 patch entries held in registers while the
+//!   loop runs over every output position of an item (the output gradient transposed to
+//!   `[positions, C_out]` per item); items are summed in [`GRADIENT_PARTS`] fixed batch parts,
+//!   then the parts in order, so results do not depend on the thread count.
+//!
+//! [`serves`] says which shapes and machines these kernels take; the layer uses im2col + gemm for
+//! the rest. Sums run in a different order than gemm's, so results differ from the im2col route
+//! in the last bits (tests compare both against the definition).
+
+use super::kernels::ConvShape;
+use crate::engine::kernel_choice::im2col_forced;
+use rayon::prelude::*;
+
+/// Lanes of one AVX2 register.
+const LANES: usize = 8;
+
+/// Output positions (forward) or patch entries (weight gradient) per tile.
+const TILE: usize = 6;
+
+/// The weight / bias gradient is summed over this many contiguous batch parts, in order.
+const GRADIENT_PARTS: usize = 8;
+
+/// The fewest output positions per item the direct kernels take: below it (conv4's last layer at
+/// 64 px has 4) im2col + gemm, which groups items into one gemm, was faster (`conv_direct` bench).
+pub const MIN_POSITIONS: usize = 16;
+
+/// Which of the three passes the direct kernels compute for a shape on this machine.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Served {
+    /// The forward pass and the weight / bias gradient (`C_out` a multiple of 8, at least
+    /// [`MIN_POSITIONS`] output positions).
+    pub forward_and_weight: bool,
+    /// The input gradient (also stride 1 and `C` a multiple of 8).
+    pub input: bool,
+}
+
+/// Whether this CPU runs the kernels (AVX2 and FMA, detected at run time).
+pub fn available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The passes of `s` the direct kernels take here (none under
+/// [`crate::engine::kernel_choice::with_im2col_convs`]).
+pub fn serves(s: &ConvShape) -> Served {
+    let on = !im2col_forced() && available() && s.c_out.is_multiple_of(LANES) && s.positions() >= MIN_POSITIONS;
+    Served { forward_and_weight: on, input: on && s.stride == 1 && s.c_in.is_multiple_of(LANES) }
+}
+
+/// `[rows, cols]` -> `[cols, rows]`.
+fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut t = vec![0f32; a.len()];
+    for (r, row) in a.chunks_exact(cols).enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            t[c * rows + r] = *v;
+        }
+    }
+    t
+}
+
+/// The output-channel blocks the kernels step through: 16 wide, the last 8 wide where `C_out`
+/// leaves 8 over. Yields (first channel, registers).
+fn channel_blocks(c_out: usize) -> impl Iterator<Item = (usize, usize)> {
+    let wide = c_out / (2 * LANES);
+    let blocks = (0..wide).map(|b| (b * 2 * LANES, 2));
+    blocks.chain((!c_out.is_multiple_of(2 * LANES)).then_some((wide * 2 * LANES, 1)))
+}
+
+/// `weight_t` `[C k k, C_out]` regrouped so each channel block's weights are one contiguous
+/// `[C k k, width]` panel, starting at `first channel * C k k`.
+fn channel_panels(weight_t: &[f32], kk: usize, c_out: usize) -> Vec<f32> {
+    let mut panels = vec![0f32; weight_t.len()];
+    for (co, registers) in channel_blocks(c_out) {
+        let width = registers * LANES;
+        let panel = &mut panels[co * kk..][..kk * width];
+        for (dst, src) in panel.chunks_exact_mut(width).zip(weight_t.chunks_exact(c_out)) {
+            dst.copy_from_slice(&src[co..co + width]);
+        }
+    }
+    panels
+}
+
+/// Offsets of the patch entries `(c, i, j)` (in `[C k k]` order) from a patch's top-left input.
+fn patch_offsets(s: &ConvShape) -> Vec<usize> {
+    let (k, plane) = (s.kernel, s.height * s.width);
+    let mut offsets = Vec::with_capacity(s.patch_len());
+    for c in 0..s.c_in {
+        for i in 0..k {
+            for j in 0..k {
+                offsets.push(c * plane + i * s.width + j);
+            }
+        }
+    }
+    offsets
+}
+
+/// Forward: `y = conv(x, weight) + bias`, `[B, C, H, W] -> [B, C_out, oh, ow]`.
+///
+/// # Panics
+/// When [`serves`] does not grant `forward_and_weight` or a length disagrees with `s`.
+pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f32> {
+    assert!(serves(s).forward_and_weight, "direct conv forward does not serve {s:?}");
+    assert_eq!(weight.len(), s.c_out * s.patch_len(), "conv2d weight length");
+    forward_transposed(s, x, &transpose(weight, s.c_out, s.patch_len()), bias)
+}
+
+/// The forward pass with the weight already as `[C k k, C_out]`.
+fn forward_transposed(s: &ConvShape, x: &[f32], weight_t: &[f32], bias: &[f32]) -> Vec<f32> {
+    assert_eq!(x.len(), s.batch * s.input_len(), "conv2d input length");
+    assert_eq!(weight_t.len(), s.c_out * s.patch_len(), "conv2d weight length");
+    assert_eq!(bias.len(), s.c_out, "conv2d bias length");
+    let offsets = patch_offsets(s);
+    let panels = channel_panels(weight_t, s.patch_len(), s.c_out);
+    let mut y = vec![0f32; s.batch * s.output_len()];
+    y.par_chunks_mut(s.output_len()).zip(x.par_chunks(s.input_len())).for_each(|(y_item, x_item)| {
+        // SAFETY: `serves` checked AVX2 + FMA; the lengths are asserted above and in the call.
+        unsafe { avx2::forward_item(s, x_item, &panels, bias, &offsets, y_item) }
+    });
+    y
+}
+
+/// Input gradient (stride 1): `dL/dx` `[B, C, H, W]` from `gy` `[B, C_out, oh, ow]`.
+///
+/// # Panics
+/// When [`serves`] does not grant `input` or a length disagrees with `s`.
+pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
+    assert!(serves(s).input, "direct conv input gradient does not serve {s:?}");
+    assert_eq!(weight.len(), s.c_out * s.patch_len(), "conv2d weight length");
+    assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
+    let (k, pad) = (s.kernel, s.kernel - 1);
+    let (ph, pw) = (s.out_h + 2 * pad, s.out_w + 2 * pad);
+    let mut padded = vec![0f32; s.batch * s.c_out * ph * pw];
+    for (dst, src) in padded.chunks_exact_mut(ph * pw).zip(gy.chunks_exact(s.positions())) {
+        for (y, row) in src.chunks_exact(s.out_w).enumerate() {
+            dst[(y + pad) * pw + pad..][..s.out_w].copy_from_slice(row);
+        }
+    }
+    // The flipped kernel with channels swapped, already transposed: entry (co, i, j) of output
+    // channel c is weight[c_out = co][c][k - 1 - i][k - 1 - j], stored at [(co k + i) k + j][c].
+    let mut flipped = vec![0f32; weight.len()];
+    for co in 0..s.c_out {
+        for c in 0..s.c_in {
+            for i in 0..k {
+                for j in 0..k {
+                    let from = ((co * s.c_in + c) * k + (k - 1 - i)) * k + (k - 1 - j);
+                    flipped[((co * k + i) * k + j) * s.c_in + c] = weight[from];
+                }
+            }
+        }
+    }
+    let full = ConvShape::new([s.batch, s.c_out, ph, pw], [s.c_in, s.c_out, k, k], 1);
+    forward_transposed(&full, &padded, &flipped, &vec![0f32; s.c_in])
+}
+
+/// Weight and bias gradients, `[C_out, C, k, k]` and `[C_out]`, summed over the batch.
+///
+/// # Panics
+/// When [`serves`] does not grant `forward_and_weight` or a length disagrees with `s`.
+pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    assert!(serves(s).forward_and_weight, "direct conv weight gradient does not serve {s:?}");
+    assert_eq!(x.len(), s.batch * s.input_len(), "conv2d input length");
+    assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
+    let (kk, l) = (s.patch_len(), s.positions());
+    let offsets = patch_offsets(s);
+    let parts = s.batch.clamp(1, GRADIENT_PARTS);
+    let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..parts)
+        .into_par_iter()
+        .map(|part| {
+            let (mut gw_t, mut gb) = (vec![0f32; kk * s.c_out], vec![0f32; s.c_out]);
+            for item in part * s.batch / parts..(part + 1) * s.batch / parts {
+                let x_item = &x[item * s.input_len()..][..s.input_len()];
+                let gy_item = &gy[item * s.output_len()..][..s.output_len()];
+                for (b, row) in gb.iter_mut().zip(gy_item.chunks_exact(l)) {
+                    *b += row.iter().sum::<f32>();
+                }
+                let gy_t = transpose(gy_item, s.c_out, l);
+                // SAFETY: `serves` checked AVX2 + FMA; the lengths are asserted above.
+                unsafe { avx2::weight_gradient_item(s, x_item, &gy_t, &offsets, &mut gw_t) }
+            }
+            (gw_t, gb)
+        })
+        .collect();
+    let mut iter = partials.into_iter();
+    let (mut gw_t, mut gb) = iter.next().expect("at least one part");
+    for (pw, pb) in iter {
+        gw_t.iter_mut().zip(pw).for_each(|(a, b)| *a += b);
+        gb.iter_mut().zip(pb).for_each(|(a, b)| *a += b);
+    }
+    (transpose(&gw_t, kk, s.c_out), gb)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{ConvShape, LANES, TILE};
+    use std::arch::x86_64::*;
+
+    /// One item's forward pass: `y_item` `[C_out, oh, ow]` from `x_item` `[C, H, W]`.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA; `x_item`, `panels` (`super::channel_panels`), `bias`, `offsets`
+    /// (`C k k`) and `y_item` have the lengths `s` gives them.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn forward_item(
+        s: &ConvShape,
+        x_item: &[f32],
+        panels: &[f32],
+        bias: &[f32],
+        offsets: &[usize],
+        y_item: &mut [f32],
+    ) {
+        assert_eq!(x_item.len(), s.input_len());
+        assert_eq!(y_item.len(), s.output_len());
+        assert_eq!(offsets.len(), s.patch_len());
+        for (co, registers) in super::channel_blocks(s.c_out) {
+            let wide = registers == 2;
+            // Rows split into near-equal tiles (13 -> 5, 4, 4 rather than 6, 6, 1): a narrow
+            // tile does as many weight loads for fewer multiply-adds.
+            let tiles = s.out_w.div_ceil(TILE);
+            for oy in 0..s.out_h {
+                let mut ox = 0;
+                for tile in 0..tiles {
+                    let t = s.out_w / tiles + usize::from(tile < s.out_w % tiles);
+                    let at = Position { co, oy, ox };
+                    // SAFETY: the tile's reads stay inside `x_item` (the patch of the last
+                    // position ends inside the map) and its writes inside `y_item`.
+                    unsafe {
+                        match (wide, t) {
+                            (true, 6) => forward_tile::<2, 6>(s, x_item, panels, bias, offsets, y_item, at),
+                            (true, 5) => forward_tile::<2, 5>(s, x_item, panels, bias, offsets, y_item, at),
+                            (true, 4) => forward_tile::<2, 4>(s, x_item, panels, bias, offsets, y_item, at),
+                            (true, 3) => forward_tile::<2, 3>(s, x_item, panels, bias, offsets, y_item, at),
+                            (true, 2) => forward_tile::<2, 2>(s, x_item, panels, bias, offsets, y_item, at),
+                            (true, _) => forward_tile::<2, 1>(s, x_item, panels, bias, offsets, y_item, at),
+                            (false, 6) => forward_tile::<1, 6>(s, x_item, panels, bias, offsets, y_item, at),
+                            (false, 5) => forward_tile::<1, 5>(s, x_item, panels, bias, offsets, y_item, at),
+                            (false, 4) => forward_tile::<1, 4>(s, x_item, panels, bias, offsets, y_item, at),
+                            (false, 3) => forward_tile::<1, 3>(s, x_item, panels, bias, offsets, y_item, at),
+                            (false, 2) => forward_tile::<1, 2>(s, x_item, panels, bias, offsets, y_item, at),
+                            (false, _) => forward_tile::<1, 1>(s, x_item, panels, bias, offsets, y_item, at),
+                        }
+                    }
+                    ox += t;
+                }
+            }
+        }
+    }
+
+    /// Where a forward tile starts: first output channel, output row, first output column.
+    #[derive(Clone, Copy)]
+    pub struct Position {
+        co: usize,
+        oy: usize,
+        ox: usize,
+    }
+
+    /// `V x 8` output channels x `T` positions of one row, accumulated in registers.
+    // The tile loops index `acc[v][t]` across both axes at once, as the register tile wants.
+    #[allow(clippy::needless_range_loop)]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn forward_tile<const V: usize, const T: usize>(
+        s: &ConvShape,
+        x_item: &[f32],
+        panels: &[f32],
+        bias: &[f32],
+        offsets: &[usize],
+        y_item: &mut [f32],
+        Position { co, oy, ox }: Position,
+    ) {
+        // SAFETY: the caller's contract (AVX2 + FMA, lengths from `s`) keeps every pointer
+        // inside its slice.
+        unsafe {
+            let base = x_item.as_ptr().add(oy * s.stride * s.width + ox * s.stride);
+            let w = panels.as_ptr().add(co * s.patch_len());
+            let mut acc = [[_mm256_setzero_ps(); T]; V];
+            for (v, row) in acc.iter_mut().enumerate() {
+                let b = _mm256_loadu_ps(bias.as_ptr().add(co + v * LANES));
+                row.iter_mut().for_each(|a| *a = b);
+            }
+            for (r, &offset) in offsets.iter().enumerate() {
+                let wr = w.add(r * V * LANES);
+                let mut wv = [_mm256_setzero_ps(); V];
+                for (v, reg) in wv.iter_mut().enumerate() {
+                    *reg = _mm256_loadu_ps(wr.add(v * LANES));
+                }
+                let xp = base.add(offset);
+                for t in 0..T {
+                    let xv = _mm256_broadcast_ss(&*xp.add(t * s.stride));
+                    for v in 0..V {
+                        acc[v][t] = _mm256_fmadd_ps(wv[v], xv, acc[v][t]);
+                    }
+                }
+            }
+            let l = s.positions();
+            let out = y_item.as_mut_ptr().add(co * l + oy * s.out_w + ox);
+            let mut lanes = [0f32; LANES];
+            for (v, row) in acc.iter().enumerate() {
+                for (t, a) in row.iter().enumerate() {
+                    _mm256_storeu_ps(lanes.as_mut_ptr(), *a);
+                    for (lane, value) in lanes.iter().enumerate() {
+                        *out.add((v * LANES + lane) * l + t) = *value;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Adds one item's weight gradient to `gw_t` `[C k k, C_out]`; `gy_t` is the item's output
+    /// gradient as `[oh ow, C_out]`.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA; the slices have the lengths `s` gives them.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn weight_gradient_item(
+        s: &ConvShape,
+        x_item: &[f32],
+        gy_t: &[f32],
+        offsets: &[usize],
+        gw_t: &mut [f32],
+    ) {
+        assert_eq!(x_item.len(), s.input_len());
+        assert_eq!(gy_t.len(), s.output_len());
+        assert_eq!(offsets.len(), s.patch_len());
+        assert_eq!(gw_t.len(), s.patch_len() * s.c_out);
+        for (co, registers) in super::channel_blocks(s.c_out) {
+            let wide = registers == 2;
+            let mut r = 0;
+            while r < s.patch_len() {
+                let t = TILE.min(s.patch_len() - r);
+                let at = (co, r);
+                // SAFETY: every position's patch lies inside `x_item`; the tile's gradient
+                // entries lie inside `gw_t`.
+                unsafe {
+                    match (wide, t) {
+                        (true, 6) => weight_tile::<2, 6>(s, x_item, gy_t, offsets, gw_t, at),
+                        (true, 5) => weight_tile::<2, 5>(s, x_item, gy_t, offsets, gw_t, at),
+                        (true, 4) => weight_tile::<2, 4>(s, x_item, gy_t, offsets, gw_t, at),
+                        (true, 3) => weight_tile::<2, 3>(s, x_item, gy_t, offsets, gw_t, at),
+                        (true, 2) => weight_tile::<2, 2>(s, x_item, gy_t, offsets, gw_t, at),
+                        (true, _) => weight_tile::<2, 1>(s, x_item, gy_t, offsets, gw_t, at),
+                        (false, 6) => weight_tile::<1, 6>(s, x_item, gy_t, offsets, gw_t, at),
+                        (false, 5) => weight_tile::<1, 5>(s, x_item, gy_t, offsets, gw_t, at),
+                        (false, 4) => weight_tile::<1, 4>(s, x_item, gy_t, offsets, gw_t, at),
+                        (false, 3) => weight_tile::<1, 3>(s, x_item, gy_t, offsets, gw_t, at),
+                        (false, 2) => weight_tile::<1, 2>(s, x_item, gy_t, offsets, gw_t, at),
+                        (false, _) => weight_tile::<1, 1>(s, x_item, gy_t, offsets, gw_t, at),
+                    }
+                }
+                r += t;
+            }
+        }
+    }
+
+    /// `V x 8` output channels x `T` patch entries from `r`, summed over every output position.
+    #[allow(clippy::needless_range_loop)]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn weight_tile<const V: usize, const T: usize>(
+        s: &ConvShape,
+        x_item: &[f32],
+        gy_t: &[f32],
+        offsets: &[usize],
+        gw_t: &mut [f32],
+        (co, r): (usize, usize),
+    ) {
+        // SAFETY: the caller's contract (AVX2 + FMA, lengths from `s`) keeps every pointer
+        // inside its slice.
+        unsafe {
+            let g = gw_t.as_mut_ptr().add(r * s.c_out + co);
+            let mut acc = [[_mm256_setzero_ps(); T]; V];
+            for (v, row) in acc.iter_mut().enumerate() {
+                for (t, a) in row.iter_mut().enumerate() {
+                    *a = _mm256_loadu_ps(g.add(t * s.c_out + v * LANES));
+                }
+            }
+            let mut xs = [x_item.as_ptr(); T];
+            for (t, p) in xs.iter_mut().enumerate() {
+                *p = p.add(offsets[r + t]);
+            }
+            let mut gp = gy_t.as_ptr().add(co);
+            for oy in 0..s.out_h {
+                for ox in 0..s.out_w {
+                    let at = oy * s.stride * s.width + ox * s.stride;
+                    let mut gv = [_mm256_setzero_ps(); V];
+                    for (v, reg) in gv.iter_mut().enumerate() {
+                        *reg = _mm256_loadu_ps(gp.add(v * LANES));
+                    }
+                    for t in 0..T {
+                        let xv = _mm256_broadcast_ss(&*xs[t].add(at));
+                        for v in 0..V {
+                            acc[v][t] = _mm256_fmadd_ps(gv[v], xv, acc[v][t]);
+                        }
+                    }
+                    gp = gp.add(s.c_out);
+                }
+            }
+            for (v, row) in acc.iter().enumerate() {
+                for (t, a) in row.iter().enumerate() {
+                    _mm256_storeu_ps(g.add(t * s.c_out + v * LANES), *a);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod avx2 {
+    use super::ConvShape;
+
+    pub unsafe fn forward_item(_: &ConvShape, _: &[f32], _: &[f32], _: &[f32], _: &[usize], _: &mut [f32]) {
+        unreachable!("`serves` grants nothing off x86-64")
+    }
+
+    pub unsafe fn weight_gradient_item(_: &ConvShape, _: &[f32], _: &[f32], _: &[usize], _: &mut [f32]) {
+        unreachable!("`serves` grants nothing off x86-64")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::conv::kernels;
+
+    fn values(n: usize, seed: u32) -> Vec<f32> {
+        (0..n).map(|i| ((i as u32).wrapping_mul(2654435761).wrapping_add(seed) % 1000) as f32 / 500.0 - 1.0).collect()
+    }
+
+    fn close(what: &str, a: &[f32], b: &[f32]) {
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!((x - y).abs() <= 1e-4 * (1.0 + y.abs()), "{what}[{i}]: {x} vs {y}");
+        }
+    }
+
+    /// Shapes with every tile width (rows of 2-13), both channel blocks (16 and 8), strides 1-3,
+    /// kernels 1, 3, 4 and 5, and one item.
+    const SHAPES: [([usize; 4], [usize; 4], usize); 7] = [
+        ([3, 8, 9, 11], [24, 8, 3, 3], 1),
+        ([2, 9, 32, 32], [32, 9, 3, 3], 2),
+        ([4, 32, 15, 15], [32, 32, 3, 3], 1),
+        ([1, 16, 12, 13], [8, 16, 5, 5], 2),
+        ([2, 8, 4, 6], [16, 8, 1, 1], 1),
+        ([3, 5, 16, 16], [8, 5, 4, 4], 3),
+        ([2, 16, 9, 9], [40, 16, 3, 3], 1),
+    ];
+
+    #[test]
+    fn every_pass_matches_the_im2col_kernels() {
+        if !available() {
+            eprintln!("no AVX2 + FMA here: the direct kernels are not used");
+            return;
+        }
+        for (xd, wd, stride) in SHAPES {
+            let s = ConvShape::new(xd, wd, stride);
+            assert!(serves(&s).forward_and_weight, "{s:?}");
+            let (x, w, b) = (values(xd.iter().product(), 1), values(wd.iter().product(), 2), values(wd[0], 3));
+            let gy = values(s.batch * s.output_len(), 4);
+            close("forward", &forward(&s, &x, &w, &b), &kernels::forward(&s, &x, &w, &b));
+            let (gw, gb) = backward_params(&s, &x, &gy);
+            let (want_gw, want_gb) = kernels::backward_params(&s, &x, &gy);
+            close("weight gradient", &gw, &want_gw);
+            close("bias gradient", &gb, &want_gb);
+            if serves(&s).input {
+                close("input gradient", &backward_input(&s, &w, &gy), &kernels::backward_input(&s, &w, &gy));
+            }
+        }
+    }
+
+    #[test]
+    fn the_served_shapes_are_those_with_whole_registers() {
+        let s = |c_in, c_out, stride| ConvShape::new([1, c_in, 12, 12], [c_out, c_in, 3, 3], stride);
+        let on = available();
+        assert!(!serves(&ConvShape::new([1, 32, 5, 5], [32, 32, 3, 3], 1)).forward_and_weight, "9 positions");
+        assert_eq!(serves(&s(9, 32, 2)), Served { forward_and_weight: on, input: false });
+        assert_eq!(serves(&s(32, 32, 1)), Served { forward_and_weight: on, input: on });
+        assert_eq!(serves(&s(9, 32, 1)), Served { forward_and_weight: on, input: false });
+        assert_eq!(serves(&s(32, 12, 1)), Served { forward_and_weight: false, input: false });
+        let off = Served { forward_and_weight: false, input: false };
+        assert_eq!(crate::engine::kernel_choice::with_im2col_convs(|| serves(&s(32, 32, 1))), off);
+    }
+
+    #[test]
+    fn the_weight_gradient_does_not_depend_on_the_thread_count() {
+        if !available() {
+            return;
+        }
+        let s = ConvShape::new([13, 16, 9, 9], [16, 16, 3, 3], 1);
+        let (x, gy) = (values(13 * s.input_len(), 7), values(13 * s.output_len(), 8));
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| backward_params(&s, &x, &gy))
+        };
+        let one = run(1);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
+    }
+}
