@@ -39,11 +39,17 @@ const GRADIENT_PARTS: usize = 8;
 /// 64 px has 4) im2col + gemm, which groups items into one gemm, was faster (`conv_direct` bench).
 pub const MIN_POSITIONS: usize = 16;
 
+/// The most input values per item (`C H W`) the direct kernels take. Each output-channel block
+/// re-reads the whole item, so it has to stay in the core's cache: on conv4 at 128 px (items of
+/// 115k-246k values) the update ran 14 % slower than on im2col + gemm, whose gemm blocks for the
+/// caches; at 64 px, items of 25k and 37k values ran faster direct and one of 58k about even.
+pub const MAX_INPUT_VALUES: usize = 48 * 1024;
+
 /// Which of the three passes the direct kernels compute for a shape on this machine.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Served {
     /// The forward pass and the weight / bias gradient (`C_out` a multiple of 8, at least
-    /// [`MIN_POSITIONS`] output positions).
+    /// [`MIN_POSITIONS`] output positions, at most [`MAX_INPUT_VALUES`] input values per item).
     pub forward_and_weight: bool,
     /// The input gradient (also stride 1 and `C` a multiple of 8).
     pub input: bool,
@@ -64,7 +70,11 @@ pub fn available() -> bool {
 /// The passes of `s` the direct kernels take here (none under
 /// [`crate::engine::kernel_choice::with_im2col_convs`]).
 pub fn serves(s: &ConvShape) -> Served {
-    let on = !im2col_forced() && available() && s.c_out.is_multiple_of(LANES) && s.positions() >= MIN_POSITIONS;
+    let on = !im2col_forced()
+        && available()
+        && s.c_out.is_multiple_of(LANES)
+        && s.positions() >= MIN_POSITIONS
+        && s.input_len() <= MAX_INPUT_VALUES;
     Served { forward_and_weight: on, input: on && s.stride == 1 && s.c_in.is_multiple_of(LANES) }
 }
 
@@ -490,6 +500,8 @@ mod tests {
         let s = |c_in, c_out, stride| ConvShape::new([1, c_in, 12, 12], [c_out, c_in, 3, 3], stride);
         let on = available();
         assert!(!serves(&ConvShape::new([1, 32, 5, 5], [32, 32, 3, 3], 1)).forward_and_weight, "9 positions");
+        let large = ConvShape::new([1, 64, 62, 62], [128, 64, 3, 3], 2);
+        assert!(!serves(&large).forward_and_weight, "246k input values");
         assert_eq!(serves(&s(9, 32, 2)), Served { forward_and_weight: on, input: false });
         assert_eq!(serves(&s(32, 32, 1)), Served { forward_and_weight: on, input: on });
         assert_eq!(serves(&s(9, 32, 1)), Served { forward_and_weight: on, input: false });
