@@ -81,12 +81,18 @@ pub fn serves(s: &ConvShape) -> Served {
 /// `[rows, cols]` -> `[cols, rows]`.
 fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
     let mut t = vec![0f32; a.len()];
+    transpose_into(a, rows, cols, &mut t);
+    t
+}
+
+/// `t = a^T`: `[rows, cols]` -> `[cols, rows]` into a buffer of the same length.
+fn transpose_into(a: &[f32], rows: usize, cols: usize, t: &mut [f32]) {
+    assert_eq!(a.len(), t.len(), "transpose lengths");
     for (r, row) in a.chunks_exact(cols).enumerate() {
         for (c, v) in row.iter().enumerate() {
             t[c * rows + r] = *v;
         }
     }
-    t
 }
 
 /// The output-channel blocks the kernels step through: 16 wide, the last 8 wide where `C_out`
@@ -198,13 +204,14 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
         .into_par_iter()
         .map(|part| {
             let (mut gw_t, mut gb) = (vec![0f32; kk * s.c_out], vec![0f32; s.c_out]);
+            let mut gy_t = vec![0f32; s.output_len()];
             for item in part * s.batch / parts..(part + 1) * s.batch / parts {
                 let x_item = &x[item * s.input_len()..][..s.input_len()];
                 let gy_item = &gy[item * s.output_len()..][..s.output_len()];
                 for (b, row) in gb.iter_mut().zip(gy_item.chunks_exact(l)) {
                     *b += row.iter().sum::<f32>();
                 }
-                let gy_t = transpose(gy_item, s.c_out, l);
+                transpose_into(gy_item, s.c_out, l, &mut gy_t);
                 // SAFETY: `serves` checked AVX2 + FMA; the lengths are asserted above.
                 unsafe { avx2::weight_gradient_item(s, x_item, &gy_t, &offsets, &mut gw_t) }
             }
@@ -225,6 +232,27 @@ mod avx2 {
     use super::{ConvShape, LANES, TILE};
     use std::arch::x86_64::*;
 
+    /// Calls `$tile::<V, T>(args)` with `V` = `$registers` (1 or 2) and `T` = `$t` (1 to 6), the
+    /// register tile's sizes as constants.
+    macro_rules! dispatch_tile {
+        ($tile:ident, $registers:expr, $t:expr, ($($arg:expr),*)) => {
+            match ($registers, $t) {
+                (2, 6) => $tile::<2, 6>($($arg),*),
+                (2, 5) => $tile::<2, 5>($($arg),*),
+                (2, 4) => $tile::<2, 4>($($arg),*),
+                (2, 3) => $tile::<2, 3>($($arg),*),
+                (2, 2) => $tile::<2, 2>($($arg),*),
+                (2, _) => $tile::<2, 1>($($arg),*),
+                (_, 6) => $tile::<1, 6>($($arg),*),
+                (_, 5) => $tile::<1, 5>($($arg),*),
+                (_, 4) => $tile::<1, 4>($($arg),*),
+                (_, 3) => $tile::<1, 3>($($arg),*),
+                (_, 2) => $tile::<1, 2>($($arg),*),
+                (_, _) => $tile::<1, 1>($($arg),*),
+            }
+        };
+    }
+
     /// One item's forward pass: `y_item` `[C_out, oh, ow]` from `x_item` `[C, H, W]`.
     ///
     /// # Safety
@@ -243,7 +271,6 @@ mod avx2 {
         assert_eq!(y_item.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
         for (co, registers) in super::channel_blocks(s.c_out) {
-            let wide = registers == 2;
             // Rows split into near-equal tiles (13 -> 5, 4, 4 rather than 6, 6, 1): a narrow
             // tile does as many weight loads for fewer multiply-adds.
             let tiles = s.out_w.div_ceil(TILE);
@@ -255,20 +282,7 @@ mod avx2 {
                     // SAFETY: the tile's reads stay inside `x_item` (the patch of the last
                     // position ends inside the map) and its writes inside `y_item`.
                     unsafe {
-                        match (wide, t) {
-                            (true, 6) => forward_tile::<2, 6>(s, x_item, panels, bias, offsets, y_item, at),
-                            (true, 5) => forward_tile::<2, 5>(s, x_item, panels, bias, offsets, y_item, at),
-                            (true, 4) => forward_tile::<2, 4>(s, x_item, panels, bias, offsets, y_item, at),
-                            (true, 3) => forward_tile::<2, 3>(s, x_item, panels, bias, offsets, y_item, at),
-                            (true, 2) => forward_tile::<2, 2>(s, x_item, panels, bias, offsets, y_item, at),
-                            (true, _) => forward_tile::<2, 1>(s, x_item, panels, bias, offsets, y_item, at),
-                            (false, 6) => forward_tile::<1, 6>(s, x_item, panels, bias, offsets, y_item, at),
-                            (false, 5) => forward_tile::<1, 5>(s, x_item, panels, bias, offsets, y_item, at),
-                            (false, 4) => forward_tile::<1, 4>(s, x_item, panels, bias, offsets, y_item, at),
-                            (false, 3) => forward_tile::<1, 3>(s, x_item, panels, bias, offsets, y_item, at),
-                            (false, 2) => forward_tile::<1, 2>(s, x_item, panels, bias, offsets, y_item, at),
-                            (false, _) => forward_tile::<1, 1>(s, x_item, panels, bias, offsets, y_item, at),
-                        }
+                        dispatch_tile!(forward_tile, registers, t, (s, x_item, panels, bias, offsets, y_item, at))
                     }
                     ox += t;
                 }
@@ -353,29 +367,13 @@ mod avx2 {
         assert_eq!(offsets.len(), s.patch_len());
         assert_eq!(gw_t.len(), s.patch_len() * s.c_out);
         for (co, registers) in super::channel_blocks(s.c_out) {
-            let wide = registers == 2;
             let mut r = 0;
             while r < s.patch_len() {
                 let t = TILE.min(s.patch_len() - r);
                 let at = (co, r);
                 // SAFETY: every position's patch lies inside `x_item`; the tile's gradient
                 // entries lie inside `gw_t`.
-                unsafe {
-                    match (wide, t) {
-                        (true, 6) => weight_tile::<2, 6>(s, x_item, gy_t, offsets, gw_t, at),
-                        (true, 5) => weight_tile::<2, 5>(s, x_item, gy_t, offsets, gw_t, at),
-                        (true, 4) => weight_tile::<2, 4>(s, x_item, gy_t, offsets, gw_t, at),
-                        (true, 3) => weight_tile::<2, 3>(s, x_item, gy_t, offsets, gw_t, at),
-                        (true, 2) => weight_tile::<2, 2>(s, x_item, gy_t, offsets, gw_t, at),
-                        (true, _) => weight_tile::<2, 1>(s, x_item, gy_t, offsets, gw_t, at),
-                        (false, 6) => weight_tile::<1, 6>(s, x_item, gy_t, offsets, gw_t, at),
-                        (false, 5) => weight_tile::<1, 5>(s, x_item, gy_t, offsets, gw_t, at),
-                        (false, 4) => weight_tile::<1, 4>(s, x_item, gy_t, offsets, gw_t, at),
-                        (false, 3) => weight_tile::<1, 3>(s, x_item, gy_t, offsets, gw_t, at),
-                        (false, 2) => weight_tile::<1, 2>(s, x_item, gy_t, offsets, gw_t, at),
-                        (false, _) => weight_tile::<1, 1>(s, x_item, gy_t, offsets, gw_t, at),
-                    }
-                }
+                unsafe { dispatch_tile!(weight_tile, registers, t, (s, x_item, gy_t, offsets, gw_t, at)) }
                 r += t;
             }
         }
