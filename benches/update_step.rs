@@ -30,14 +30,15 @@ const METHODS: [(&str, &str, &str); 5] = [
 
 const SCHEDULES: [&str; 2] = ["paper", "fused"];
 
-/// The bench's study: `encoder` for both modalities, `batch` per update.
+/// The bench's study: `encoder` for both modalities, `batch` per update; `fusion` is the body of
+/// the `[fusion]` table (`kind = "..."` and any options).
 fn study(side: usize, encoder: &str, batch: usize, fusion: &str, value: &str, schedule: &str) -> Study {
     let text = format!(
         "[study]\nname = \"bench\"\nseeds = 1\n[env]\nkind = \"synthetic\"\n\
          [[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
          [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
          [encoder]\nkind = \"{encoder}\"\n\
-         [fusion]\nkind = \"{fusion}\"\n[value]\nkind = \"{value}\"\n\
+         [fusion]\n{fusion}\n[value]\nkind = \"{value}\"\n\
          [sac]\nbatch_size = {batch}\nreplay_capacity = 1000\nschedule = \"{schedule}\"\n"
     );
     parse_study(Path::new("bench.toml"), &text).unwrap()
@@ -138,11 +139,16 @@ fn benches(c: &mut Criterion) {
             });
         }
     };
+    // The mini studies' scale (examples/mini/): the value-level methods on the supplement's
+    // fc-concat f^g, the attention fusions at their defaults and at a 4 x 4 token grid.
     for schedule in SCHEDULES {
-        for value in ["have", "gve"] {
-            let name = format!("update {} {schedule} 32px sac-ae batch 32", value.to_uppercase());
-            case(name, study(32, "sac-ae", 32, "concat", value, schedule), 32);
+        for (name, fusion, value) in METHODS {
+            let fusion = if fusion == "concat" { "fc-concat" } else { fusion };
+            let name = format!("update {name} {schedule} 32px sac-ae batch 32");
+            case(name, study(32, "sac-ae", 32, &format!("kind = \"{fusion}\""), value, schedule), 32);
         }
+        let name = format!("update Transfuser grid 4 {schedule} 32px sac-ae batch 32");
+        case(name, study(32, "sac-ae", 32, "kind = \"transfuser\"\ngrid = 4", "gve", schedule), 32);
     }
     for side in [64, 128] {
         for (name, fusion, value) in METHODS {
@@ -151,7 +157,7 @@ fn benches(c: &mut Criterion) {
                 println!("update {name} {schedule} at {side}px: {gflop:.0} GFLOP counted");
                 case(
                     format!("update {name} {schedule} {side}px batch 128"),
-                    study(side, "conv4", 128, fusion, value, schedule),
+                    study(side, "conv4", 128, &format!("kind = \"{fusion}\""), value, schedule),
                     128,
                 );
             }
