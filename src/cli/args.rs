@@ -79,6 +79,11 @@ pub enum Command {
         /// Only the I-th run of the matrix (for array jobs).
         #[arg(long)]
         index: Option<usize>,
+        /// Another study's directory (`runs/mini-main`; repeatable): a run not yet started adopts
+        /// a finished run there that trains the same numbers (same config but for the variant's
+        /// name and the study's name, conditions and seed count) instead of training again.
+        #[arg(long, value_name = "DIR")]
+        reuse: Vec<PathBuf>,
         #[command(flatten)]
         placement: Placement,
     },

@@ -68,8 +68,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             study::check_memory(&study, max_memory)
         }
         Command::Train(args) => train::train_command(args),
-        Command::Run { file, jobs, only, index, placement, no_report } => {
-            run::run_study(&file, jobs, only.as_deref(), index, placement, !no_report)
+        Command::Run { file, jobs, only, index, reuse, placement, no_report } => {
+            run::run_study(&file, jobs, only.as_deref(), index, &reuse, placement, !no_report)
         }
         Command::Status { file, out, steps } => status::status_command(&file, out, steps),
         Command::Slurm { file, partition, time, gpus_per_task, cpus_per_task, out, script } => {

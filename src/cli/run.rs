@@ -4,7 +4,8 @@
 use super::args::Placement;
 use super::study::{check_memory, check_steps, load_runnable};
 use crate::engine::DeviceChoice;
-use crate::experiment::{TrainOptions, train};
+use crate::experiment::study_runner::{PlannedRun, RunState};
+use crate::experiment::{TrainOptions, resolved_config, reuse, train};
 use anyhow::{Result, bail};
 use std::path::PathBuf;
 
@@ -14,6 +15,7 @@ pub(super) fn run_study(
     jobs: usize,
     only: Option<&str>,
     index: Option<usize>,
+    reuse: &[PathBuf],
     Placement { steps, out, device, max_memory }: Placement,
     report: bool,
 ) -> Result<()> {
@@ -22,7 +24,7 @@ pub(super) fn run_study(
         bail!("--jobs must be at least 1");
     }
     check_steps(steps)?;
-    use crate::experiment::study_runner::{RunState, at_index, filter, plan};
+    use crate::experiment::study_runner::{at_index, filter, plan};
     let device_choice: DeviceChoice = device.parse()?;
     let torch_device = device_choice.autodiff_device()?;
     let study = load_runnable(file)?;
@@ -35,7 +37,16 @@ pub(super) fn run_study(
     if let Some(o) = only {
         runs = filter(runs, o)?;
     }
-    let planned = plan(&study, runs, &root, steps)?;
+    for source in reuse {
+        if !source.is_dir() {
+            bail!(
+                "--reuse {}: not a directory (give another study's directory, e.g. runs/mini-main)",
+                source.display()
+            );
+        }
+    }
+    let mut planned = plan(&study, runs, &root, steps)?;
+    adopt_reusable(&study, &mut planned, reuse, steps)?;
     let total = planned.len();
     let todo: Vec<_> = planned.into_iter().filter(|p| p.state != RunState::Done).collect();
     eprintln!(
@@ -92,6 +103,35 @@ pub(super) fn run_study(
     match crate::experiment::report::write_report(&study_dir) {
         Ok(_) => eprintln!("report: {}", study_dir.join("report.md").display()),
         Err(e) => eprintln!("no report written: {e}"),
+    }
+    Ok(())
+}
+
+/// Runs not yet started that adopt an identical finished run of a `--reuse` directory
+/// ([`reuse`]); they are marked done.
+fn adopt_reusable(
+    study: &crate::config::Study,
+    planned: &mut [PlannedRun],
+    sources: &[PathBuf],
+    steps: Option<usize>,
+) -> Result<()> {
+    let steps = steps.unwrap_or(study.settings.steps);
+    let mut adopted = 0;
+    for p in planned.iter_mut().filter(|p| p.state == RunState::Fresh) {
+        let v = study.variant(&p.spec.variant).expect("matrix variants exist");
+        let config = resolved_config(v, &p.spec.condition, p.spec.seed, steps);
+        let Some(source) =
+            sources.iter().find_map(|s| reuse::find_reusable(s, &p.spec.condition, p.spec.seed, &config))
+        else {
+            continue;
+        };
+        reuse::adopt(&source, &p.dir, &p.spec.variant, &config)?;
+        eprintln!("reused {} for {}/{}/seed-{}", source.display(), p.spec.variant, p.spec.condition, p.spec.seed);
+        p.state = RunState::Done;
+        adopted += 1;
+    }
+    if !sources.is_empty() {
+        eprintln!("--reuse: {adopted} run(s) adopted, the others train");
     }
     Ok(())
 }

@@ -14,6 +14,7 @@ pub mod parallel;
 pub mod recording;
 pub mod render;
 pub mod report;
+pub mod reuse;
 pub mod slurm;
 pub mod status;
 pub mod step_trace;
