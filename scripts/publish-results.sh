@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Copy a finished study's results into docs/results/<study>/ for committing: report.md,
 # report.csv, plots/, and per run (under per-run/, since `runs/` is git-ignored) its
-# config.toml, summary.json and eval.csv (no checkpoints, no replay, no metrics logs). Numbers
+# config.toml, summary.json, eval.csv and, for a run adopted with `mmrl run --reuse`,
+# reused-from.txt (no checkpoints, no replay, no metrics logs). Numbers
 # are copied, never edited.
 #   scripts/publish-results.sh runs/calibration docs/results/calibration
 set -euo pipefail
@@ -17,7 +18,7 @@ while IFS= read -r summary; do
   run=$(dirname "$summary")
   rel=${run#"$src"/}
   mkdir -p "$dest/per-run/$rel"
-  for f in config.toml summary.json eval.csv; do
+  for f in config.toml summary.json eval.csv reused-from.txt; do
     [ -f "$run/$f" ] && cp "$run/$f" "$dest/per-run/$rel/"
   done
   runs=$((runs + 1))

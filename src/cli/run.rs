@@ -4,7 +4,7 @@
 use super::args::Placement;
 use super::study::{check_memory, check_steps, load_runnable};
 use crate::engine::DeviceChoice;
-use crate::experiment::study_runner::{PlannedRun, RunState};
+use crate::experiment::study_runner::{PlannedRun, RunState, at_index, filter, plan};
 use crate::experiment::{TrainOptions, resolved_config, reuse, train};
 use anyhow::{Result, bail};
 use std::path::PathBuf;
@@ -24,7 +24,6 @@ pub(super) fn run_study(
         bail!("--jobs must be at least 1");
     }
     check_steps(steps)?;
-    use crate::experiment::study_runner::{at_index, filter, plan};
     let device_choice: DeviceChoice = device.parse()?;
     let torch_device = device_choice.autodiff_device()?;
     let study = load_runnable(file)?;
