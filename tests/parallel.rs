@@ -95,3 +95,79 @@ fn editing_the_study_file_while_it_runs_changes_none_of_its_later_runs() {
         .collect();
     assert!(leftovers.is_empty(), "the snapshot is removed at the end: {leftovers:?}");
 }
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_second_runner_of_the_same_study_is_refused_and_a_killed_ones_litter_is_cleaned_up() {
+    use mmrl::experiment::parallel::StudySnapshot;
+    use mmrl::experiment::run_lock::live_holder;
+    let dir = tempfile::tempdir().unwrap();
+    let study = dir.path().join("long.toml");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum-tiny.toml"))
+        .unwrap()
+        .replace("seeds = 1", "seeds = 2")
+        .replace("steps = 1200", "steps = 200000");
+    std::fs::write(&study, text).unwrap();
+    let runs = dir.path().join("runs");
+    let run_study = || {
+        Command::new(env!("CARGO_BIN_EXE_mmrl"))
+            .args(["run", study.to_str().unwrap(), "--jobs", "2", "--out"])
+            .arg(&runs)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut first = run_study();
+    let seed_dir = |seed: u32| runs.join(format!("pendulum-tiny/base/default/seed-{seed}"));
+    let start = Instant::now();
+    while !(seed_dir(0).join("progress.txt").is_file() && seed_dir(1).join("progress.txt").is_file()) {
+        assert!(start.elapsed() < Duration::from_secs(120), "the children never reported progress");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    for seed in 0..2 {
+        let holder = live_holder(&seed_dir(seed)).expect("a training run holds its lock");
+        assert!(children_training(&runs).contains(&holder.pid), "the lock names a training child");
+    }
+    let log_before = std::fs::read_to_string(seed_dir(0).join("train.log")).unwrap();
+
+    // A second runner of the same study skips both runs, saying who trains them, and fails.
+    let second = run_study().wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success(), "{err}");
+    assert_eq!(err.matches("SKIPPED, being trained by process").count(), 2, "{err}");
+    assert!(err.contains("2 run(s) failed"), "{err}");
+    let log_after = std::fs::read_to_string(seed_dir(0).join("train.log")).unwrap();
+    assert!(log_after.starts_with(&log_before), "the running child's log was truncated");
+
+    // Killed outright, the first runner leaves its snapshot, its children (SIGTERM) their locks;
+    // neither holds anything any more, and the next snapshot write removes the stale one.
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let start = Instant::now();
+    while !children_training(&runs).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(10), "children outlived their killed parent");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let snapshots = || -> Vec<String> {
+        std::fs::read_dir(runs.join("pendulum-tiny"))
+            .unwrap()
+            .filter_map(|e| e.ok()?.file_name().to_str().map(String::from))
+            .filter(|n| n.starts_with(".study-"))
+            .collect()
+    };
+    assert_eq!(snapshots().len(), 1, "a SIGKILLed runner cannot remove its snapshot");
+    for seed in 0..2 {
+        assert!(seed_dir(seed).join("lock").is_file(), "a SIGTERMed child leaves its lock");
+        // A child whose command line is gone may still be exiting for a moment.
+        let start = Instant::now();
+        while let Some(holder) = live_holder(&seed_dir(seed)) {
+            let stat = std::fs::read_to_string(format!("/proc/{}/stat", holder.pid));
+            assert!(start.elapsed() < Duration::from_secs(10), "a dead child's lock is stale: {holder} {stat:?}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    let fresh = StudySnapshot::write(&study, &runs.join("pendulum-tiny")).unwrap();
+    assert_eq!(snapshots(), vec![fresh.path().file_name().unwrap().to_str().unwrap().to_string()]);
+    drop(fresh);
+    assert!(snapshots().is_empty());
+}

@@ -111,3 +111,25 @@ fn corrupt_and_foreign_checkpoints_are_refused_and_left_alone() {
         String::from_utf8_lossy(&res.stderr)
     );
 }
+
+#[test]
+fn a_run_directory_locked_by_a_live_process_is_refused_and_left_as_it_was() {
+    let out = tempfile::tempdir().unwrap();
+    let dir = run_dir(out.path());
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut holder = Command::new("sleep").arg("60").spawn().unwrap();
+    let host = mmrl::experiment::run_lock::host_name();
+    let lock = format!("pid {}\nhost {host}\n", holder.id());
+    std::fs::write(dir.join("lock"), &lock).unwrap();
+    let output = mmrl().args(train_args(out.path())).output().unwrap();
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{err}");
+    assert!(err.contains(&format!("is being trained by process {} on {host}", holder.id())), "{err}");
+    assert!(err.contains("delete") && err.contains("lock"), "{err}");
+    let mut names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    names.sort();
+    assert_eq!(names, vec![std::ffi::OsString::from("lock")], "nothing else written");
+    assert_eq!(std::fs::read_to_string(dir.join("lock")).unwrap(), lock, "the holder's lock untouched");
+}

@@ -3,7 +3,8 @@
 //! A run directory (`<output>/<study>/<variant>/<condition>/seed-<n>/`) holds `config.toml` (the
 //! fully resolved variant), `metrics.csv` (training metrics, long format `step,metric,value`),
 //! `eval.csv`, a TensorBoard event file, `summary.json` and `checkpoint/`; every file is written
-//! atomically (temporary file + rename).
+//! atomically (temporary file + rename). While a trainer works in it, `lock` names its process
+//! ([`run_lock`]).
 
 pub mod caption;
 pub mod checkpoint;
@@ -15,6 +16,7 @@ pub mod recording;
 pub mod render;
 pub mod report;
 pub mod reuse;
+pub mod run_lock;
 pub mod slurm;
 pub mod status;
 pub mod step_trace;

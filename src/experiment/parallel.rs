@@ -5,6 +5,7 @@
 //! terminate if the parent dies (`PR_SET_PDEATHSIG`), so killing `mmrl run` never leaves
 //! orphans training on (a killed run resumes from its checkpoint next time).
 
+use super::run_lock;
 use super::study_runner::PlannedRun;
 use super::train::{format_eta, read_progress};
 use std::io::IsTerminal;
@@ -14,20 +15,28 @@ use std::time::{Duration, Instant};
 
 /// A copy of the study file that the children of one `mmrl run` read, so that editing the
 /// study file while a study runs changes none of its later runs (they were planned from the
-/// file as it was). Written into the study's output directory as `.study-<pid>.toml`, removed
-/// when dropped.
+/// file as it was). Written into the study's output directory as `.study-<pid>.toml`, its first
+/// line a comment naming the process and host that wrote it; removed when dropped. A snapshot
+/// left by a process killed by a signal (which skips the drop) is removed by the next `write`
+/// into the same directory on the same host.
 #[derive(Debug)]
 pub struct StudySnapshot {
     path: std::path::PathBuf,
 }
 
+const SNAPSHOT_HEADER: &str = "# mmrl run snapshot: pid ";
+
 impl StudySnapshot {
-    /// Copy `file` into `dir` (created if missing).
+    /// Copy `file` into `dir` (created if missing), after removing the snapshots there of
+    /// processes of this host that no longer exist.
     pub fn write(file: &Path, dir: &Path) -> std::io::Result<Self> {
         let text = std::fs::read(file)?;
         std::fs::create_dir_all(dir)?;
+        remove_stale_snapshots(dir);
         let path = dir.join(format!(".study-{}.toml", std::process::id()));
-        std::fs::write(&path, text)?;
+        let mut body = format!("{SNAPSHOT_HEADER}{} host {}\n", std::process::id(), run_lock::host_name()).into_bytes();
+        body.extend_from_slice(&text);
+        crate::engine::checkpoint::write_atomically(&path, &body)?;
         Ok(Self { path })
     }
 
@@ -40,6 +49,29 @@ impl StudySnapshot {
 impl Drop for StudySnapshot {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Remove `dir`'s `.study-*.toml` snapshots written on this host by processes that are gone.
+fn remove_stale_snapshots(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let host = run_lock::host_name();
+    for path in entries.flatten().map(|e| e.path()) {
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        if !(name.starts_with(".study-") && name.ends_with(".toml")) {
+            continue;
+        }
+        let Ok(text) = std::fs::read_to_string(&path) else { continue };
+        let Some(rest) = text.lines().next().and_then(|l| l.strip_prefix(SNAPSHOT_HEADER)) else { continue };
+        let mut words = rest.split_whitespace();
+        let (Some(pid), Some("host"), Some(from)) =
+            (words.next().and_then(|p| p.parse::<u32>().ok()), words.next(), words.next())
+        else {
+            continue;
+        };
+        if from == host && !run_lock::process_alive(pid) {
+            let _ = std::fs::remove_file(&path);
+        }
     }
 }
 
@@ -105,6 +137,14 @@ pub fn run_parallel(todo: &[PlannedRun], jobs: usize, s: &ChildSettings) -> std:
     loop {
         while running.len() < jobs {
             let Some(p) = queue.next() else { break };
+            // A run another process is training is not started twice (its child would be
+            // refused too, but only after truncating the holder's train.log).
+            if let Some(holder) = run_lock::live_holder(&p.dir) {
+                done += 1;
+                eprintln!("[{done}/{}] {}: SKIPPED, being trained by {holder}", todo.len(), label(p));
+                failures.push(format!("{} (being trained by {holder})", p.dir.display()));
+                continue;
+            }
             let first = read_progress(&p.dir).map_or(0, |(step, _)| step);
             running.push((spawn(p, s, threads)?, p, first));
         }

@@ -108,6 +108,9 @@ pub enum TrainError {
     /// A checkpoint could not be written or resumed from.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// Another process trains this run directory, or its lock could not be taken.
+    #[error(transparent)]
+    Locked(#[from] super::run_lock::LockError),
     /// Writing results failed.
     #[error("{path}: {error}")]
     Io {
@@ -161,6 +164,8 @@ pub fn train(
     }
     let dir = run_dir(&opts.out_root, &settings.name, &variant.name, condition, seed);
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    // Held until the run returns: a second trainer of this directory is refused, not interleaved.
+    let mut lock = super::run_lock::RunLock::acquire(&dir)?;
     let resolved = resolved_config(variant, condition, seed, steps);
     let hash = config_hash(&resolved);
     let ckpt_err = |e: CheckpointError| TrainError::Checkpoint(e.to_string());
@@ -344,6 +349,7 @@ pub fn train(
             let with_replay = settings.checkpoint_replay && !final_step;
             checkpoint::save(&dir, &state, &agent, with_replay.then_some(&replay)).map_err(ckpt_err)?;
         }
+        lock.refresh();
         if opts.progress_file && (final_step || last_progress_write.elapsed().as_secs_f64() > 0.5) {
             write_progress(&dir, step, steps).map_err(io(&dir))?;
             last_progress_write = Instant::now();
