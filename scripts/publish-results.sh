@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Copy a finished study's results into docs/results/<study>/ for committing: report.md,
 # report.csv, plots/, and per run (under per-run/, since `runs/` is git-ignored) its
-# config.toml, summary.json, eval.csv and, for a run adopted with `mmrl run --reuse`,
-# reused-from.txt (no checkpoints, no replay, no metrics logs). Numbers
-# are copied, never edited.
+# config.toml, summary.json, eval.csv, metrics.csv (the training metrics every 100 steps, ~50 KB
+# for 10k steps: what `mmrl report` draws the modality weights from and scripts/metric-table.sh
+# reads, so a copy back into runs/ rebuilds the whole report) and, for a run adopted with
+# `mmrl run --reuse`, reused-from.txt (no checkpoints, no replay, no event files or logs).
+# Numbers are copied, never edited.
 #   scripts/publish-results.sh runs/calibration docs/results/calibration
 set -euo pipefail
 src=${1:?usage: publish-results.sh STUDY_DIR DEST_DIR}
@@ -18,7 +20,7 @@ while IFS= read -r summary; do
   run=$(dirname "$summary")
   rel=${run#"$src"/}
   mkdir -p "$dest/per-run/$rel"
-  for f in config.toml summary.json eval.csv reused-from.txt; do
+  for f in config.toml summary.json eval.csv metrics.csv reused-from.txt; do
     [ -f "$run/$f" ] && cp "$run/$f" "$dest/per-run/$rel/"
   done
   runs=$((runs + 1))
