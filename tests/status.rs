@@ -99,3 +99,24 @@ fn status_reports_done_partial_missing_and_foreign_runs() {
     assert_eq!(empty.core_seconds_left(), None);
     assert!(empty.render().contains("no finished run yet"));
 }
+
+#[test]
+fn a_run_whose_lock_a_live_trainer_holds_is_running_without_a_progress_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum-tiny.toml");
+    let study = load_study(std::path::Path::new(file)).unwrap();
+    let root = dir.path().join("runs");
+    let run = run_dir(&root, "pendulum-tiny", "base", "default", 0);
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(run.join("config.toml"), resolved_config(&study.variants[0], "default", 0, 1200)).unwrap();
+    let mut trainer = Command::new("sleep").arg("60").spawn().unwrap();
+    let host = mmrl::experiment::run_lock::host_name();
+    std::fs::write(run.join("lock"), format!("pid {}\nhost {host}\n", trainer.id())).unwrap();
+    let running = study_status(&study, &root, None, SystemTime::now());
+    trainer.kill().unwrap();
+    trainer.wait().unwrap();
+    assert!(matches!(running.rows[0].status, RunStatus::Partial { running: true, live_step: None, .. }));
+    // Its trainer gone, the lock left behind is stale: the run is partial.
+    let after = study_status(&study, &root, None, SystemTime::now());
+    assert!(matches!(after.rows[0].status, RunStatus::Partial { running: false, .. }));
+}

@@ -6,7 +6,8 @@ use crate::config::Study;
 use std::path::Path;
 use std::time::{Duration, SystemTime};
 
-/// A run whose `progress.txt` changed within this long is reported as running.
+/// A run whose `progress.txt` changed within this long is reported as running (as is one whose
+/// lock a live trainer holds, [`super::run_lock::live_holder`]).
 pub const RUNNING_WITHIN: Duration = Duration::from_secs(30);
 
 /// Where one run of the matrix stands.
@@ -29,7 +30,9 @@ pub enum RunStatus {
         checkpoint_age: Option<Duration>,
         /// The live step from `progress.txt`, if it has one.
         live_step: Option<usize>,
-        /// Whether `progress.txt` changed within [`RUNNING_WITHIN`].
+        /// Whether a live trainer holds the run's lock or `progress.txt` changed within
+        /// [`RUNNING_WITHIN`] (a run trained in-process, by `mmrl train` or `mmrl run --index`,
+        /// writes no progress file; its lock says it runs).
         running: bool,
     },
     /// No run directory yet.
@@ -105,7 +108,8 @@ fn run_status(dir: &Path, expected_config: &str, now: SystemTime) -> RunStatus {
     };
     let checkpoint_age = checkpoint_step.and(age(&state));
     let live_step = read_progress(dir).map(|(step, _)| step);
-    let running = age(&dir.join("progress.txt")).is_some_and(|a| a < RUNNING_WITHIN);
+    let running = age(&dir.join("progress.txt")).is_some_and(|a| a < RUNNING_WITHIN)
+        || super::run_lock::live_holder(dir).is_some();
     RunStatus::Partial { checkpoint_step, checkpoint_age, live_step, running }
 }
 
