@@ -2,8 +2,8 @@
 //! parent alone (SIGKILL) takes its training children down with it.
 
 use std::io::Read;
-use std::path::Path;
-use std::process::{Command, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// The `mmrl train` children writing under the output root `out`.
@@ -20,36 +20,69 @@ fn children_training(out: &Path) -> Vec<u32> {
         .collect()
 }
 
-#[cfg(target_os = "linux")]
-#[test]
-fn killing_the_parent_alone_stops_its_children_and_progress_is_shown() {
-    let dir = tempfile::tempdir().unwrap();
-    let study = dir.path().join("long.toml");
+/// `examples/pendulum-tiny.toml` with `seeds` seeds of `steps` steps, written into `dir`.
+fn pendulum_study(dir: &Path, name: &str, seeds: usize, steps: usize) -> PathBuf {
+    let study = dir.join(name);
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum-tiny.toml"))
         .unwrap()
-        .replace("seeds = 1", "seeds = 2")
-        .replace("steps = 1200", "steps = 200000");
+        .replace("seeds = 1", &format!("seeds = {seeds}"))
+        .replace("steps = 1200", &format!("steps = {steps}"));
     std::fs::write(&study, text).unwrap();
-    let mut parent = Command::new(env!("CARGO_BIN_EXE_mmrl"))
-        .args(["run", study.to_str().unwrap(), "--jobs", "2", "--out"])
-        .arg(dir.path().join("runs"))
+    study
+}
+
+/// `mmrl run STUDY --jobs 2 [extra] --out RUNS`, stderr piped.
+fn run_two_jobs(study: &Path, runs: &Path, extra: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_mmrl"))
+        .args(["run", study.to_str().unwrap(), "--jobs", "2"])
+        .args(extra)
+        .arg("--out")
+        .arg(runs)
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
-    let progress = |seed: u32| dir.path().join(format!("runs/pendulum-tiny/base/default/seed-{seed}/progress.txt"));
+        .unwrap()
+}
+
+/// Wait (at most 2 min) until both seeds of `runs`' pendulum study report progress.
+fn wait_for_both_childrens_progress(runs: &Path) {
+    let progress = |seed: u32| runs.join(format!("pendulum-tiny/base/default/seed-{seed}/progress.txt"));
     let start = Instant::now();
     while !(progress(0).is_file() && progress(1).is_file()) {
         assert!(start.elapsed() < Duration::from_secs(120), "the children never reported progress");
         std::thread::sleep(Duration::from_millis(200));
     }
-    assert_eq!(children_training(&dir.path().join("runs")).len(), 2, "two training children");
-    parent.kill().unwrap(); // SIGKILL: no chance to clean up
-    parent.wait().unwrap();
+}
+
+/// Wait (at most 10 s) until no `mmrl train` child writes under `runs`.
+fn wait_for_children_gone(runs: &Path) {
     let start = Instant::now();
-    while !children_training(&dir.path().join("runs")).is_empty() {
+    while !children_training(runs).is_empty() {
         assert!(start.elapsed() < Duration::from_secs(10), "children outlived their killed parent");
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+/// The `.study-*` snapshots in a study's output directory.
+fn snapshots(study_dir: &Path) -> Vec<String> {
+    std::fs::read_dir(study_dir)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str().map(String::from))
+        .filter(|n| n.starts_with(".study-"))
+        .collect()
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn killing_the_parent_alone_stops_its_children_and_progress_is_shown() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = pendulum_study(dir.path(), "long.toml", 2, 200000);
+    let runs = dir.path().join("runs");
+    let mut parent = run_two_jobs(&study, &runs, &[]);
+    wait_for_both_childrens_progress(&runs);
+    assert_eq!(children_training(&runs).len(), 2, "two training children");
+    parent.kill().unwrap(); // SIGKILL: no chance to clean up
+    parent.wait().unwrap();
+    wait_for_children_gone(&runs);
     let mut err = String::new();
     parent.stderr.take().unwrap().read_to_string(&mut err).unwrap();
     assert!(err.contains("runs 0/2 done | base/default/0 ") && err.contains("| eta "), "{err}");
@@ -60,19 +93,9 @@ fn editing_the_study_file_while_it_runs_changes_none_of_its_later_runs() {
     // Three runs, one at a time in two-job mode's queue order: the file is broken as soon as
     // the first child reports progress, and the two later children still train what was planned.
     let dir = tempfile::tempdir().unwrap();
-    let study = dir.path().join("edited.toml");
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum-tiny.toml"))
-        .unwrap()
-        .replace("seeds = 1", "seeds = 3")
-        .replace("steps = 1200", "steps = 300");
-    std::fs::write(&study, &text).unwrap();
+    let study = pendulum_study(dir.path(), "edited.toml", 3, 300);
     let out = dir.path().join("runs");
-    let mut parent = Command::new(env!("CARGO_BIN_EXE_mmrl"))
-        .args(["run", study.to_str().unwrap(), "--jobs", "2", "--no-report", "--out"])
-        .arg(&out)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut parent = run_two_jobs(&study, &out, &["--no-report"]);
     let log = |seed: u32| out.join(format!("pendulum-tiny/base/default/seed-{seed}/train.log"));
     let start = Instant::now();
     while !log(0).is_file() {
@@ -88,11 +111,7 @@ fn editing_the_study_file_while_it_runs_changes_none_of_its_later_runs() {
         let summary = out.join(format!("pendulum-tiny/base/default/seed-{seed}/summary.json"));
         assert!(summary.is_file(), "seed {seed} did not finish: {err}");
     }
-    let leftovers: Vec<_> = std::fs::read_dir(out.join("pendulum-tiny"))
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().to_str().map(String::from))
-        .filter(|n| n.starts_with(".study-"))
-        .collect();
+    let leftovers = snapshots(&out.join("pendulum-tiny"));
     assert!(leftovers.is_empty(), "the snapshot is removed at the end: {leftovers:?}");
 }
 
@@ -102,28 +121,11 @@ fn a_second_runner_of_the_same_study_is_refused_and_a_killed_ones_litter_is_clea
     use mmrl::experiment::parallel::StudySnapshot;
     use mmrl::experiment::run_lock::live_holder;
     let dir = tempfile::tempdir().unwrap();
-    let study = dir.path().join("long.toml");
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum-tiny.toml"))
-        .unwrap()
-        .replace("seeds = 1", "seeds = 2")
-        .replace("steps = 1200", "steps = 200000");
-    std::fs::write(&study, text).unwrap();
+    let study = pendulum_study(dir.path(), "long.toml", 2, 200000);
     let runs = dir.path().join("runs");
-    let run_study = || {
-        Command::new(env!("CARGO_BIN_EXE_mmrl"))
-            .args(["run", study.to_str().unwrap(), "--jobs", "2", "--out"])
-            .arg(&runs)
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
-    let mut first = run_study();
+    let mut first = run_two_jobs(&study, &runs, &[]);
     let seed_dir = |seed: u32| runs.join(format!("pendulum-tiny/base/default/seed-{seed}"));
-    let start = Instant::now();
-    while !(seed_dir(0).join("progress.txt").is_file() && seed_dir(1).join("progress.txt").is_file()) {
-        assert!(start.elapsed() < Duration::from_secs(120), "the children never reported progress");
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    wait_for_both_childrens_progress(&runs);
     for seed in 0..2 {
         let holder = live_holder(&seed_dir(seed)).expect("a training run holds its lock");
         assert!(children_training(&runs).contains(&holder.pid), "the lock names a training child");
@@ -131,7 +133,7 @@ fn a_second_runner_of_the_same_study_is_refused_and_a_killed_ones_litter_is_clea
     let log_before = std::fs::read_to_string(seed_dir(0).join("train.log")).unwrap();
 
     // A second runner of the same study skips both runs, saying who trains them, and fails.
-    let second = run_study().wait_with_output().unwrap();
+    let second = run_two_jobs(&study, &runs, &[]).wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&second.stderr);
     assert!(!second.status.success(), "{err}");
     assert_eq!(err.matches("SKIPPED, being trained by process").count(), 2, "{err}");
@@ -143,18 +145,8 @@ fn a_second_runner_of_the_same_study_is_refused_and_a_killed_ones_litter_is_clea
     // neither holds anything any more, and the next snapshot write removes the stale one.
     first.kill().unwrap();
     first.wait().unwrap();
-    let start = Instant::now();
-    while !children_training(&runs).is_empty() {
-        assert!(start.elapsed() < Duration::from_secs(10), "children outlived their killed parent");
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let snapshots = || -> Vec<String> {
-        std::fs::read_dir(runs.join("pendulum-tiny"))
-            .unwrap()
-            .filter_map(|e| e.ok()?.file_name().to_str().map(String::from))
-            .filter(|n| n.starts_with(".study-"))
-            .collect()
-    };
+    wait_for_children_gone(&runs);
+    let snapshots = || snapshots(&runs.join("pendulum-tiny"));
     assert_eq!(snapshots().len(), 1, "a SIGKILLed runner cannot remove its snapshot");
     for seed in 0..2 {
         assert!(seed_dir(seed).join("lock").is_file(), "a SIGTERMed child leaves its lock");

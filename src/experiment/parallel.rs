@@ -24,7 +24,7 @@ pub struct StudySnapshot {
     path: std::path::PathBuf,
 }
 
-const SNAPSHOT_HEADER: &str = "# mmrl run snapshot: pid ";
+const SNAPSHOT_HEADER: &str = "# mmrl run snapshot:";
 
 impl StudySnapshot {
     /// Copy `file` into `dir` (created if missing), after removing the snapshots there of
@@ -34,7 +34,8 @@ impl StudySnapshot {
         std::fs::create_dir_all(dir)?;
         remove_stale_snapshots(dir);
         let path = dir.join(format!(".study-{}.toml", std::process::id()));
-        let mut body = format!("{SNAPSHOT_HEADER}{} host {}\n", std::process::id(), run_lock::host_name()).into_bytes();
+        let mut body =
+            format!("{SNAPSHOT_HEADER} pid {} host {}\n", std::process::id(), run_lock::host_name()).into_bytes();
         body.extend_from_slice(&text);
         crate::engine::checkpoint::write_atomically(&path, &body)?;
         Ok(Self { path })
@@ -62,10 +63,8 @@ fn remove_stale_snapshots(dir: &Path) {
             continue;
         }
         let Ok(text) = std::fs::read_to_string(&path) else { continue };
-        let Some(rest) = text.lines().next().and_then(|l| l.strip_prefix(SNAPSHOT_HEADER)) else { continue };
-        let mut words = rest.split_whitespace();
-        let (Some(pid), Some("host"), Some(from)) =
-            (words.next().and_then(|p| p.parse::<u32>().ok()), words.next(), words.next())
+        let Some((pid, from)) =
+            text.lines().next().filter(|l| l.starts_with(SNAPSHOT_HEADER)).and_then(run_lock::parse_owner)
         else {
             continue;
         };

@@ -110,10 +110,16 @@ pub fn live_holder(dir: &Path) -> Option<Holder> {
 }
 
 fn parse(text: &str, age: Duration) -> Option<Holder> {
-    let field = |key: &str| {
-        text.lines().find_map(|l| l.strip_prefix(key).and_then(|rest| rest.strip_prefix(' ')).map(str::trim))
-    };
-    Some(Holder { pid: field("pid")?.parse().ok()?, host: field("host")?.to_string(), age_s: age.as_secs() })
+    let (pid, host) = parse_owner(text)?;
+    Some(Holder { pid, host, age_s: age.as_secs() })
+}
+
+/// The `pid N` and `host H` of an owner record (a lock file's lines, or one line holding both,
+/// as a study snapshot's header does); `None` unless both are there.
+pub fn parse_owner(text: &str) -> Option<(u32, String)> {
+    let words: Vec<&str> = text.split_whitespace().collect();
+    let after = |key: &str| words.windows(2).find(|w| w[0] == key).map(|w| w[1]);
+    Some((after("pid")?.parse().ok()?, after("host")?.to_string()))
 }
 
 /// A held lock on a run directory; removed when dropped (a process killed by a signal leaves it,
