@@ -107,3 +107,41 @@ fn the_late_collision_share_is_a_diagnostic_without_a_best() {
     // (an older summary without the field): no value.
     assert!(md.contains("| ClearNoon | 62.5 +- 12.5 (2) | - |"), "{md}");
 }
+
+#[test]
+fn every_run_s_final_weights_are_listed_and_plotted_one_line_per_seed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("weights");
+    // Two seeds that settle on opposite weightings: a mean over seeds (0.5) would hide both.
+    for (seed, w) in [(0u64, 0.01), (1, 0.99)] {
+        fabricate(&study, "HAVE", "ClearNight", seed, 1.0, 10.0);
+        // 12 logged points: the first two are left out of the last-10 mean.
+        let mut metrics = String::from("step,metric,value\n");
+        for k in 1..=12 {
+            let rgb = if k <= 2 { 0.5 } else { w };
+            metrics.push_str(&format!(
+                "{},fusion/weight_rgb,{rgb}\n{},fusion/weight_events,{}\n",
+                100 * k,
+                100 * k,
+                1.0 - rgb
+            ));
+            metrics.push_str(&format!("{},losses/qf_loss,3.0\n", 100 * k));
+        }
+        std::fs::write(study.join(format!("HAVE/ClearNight/seed-{seed}/metrics.csv")), metrics).unwrap();
+    }
+    fabricate(&study, "GVE", "ClearNight", 0, 1.0, 10.0);
+    std::fs::write(study.join("GVE/ClearNight/seed-0/metrics.csv"), "step,metric,value\n100,losses/qf_loss,1\n")
+        .unwrap();
+    write_report(&study).unwrap();
+    let md = std::fs::read_to_string(study.join("report.md")).unwrap();
+    assert!(md.contains("| variant | condition | seed | events | rgb |"), "{md}");
+    assert!(md.contains("| HAVE | ClearNight | 0 | 0.990 | 0.010 |"), "{md}");
+    assert!(md.contains("| HAVE | ClearNight | 1 | 0.010 | 0.990 |"), "{md}");
+    assert!(!md.contains("| GVE | ClearNight |"), "GVE logs no weights: {md}");
+    // One polyline per seed and modality, where a mean-and-band plot draws one per modality.
+    let svg = std::fs::read_to_string(study.join("plots/weights_HAVE_ClearNight.svg")).unwrap();
+    let seed_lines = svg.lines().filter(|l| l.contains("<polyline") && l.contains("opacity=\"0.8\"")).count();
+    assert_eq!(seed_lines, 4, "{svg}");
+    assert!(!svg.contains("<polygon"), "no std band: {svg}");
+    assert!(!study.join("plots/weights_GVE_ClearNight.svg").exists());
+}

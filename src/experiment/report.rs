@@ -1,14 +1,15 @@
 //! `mmrl report`: a study directory's runs -> `report.md` (tables of conditions x variants,
 //! mean +- std over seeds, best per condition in bold, in the paper's Table A1 format),
 //! `report.csv`, learning curves per condition (mean with a std band over seeds) and, for
-//! methods that log modality weights, the weights over training, as PNG and SVG.
+//! methods that log modality weights, the weights over training (one line per seed, since seeds
+//! can settle on different weightings) as PNG and SVG, with a table of each run's final weights.
 //!
 //! Everything is rebuilt from the run directories' `summary.json`, `eval.csv` and `metrics.csv`.
 
 use super::metrics::mean_std;
+use super::plot::{Series, band, plot};
 use super::train::RunSummary;
 use crate::engine::checkpoint::write_atomically;
-use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -254,80 +255,52 @@ pub fn render(study: &str, table: &Table) -> (String, String) {
     (md, csv)
 }
 
-/// Mean and std across seeds at each step present in every seed's curve.
-fn band(curves: &[&Vec<(f64, f64)>]) -> Vec<(f64, f64, f64)> {
-    let Some(first) = curves.first() else { return Vec::new() };
-    first
+/// Curves of several seeds, by modality name.
+type CurvesByName<'a> = BTreeMap<&'a str, Vec<&'a Vec<(f64, f64)>>>;
+
+/// How many of a run's last logged weights [`final_weights`] averages.
+pub const FINAL_WEIGHT_POINTS: usize = 10;
+
+/// A run's modality weights at the end of training: the mean of each modality's last
+/// [`FINAL_WEIGHT_POINTS`] logged values.
+pub fn final_weights(run: &RunRecord) -> BTreeMap<&str, f64> {
+    run.weights
         .iter()
-        .filter_map(|&(step, _)| {
-            let ys: Option<Vec<f64>> =
-                curves.iter().map(|c| c.iter().find(|(s, _)| *s == step).map(|(_, y)| *y)).collect();
-            let (m, s) = mean_std(&ys?);
-            Some((step, m, s))
+        .filter(|(_, w)| !w.is_empty())
+        .map(|(m, w)| {
+            let tail = &w[w.len().saturating_sub(FINAL_WEIGHT_POINTS)..];
+            (m.as_str(), tail.iter().map(|(_, v)| v).sum::<f64>() / tail.len() as f64)
         })
         .collect()
 }
 
-type Series = Vec<(String, Vec<(f64, f64, f64)>)>;
-
-/// Curves of several seeds, by modality name.
-type CurvesByName<'a> = BTreeMap<&'a str, Vec<&'a Vec<(f64, f64)>>>;
-
-fn draw<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    y_label: &str,
-    series: &Series,
-) -> Result<(), String>
-where
-    DB::ErrorType: 'static,
-{
-    let e = |x: &dyn std::fmt::Display| x.to_string();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let pts = series.iter().flat_map(|(_, s)| s.iter());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, m, s) in pts {
-        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(m - s), y1.max(m + s));
+/// The Markdown section listing every weighted run's final weights, one row per run (seeds of
+/// one method can settle on different weightings, which a mean over seeds hides); empty when no
+/// run logs weights.
+pub fn weights_section(runs: &[RunRecord]) -> String {
+    let weighted: Vec<&RunRecord> = runs.iter().filter(|r| !r.weights.is_empty()).collect();
+    let mut modalities: Vec<&str> = weighted.iter().flat_map(|r| r.weights.keys().map(String::as_str)).collect();
+    modalities.sort();
+    modalities.dedup();
+    if modalities.is_empty() {
+        return String::new();
     }
-    if !x0.is_finite() {
-        return Ok(());
+    let mut md = format!(
+        "\n## Modality weights at the end of training\n\nPer run: the mean of its last {FINAL_WEIGHT_POINTS} logged \
+         `fusion/weight_<modality>` values (each the batch mean of the weights in one update).\n\n\
+         | variant | condition | seed | {} |\n|---|---|---|{}\n",
+        modalities.join(" | "),
+        "---|".repeat(modalities.len())
+    );
+    let mut sorted = weighted;
+    sorted.sort_by(|a, b| (&a.variant, &a.condition, a.seed).cmp(&(&b.variant, &b.condition, b.seed)));
+    for r in sorted {
+        let w = final_weights(r);
+        let cells: Vec<String> =
+            modalities.iter().map(|m| w.get(m).map_or("-".into(), |v| format!("{v:.3}"))).collect();
+        let _ = writeln!(md, "| {} | {} | {} | {} |", r.variant, r.condition, r.seed, cells.join(" | "));
     }
-    if x1 <= x0 {
-        x1 = x0 + 1.0;
-    }
-    if y1 <= y0 {
-        (y0, y1) = (y0 - 0.5, y1 + 0.5);
-    }
-    let pad = 0.05 * (y1 - y0);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
-        .map_err(|x| e(&x))?;
-    chart.configure_mesh().x_desc("environment steps").y_desc(y_label).draw().map_err(|x| e(&x))?;
-    for (i, (name, s)) in series.iter().enumerate() {
-        let colour = Palette99::pick(i).to_rgba();
-        let mut area: Vec<(f64, f64)> = s.iter().map(|&(x, m, sd)| (x, m + sd)).collect();
-        area.extend(s.iter().rev().map(|&(x, m, sd)| (x, m - sd)));
-        chart.draw_series(std::iter::once(Polygon::new(area, colour.mix(0.2)))).map_err(|x| e(&x))?;
-        chart
-            .draw_series(LineSeries::new(s.iter().map(|&(x, m, _)| (x, m)), colour.stroke_width(2)))
-            .map_err(|x| e(&x))?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
-    }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|x| e(&x))?;
-    root.present().map_err(|x| e(&x))
-}
-
-fn plot(dir: &Path, stem: &str, title: &str, y_label: &str, series: &Series) -> Result<Vec<PathBuf>, String> {
-    let svg = dir.join(format!("{stem}.svg"));
-    let png = dir.join(format!("{stem}.png"));
-    draw(SVGBackend::new(&svg, (800, 500)).into_drawing_area(), title, y_label, series)?;
-    draw(BitMapBackend::new(&png, (800, 500)).into_drawing_area(), title, y_label, series)?;
-    Ok(vec![png, svg])
+    md
 }
 
 /// Write `report.md`, `report.csv` and the plots for `study_dir`; returns the files written.
@@ -400,8 +373,9 @@ fn build_report(
             if by_variant.is_empty() {
                 continue;
             }
-            let series: Series = by_variant.into_iter().map(|(v, cs)| (v.to_string(), band(&cs))).collect();
-            files.extend(plot(&plots, &stem, &format!("{study}: {c}"), y_label, &series)?);
+            let series: Vec<Series> =
+                by_variant.into_iter().map(|(v, cs)| Series::Band(v.to_string(), band(&cs))).collect();
+            files.extend(plot(&plots, &stem, &format!("{study}: {c}"), y_label, &series, None)?);
             let _ = writeln!(md, "\n![{c}: {y_label}](plots/{stem}.png)");
         }
         let mut weighted: BTreeMap<&str, CurvesByName<'_>> = BTreeMap::new();
@@ -411,12 +385,17 @@ fn build_report(
             }
         }
         for (v, mods) in weighted {
-            let series: Series = mods.into_iter().map(|(m, ws)| (m.to_string(), band(&ws))).collect();
+            let series: Vec<Series> = mods
+                .into_iter()
+                .map(|(m, ws)| Series::Seeds(m.to_string(), ws.into_iter().cloned().collect()))
+                .collect();
             let stem = format!("weights_{v}_{c}");
-            files.extend(plot(&plots, &stem, &format!("{v} modality weights: {c}"), "mean weight", &series)?);
+            let title = format!("{v} modality weights: {c}");
+            files.extend(plot(&plots, &stem, &title, "weight (batch mean)", &series, Some((0.0, 1.0)))?);
             let _ = writeln!(md, "\n![{v} weights, {c}](plots/{stem}.png)");
         }
     }
+    md.push_str(&weights_section(runs));
     if !left_out.is_empty() {
         md.push_str("\n## Left out\n\n");
         for l in left_out {
