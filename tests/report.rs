@@ -126,6 +126,10 @@ fn every_run_s_final_weights_are_listed_and_plotted_one_line_per_seed() {
                 1.0 - rgb
             ));
             metrics.push_str(&format!("{},losses/qf_loss,3.0\n", 100 * k));
+            if seed == 1 {
+                // Seed 1 also logs the batch spread (runs trained before it was logged do not).
+                metrics.push_str(&format!("{},fusion_spread/weight_rgb,0.1\n", 100 * k));
+            }
         }
         std::fs::write(study.join(format!("HAVE/ClearNight/seed-{seed}/metrics.csv")), metrics).unwrap();
     }
@@ -136,7 +140,7 @@ fn every_run_s_final_weights_are_listed_and_plotted_one_line_per_seed() {
     let md = std::fs::read_to_string(study.join("report.md")).unwrap();
     assert!(md.contains("| variant | condition | seed | events | rgb |"), "{md}");
     assert!(md.contains("| HAVE | ClearNight | 0 | 0.990 | 0.010 |"), "{md}");
-    assert!(md.contains("| HAVE | ClearNight | 1 | 0.010 | 0.990 |"), "{md}");
+    assert!(md.contains("| HAVE | ClearNight | 1 | 0.010 | 0.990 (0.100) |"), "{md}");
     assert!(!md.contains("| GVE | ClearNight |"), "GVE logs no weights: {md}");
     // One polyline per seed and modality, where a mean-and-band plot draws one per modality.
     let svg = std::fs::read_to_string(study.join("plots/weights_HAVE_ClearNight.svg")).unwrap();

@@ -2,7 +2,7 @@
 //! truncation bootstraps), the temperature's direction, an actor step that touches only the actor,
 //! the `paper` and `fused` schedules' optimiser steps and what the actor reads, each `[sac.aux]`
 //! switch removing exactly its term, both schedules restoring exactly from saved optimiser states,
-//! and the value options no other test trains.
+//! the value options no other test trains, and the weights' batch spread.
 
 use mmrl::config::{Study, parse_study};
 use mmrl::engine::device::cpu;
@@ -253,4 +253,15 @@ fn direct_mean_with_a_learned_weight_and_monotonic_have_train_end_to_end() {
             }
         }
     }
+}
+
+#[test]
+fn the_weights_are_logged_with_their_batch_spread() {
+    let (_, _, m) = one_update("paper");
+    let (rgb, events) = (m["fusion/weight_rgb"], m["fusion/weight_events"]);
+    assert!((rgb + events - 1.0).abs() < 1e-5, "the two weights are a simplex: {rgb} + {events}");
+    let (s_rgb, s_events) = (m["fusion_spread/weight_rgb"], m["fusion_spread/weight_events"]);
+    // w_events = 1 - w_rgb per sample, so both spread alike; a std of values in [0, 1] is <= 0.5.
+    assert!((s_rgb - s_events).abs() < 1e-5, "{s_rgb} vs {s_events}");
+    assert!(s_rgb > 0.0 && s_rgb <= 0.5, "state-dependent weights differ across a batch: {s_rgb}");
 }

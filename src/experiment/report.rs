@@ -33,8 +33,11 @@ pub struct RunRecord {
     pub curve: Vec<(f64, f64)>,
     /// (step, mean eval distance) of every evaluation (empty where the env reports none).
     pub distance_curve: Vec<(f64, f64)>,
-    /// Modality name -> (step, mean weight) over training.
+    /// Modality name -> (step, batch-mean weight) over training.
     pub weights: BTreeMap<String, Vec<(f64, f64)>>,
+    /// Modality name -> (step, batch std of the weight) over training (empty for runs trained
+    /// before `fusion_spread/` was logged).
+    pub weight_spread: BTreeMap<String, Vec<(f64, f64)>>,
 }
 
 /// The report's metrics: name, and whether higher is better (`None`: a diagnostic, no best).
@@ -99,7 +102,8 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                     final_metrics,
                     curve: read_curve(&run.join("eval.csv"), 1),
                     distance_curve: read_curve(&run.join("eval.csv"), 3),
-                    weights: read_weights(&run.join("metrics.csv")),
+                    weights: read_named(&run.join("metrics.csv"), "fusion/weight_"),
+                    weight_spread: read_named(&run.join("metrics.csv"), "fusion_spread/weight_"),
                 });
             }
         }
@@ -150,13 +154,14 @@ fn read_curve(path: &Path, column: usize) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn read_weights(path: &Path) -> BTreeMap<String, Vec<(f64, f64)>> {
+/// Name -> (step, value) of every metrics.csv row whose metric is `<prefix><name>`.
+fn read_named(path: &Path, prefix: &str) -> BTreeMap<String, Vec<(f64, f64)>> {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let mut out: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
     for l in text.lines().skip(1) {
         let mut p = l.splitn(3, ',');
         let (Some(step), Some(name), Some(v)) = (p.next(), p.next(), p.next()) else { continue };
-        if let (Some(m), Ok(step), Ok(v)) = (name.strip_prefix("fusion/weight_"), step.parse(), v.parse()) {
+        if let (Some(m), Ok(step), Ok(v)) = (name.strip_prefix(prefix), step.parse(), v.parse()) {
             out.entry(m.to_string()).or_default().push((step, v));
         }
     }
@@ -261,10 +266,10 @@ type CurvesByName<'a> = BTreeMap<&'a str, Vec<&'a Vec<(f64, f64)>>>;
 /// How many of a run's last logged weights [`final_weights`] averages.
 pub const FINAL_WEIGHT_POINTS: usize = 10;
 
-/// A run's modality weights at the end of training: the mean of each modality's last
-/// [`FINAL_WEIGHT_POINTS`] logged values.
-pub fn final_weights(run: &RunRecord) -> BTreeMap<&str, f64> {
-    run.weights
+/// The end of training of per-modality curves (a run's weights or their spread): the mean of
+/// each modality's last [`FINAL_WEIGHT_POINTS`] logged values.
+pub fn final_weights(curves: &BTreeMap<String, Vec<(f64, f64)>>) -> BTreeMap<&str, f64> {
+    curves
         .iter()
         .filter(|(_, w)| !w.is_empty())
         .map(|(m, w)| {
@@ -287,7 +292,9 @@ pub fn weights_section(runs: &[RunRecord]) -> String {
     }
     let mut md = format!(
         "\n## Modality weights at the end of training\n\nPer run: the mean of its last {FINAL_WEIGHT_POINTS} logged \
-         `fusion/weight_<modality>` values (each the batch mean of the weights in one update).\n\n\
+         `fusion/weight_<modality>` values (each the batch mean of the weights in one update) and, in \
+         brackets where logged, of `fusion_spread/weight_<modality>` (the batch std: near 0 when every \
+         state gets the same weighting, up to 0.5 when states switch between modalities).\n\n\
          | variant | condition | seed | {} |\n|---|---|---|{}\n",
         modalities.join(" | "),
         "---|".repeat(modalities.len())
@@ -295,9 +302,15 @@ pub fn weights_section(runs: &[RunRecord]) -> String {
     let mut sorted = weighted;
     sorted.sort_by(|a, b| (&a.variant, &a.condition, a.seed).cmp(&(&b.variant, &b.condition, b.seed)));
     for r in sorted {
-        let w = final_weights(r);
-        let cells: Vec<String> =
-            modalities.iter().map(|m| w.get(m).map_or("-".into(), |v| format!("{v:.3}"))).collect();
+        let (w, spread) = (final_weights(&r.weights), final_weights(&r.weight_spread));
+        let cells: Vec<String> = modalities
+            .iter()
+            .map(|m| match (w.get(m), spread.get(m)) {
+                (Some(v), Some(sd)) => format!("{v:.3} ({sd:.3})"),
+                (Some(v), None) => format!("{v:.3}"),
+                _ => "-".into(),
+            })
+            .collect();
         let _ = writeln!(md, "| {} | {} | {} | {} |", r.variant, r.condition, r.seed, cells.join(" | "));
     }
     md

@@ -246,7 +246,8 @@ impl Agent {
         self.fuse_maps(next_maps.to_vec()).detach()
     }
 
-    /// MSE(Q1, y) + MSE(Q2, y) on `critic`'s encoding; logs the loss, branch values and weights.
+    /// MSE(Q1, y) + MSE(Q2, y) on `critic`'s encoding; logs the loss, branch values and weights
+    /// (batch mean `fusion/weight_<m>` and batch std `fusion_spread/weight_<m>`).
     fn critic_loss(
         &self,
         critic: &Encoded,
@@ -266,6 +267,9 @@ impl Agent {
         }
         for (name, w) in &out.weights {
             metrics.insert(format!("fusion/weight_{name}"), scalar(w.clone().mean()));
+            // The batch's spread: a mean of 0.5 may be every state weighted evenly (spread 0) or
+            // states switching between modalities (up to 0.5).
+            metrics.insert(format!("fusion_spread/weight_{name}"), scalar(w.clone().var_bias(0).sqrt()));
         }
         qf_loss
     }
