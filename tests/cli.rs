@@ -113,6 +113,7 @@ fn train_and_eval_round_trip_through_the_run_directory() {
     let text = std::fs::read_to_string(&trace).unwrap();
     let rows: Vec<&str> = text.lines().collect();
     assert!(rows[0].starts_with("episode,step,reward,terminated,truncated"), "{}", rows[0]);
+    assert!(rows[0].ends_with(",critic_q,critic_q_global"), "the GVE critic's view comes last: {}", rows[0]);
     assert!(rows[1].starts_with("0,1,") && rows.last().unwrap().starts_with("1,"), "{text}");
     let first_of_second = rows.iter().position(|r| r.starts_with("1,")).unwrap();
     assert!(rows[first_of_second].starts_with("1,1,") && first_of_second > 2, "{text}");

@@ -112,8 +112,10 @@ pub enum Command {
         /// Most steps the GIF holds (the episode is cut there; the evaluation is not).
         #[arg(long, default_value_t = 400, requires = "gif")]
         gif_steps: usize,
-        /// Also write every evaluation step as a CSV row (episode, step, reward, termination
-        /// and the env's info: speed, lane offset, collisions on the highway).
+        /// Also write every evaluation step as a CSV row (episode, step, reward, termination,
+        /// the env's info: speed, lane offset, collisions on the highway; and the critic's view
+        /// of the state and action: `critic_q`, each branch's `critic_q_<b>`, each mixing weight
+        /// `critic_weight_<m>`).
         #[arg(long)]
         trace: Option<PathBuf>,
     },

@@ -42,8 +42,8 @@ pub struct EvalResult {
     pub late_collisions: Vec<f64>,
 }
 
-/// What [`evaluate_observed`] shows its observer: each episode's first observation, then each
-/// step's transition.
+/// What [`evaluate_observed`] shows its observer: each episode's first observation, then for
+/// each step the action chosen (with the agent and the stacks it chose from) and the transition.
 #[derive(Clone, Copy)]
 pub enum EvalEvent<'a> {
     /// Episode `episode` was reset to this observation.
@@ -52,6 +52,18 @@ pub enum EvalEvent<'a> {
         episode: usize,
         /// The first observation.
         observation: &'a Observation,
+    },
+    /// Episode `episode` is about to take `action` (in `[-1, 1]^|A|`, before the env's scaling),
+    /// chosen by `agent` from `stacks`; its [`EvalEvent::Step`] follows.
+    Act {
+        /// Episode index (0-based).
+        episode: usize,
+        /// The agent acting (for diagnostics such as [`Agent::critic_view`]).
+        agent: &'a Agent,
+        /// The frame stacks the action was chosen from.
+        stacks: &'a FrameStacker,
+        /// The action.
+        action: &'a [f32],
     },
     /// Episode `episode` took a step.
     Step {
@@ -96,6 +108,7 @@ pub fn evaluate_observed(
                 Some(rng) => (0..env.spec().action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect(),
                 None => agent.act(&stacker, true),
             };
+            observe(EvalEvent::Act { episode: e, agent, stacks: &stacker, action: &unit });
             let t = env.step(&env.spec().action.scale(&unit));
             ticks += t.info.get("ticks").map_or(1, |&n| n as usize);
             ret += f64::from(t.reward);

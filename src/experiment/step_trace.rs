@@ -1,14 +1,21 @@
 //! Every step of evaluation episodes as CSV rows (`mmrl eval --trace`): what a policy does step
-//! by step (speed, lane offset, collisions on the highway), where a mean over episodes hides it.
+//! by step (speed, lane offset, collisions on the highway) and what its critic makes of each
+//! state (final and branch values, modality weights), where a mean over episodes hides it.
 
 use super::EvalEvent;
+use std::collections::BTreeMap;
 use std::fmt::Write;
 
-/// Collects `episode,step,reward,terminated,truncated,<info keys...>` rows; the info columns are
-/// the first step's keys in their (sorted) order, and a key a later step lacks is left empty.
+/// Collects `episode,step,reward,terminated,truncated,<info keys...>,<critic keys...>` rows; the
+/// info and critic columns are the first step's keys in their (sorted) order, and a key a later
+/// step lacks is left empty. The critic columns ([`crate::sac::Agent::critic_view`] of the state
+/// and action of each step, prefixed `critic_`) are there for learning agents, not for `random`.
 #[derive(Debug, Default)]
 pub struct StepTrace {
     keys: Vec<String>,
+    critic_keys: Vec<String>,
+    /// The critic's view of the step about to be taken.
+    pending: BTreeMap<String, f64>,
     rows: String,
     step: usize,
 }
@@ -23,21 +30,31 @@ impl StepTrace {
     pub fn observe(&mut self, event: EvalEvent<'_>) {
         match event {
             EvalEvent::Reset { .. } => self.step = 0,
+            EvalEvent::Act { agent, stacks, action, .. } => {
+                self.pending = if agent.is_random() { BTreeMap::new() } else { agent.critic_view(stacks, action) };
+            }
             EvalEvent::Step { episode, transition: t } => {
-                if self.rows.is_empty() {
-                    self.keys = t.info.keys().cloned().collect();
-                }
-                self.step += 1;
-                let _ = write!(self.rows, "{episode},{},{},{},{}", self.step, t.reward, t.terminated, t.truncated);
-                for k in &self.keys {
-                    self.rows.push(',');
-                    if let Some(v) = t.info.get(k) {
-                        let _ = write!(self.rows, "{v}");
-                    }
-                }
-                self.rows.push('\n');
+                let critic = std::mem::take(&mut self.pending);
+                self.push_row(episode, t, &critic);
             }
         }
+    }
+
+    fn push_row(&mut self, episode: usize, t: &crate::plugin::Transition, critic: &BTreeMap<String, f64>) {
+        if self.rows.is_empty() {
+            self.keys = t.info.keys().cloned().collect();
+            self.critic_keys = critic.keys().cloned().collect();
+        }
+        self.step += 1;
+        let _ = write!(self.rows, "{episode},{},{},{},{}", self.step, t.reward, t.terminated, t.truncated);
+        let cells = self.keys.iter().map(|k| t.info.get(k)).chain(self.critic_keys.iter().map(|k| critic.get(k)));
+        for v in cells {
+            self.rows.push(',');
+            if let Some(v) = v {
+                let _ = write!(self.rows, "{v}");
+            }
+        }
+        self.rows.push('\n');
     }
 
     /// The CSV text, header first.
@@ -45,6 +62,10 @@ impl StepTrace {
         let mut header = String::from("episode,step,reward,terminated,truncated");
         for k in &self.keys {
             header.push(',');
+            header.push_str(k);
+        }
+        for k in &self.critic_keys {
+            header.push_str(",critic_");
             header.push_str(k);
         }
         header.push('\n');

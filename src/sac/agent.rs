@@ -2,6 +2,7 @@
 //! projection head), feature fusion, value estimator, policy, temperature, auxiliary models, and
 //! the target copies; [`Agent::update`] is one SAC update in the order of the algorithm.
 
+mod critic_view;
 mod update;
 
 use super::actor::{LogAlpha, PolicyHead};

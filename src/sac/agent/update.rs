@@ -39,10 +39,10 @@ struct TdTarget {
 
 /// One pass of the online encoders and fusion: maps `[B, C', h, w]` and latents `[B, L]` per
 /// modality, f^g `[B, G]`.
-struct Encoded {
+pub(super) struct Encoded {
     maps: Vec<Tensor<4>>,
-    latents: Vec<Tensor<2>>,
-    global: Tensor<2>,
+    pub(super) latents: Vec<Tensor<2>>,
+    pub(super) global: Tensor<2>,
 }
 
 impl Encoded {
@@ -230,7 +230,7 @@ impl Agent {
     }
 
     /// The online encoders and fusion on preprocessed observations (with gradients).
-    fn encode(&self, obs: &[Tensor<4>]) -> Encoded {
+    pub(super) fn encode(&self, obs: &[Tensor<4>]) -> Encoded {
         let maps: Vec<Tensor<4>> = self.encoders.iter().zip(obs).map(|(e, o)| e.features(o.clone())).collect();
         self.fuse_maps(maps)
     }
