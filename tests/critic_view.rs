@@ -77,4 +77,11 @@ fn the_trace_has_one_critic_column_per_view_key_after_the_info_columns() {
     let at = header.iter().position(|h| *h == "critic_weight_rgb").unwrap();
     let logged: f64 = first[at].parse().unwrap();
     assert!((logged - first_view.unwrap()["weight_rgb"]).abs() < 1e-12, "{}", rows[1]);
+    // The summary covers the column: its mean is the mean of the 60 logged values.
+    let column: Vec<f64> = rows[1..].iter().map(|r| r.split(',').nth(at).unwrap().parse().unwrap()).collect();
+    let summary = trace.weight_summary();
+    assert_eq!(summary.iter().map(|s| s.0.as_str()).collect::<Vec<_>>(), ["events", "rgb"]);
+    let (_, mean, std, lo, hi) = summary[1];
+    assert!((mean - column.iter().sum::<f64>() / 60.0).abs() < 1e-9, "{mean}");
+    assert!(std > 0.0 && lo < mean && mean < hi, "{summary:?}");
 }

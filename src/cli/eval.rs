@@ -58,6 +58,9 @@ pub(super) fn eval_command(
         write_atomically(path, steps.to_csv().as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
         println!("{}: every step of the {} episodes", path.display(), r.returns.len());
+        for (name, mean, std, lo, hi) in steps.weight_summary() {
+            println!("critic weight {name} per step: {mean:.3} +- {std:.3} (min {lo:.3}, max {hi:.3})");
+        }
     }
     if let Some(path) = gif {
         let bytes =

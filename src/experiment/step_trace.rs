@@ -3,6 +3,7 @@
 //! state (final and branch values, modality weights), where a mean over episodes hides it.
 
 use super::EvalEvent;
+use super::metrics::mean_std;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
@@ -16,6 +17,8 @@ pub struct StepTrace {
     critic_keys: Vec<String>,
     /// The critic's view of the step about to be taken.
     pending: BTreeMap<String, f64>,
+    /// Every step's mixing weights, by critic key (`weight_<m>`).
+    weights: BTreeMap<String, Vec<f64>>,
     rows: String,
     step: usize,
 }
@@ -35,6 +38,9 @@ impl StepTrace {
             }
             EvalEvent::Step { episode, transition: t } => {
                 let critic = std::mem::take(&mut self.pending);
+                for (k, v) in critic.iter().filter(|(k, _)| k.starts_with("weight_")) {
+                    self.weights.entry(k.clone()).or_default().push(*v);
+                }
                 self.push_row(episode, t, &critic);
             }
         }
@@ -55,6 +61,19 @@ impl StepTrace {
             }
         }
         self.rows.push('\n');
+    }
+
+    /// Each mixing weight over every traced step: (name without `weight_`, mean, std, min, max),
+    /// sorted by name; empty for a critic without weights.
+    pub fn weight_summary(&self) -> Vec<(String, f64, f64, f64, f64)> {
+        self.weights
+            .iter()
+            .map(|(k, vs)| {
+                let (mean, std) = mean_std(vs);
+                let (lo, hi) = vs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+                (k.trim_start_matches("weight_").to_string(), mean, std, lo, hi)
+            })
+            .collect()
     }
 
     /// The CSV text, header first.
