@@ -50,6 +50,13 @@ fn report_tables_match_hand_computed_statistics() {
     // Collisions: every run 1.0 on average; lower is better, ties all bold.
     assert!(csv.contains("ER,ClearNoon,HAVE,20,8.16496580927726,3"), "{csv}");
     assert!(csv.contains("ER,ClearNoon,GVE,14,2,2"), "{csv}");
+    // Per seed: each run's D at each evaluation (eval.csv has D 0 at step 1000, then the final D).
+    assert!(
+        md.contains("### ClearNoon: evaluation D (m) at each evaluation step\n\n| variant | seed | 1000 | 2000 |"),
+        "{md}"
+    );
+    assert!(md.contains("| GVE | 1 | 0.0 | 50.0 |") && md.contains("| HAVE | 2 | 0.0 | 130.0 |"), "{md}");
+    assert!(md.contains("| GVE | 0 | 0.0 | 7.0 |"), "ClearNight has its own table: {md}");
     for name in ["curves_ClearNoon.png", "curves_ClearNoon.svg", "curves_ClearNight.png", "weights_HAVE_ClearNoon.png"]
     {
         let p = study.join("plots").join(name);
@@ -77,11 +84,20 @@ fn metrics_no_env_reports_are_left_out_of_the_report() {
         v["final_eval"]["distances"] = json!([]);
         v["final_eval"]["collisions"] = json!([]);
         std::fs::write(&path, v.to_string()).unwrap();
+        // Training leaves eval.csv's distance and collision cells empty for such an env.
+        let eval = format!(
+            "step,mean_return,std_return,mean_distance,mean_collisions,episodes\n1000,{},0,,,2\n2000,{r},1,,,2\n",
+            r / 2.0
+        );
+        std::fs::write(study.join(format!("HAVE/cheetah-run/seed-{seed}/eval.csv")), eval).unwrap();
     }
     write_report(&study).unwrap();
     let md = std::fs::read_to_string(study.join("report.md")).unwrap();
     assert!(md.contains("| cheetah-run | 400.0 +- 100.0 (2) |"), "{md}");
     assert!(!md.contains("## D (m)") && !md.contains("## collisions"), "{md}");
+    // Without distances the per-seed table shows the return (step 1000: half the final return).
+    assert!(md.contains("### cheetah-run: evaluation return at each evaluation step"), "{md}");
+    assert!(md.contains("| HAVE | 1 | 250.0 | 500.0 |"), "{md}");
     let csv = std::fs::read_to_string(study.join("report.csv")).unwrap();
     assert!(!csv.contains("D (m),") && !csv.contains("collisions,"), "{csv}");
 }

@@ -2,7 +2,8 @@
 //! mean +- std over seeds, best per condition in bold, in the paper's Table A1 format),
 //! `report.csv`, learning curves per condition (mean with a std band over seeds) and, for
 //! methods that log modality weights, the weights over training (one line per seed, since seeds
-//! can settle on different weightings) as PNG and SVG, with a table of each run's final weights.
+//! can settle on different weightings) as PNG and SVG, with a table of each run's final weights;
+//! and every run's evaluation curve as numbers (per seed, per evaluation step).
 //!
 //! Everything is rebuilt from the run directories' `summary.json`, `eval.csv` and `metrics.csv`.
 
@@ -263,6 +264,42 @@ pub fn render(study: &str, table: &Table) -> (String, String) {
 /// Curves of several seeds, by modality name.
 type CurvesByName<'a> = BTreeMap<&'a str, Vec<&'a Vec<(f64, f64)>>>;
 
+/// The Markdown section with every run's evaluation curve as numbers, one table per condition
+/// (rows: variant and seed; columns: evaluation steps, the last being the final evaluation): D in
+/// metres where the env reports distance, else the return. A mean over seeds hides runs that
+/// learn late or fall back; this shows them.
+pub fn per_seed_section(runs: &[RunRecord], conditions: &[String]) -> String {
+    let mut md = String::from("\n## Per seed\n");
+    for c in conditions {
+        let mut of_c: Vec<&RunRecord> = runs.iter().filter(|r| &r.condition == c).collect();
+        of_c.sort_by(|a, b| (&a.variant, a.seed).cmp(&(&b.variant, b.seed)));
+        let distance = of_c.iter().any(|r| !r.distance_curve.is_empty());
+        let curve = |r: &RunRecord| if distance { r.distance_curve.clone() } else { r.curve.clone() };
+        let mut steps: Vec<f64> = of_c.iter().flat_map(|r| curve(r).into_iter().map(|(s, _)| s)).collect();
+        steps.sort_by(f64::total_cmp);
+        steps.dedup();
+        if steps.is_empty() {
+            continue;
+        }
+        let what = if distance { "evaluation D (m)" } else { "evaluation return" };
+        let _ = write!(
+            md,
+            "\n### {c}: {what} at each evaluation step\n\n| variant | seed | {} |\n|---|---|{}\n",
+            steps.iter().map(|s| format!("{s}")).collect::<Vec<_>>().join(" | "),
+            "---|".repeat(steps.len())
+        );
+        for r in of_c {
+            let points = curve(r);
+            let cells: Vec<String> = steps
+                .iter()
+                .map(|s| points.iter().find(|(x, _)| x == s).map_or("-".into(), |(_, y)| format!("{y:.1}")))
+                .collect();
+            let _ = writeln!(md, "| {} | {} | {} |", r.variant, r.seed, cells.join(" | "));
+        }
+    }
+    md
+}
+
 /// How many of a run's last logged weights [`final_weights`] averages.
 pub const FINAL_WEIGHT_POINTS: usize = 10;
 
@@ -408,6 +445,7 @@ fn build_report(
             let _ = writeln!(md, "\n![{v} weights, {c}](plots/{stem}.png)");
         }
     }
+    md.push_str(&per_seed_section(runs, &conditions));
     md.push_str(&weights_section(runs));
     if !left_out.is_empty() {
         md.push_str("\n## Left out\n\n");
