@@ -8,6 +8,7 @@
 use std::fs::OpenOptions;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime};
 
 /// A lock from another host that has not been refreshed for this long is stale.
@@ -122,6 +123,66 @@ pub fn parse_owner(text: &str) -> Option<(u32, String)> {
     Some((after("pid")?.parse().ok()?, after("host")?.to_string()))
 }
 
+/// The file whose exclusive creation entitles one trainer at a time to remove a stale lock.
+pub const TAKEOVER_FILE: &str = "lock.takeover";
+/// A takeover file older than this was left by a process that died while taking over (taking
+/// over takes microseconds).
+const TAKEOVER_STALE_AFTER: Duration = Duration::from_secs(10);
+/// Link attempts of one acquire (each after removing a stale lock or waiting 20 ms for another
+/// trainer's takeover).
+const TAKEOVER_TRIES: usize = 100;
+/// Makes every acquire's temporary file name unique, threads of one process included.
+static NEXT_TEMP: AtomicU64 = AtomicU64::new(0);
+
+/// What [`remove_stale`] did.
+enum Takeover {
+    /// It removed the stale lock: link again.
+    Removed,
+    /// There was no lock any more: link again.
+    Gone,
+    /// Another trainer is removing it: wait, then link again.
+    Wait,
+    /// The lock there now is live.
+    Busy(Holder),
+}
+
+/// Remove `dir`'s stale lock, as the only trainer doing so: the lock is removed only by whoever
+/// creates [`TAKEOVER_FILE`], and only after reading it again under it. Without that, of two
+/// trainers that both judged the same lock stale, the second could remove the lock the first
+/// had just linked, and both would train. (A lock file at the path changes only by its removal,
+/// which is serialised here or done by its live holder, or by linking, which needs the path
+/// free; so the file read under the takeover file is the one removed.)
+fn remove_stale(dir: &Path) -> std::io::Result<Takeover> {
+    let path = dir.join(LOCK_FILE);
+    let marker = dir.join(TAKEOVER_FILE);
+    match OpenOptions::new().write(true).create_new(true).open(&marker) {
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            let age = std::fs::metadata(&marker).and_then(|m| m.modified()).ok().and_then(|t| t.elapsed().ok());
+            if age.is_some_and(|a| a > TAKEOVER_STALE_AFTER) {
+                let _ = std::fs::remove_file(&marker);
+            }
+            return Ok(Takeover::Wait);
+        }
+        Err(e) => return Err(e),
+    }
+    let outcome = (|| {
+        if std::fs::symlink_metadata(&path).is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound) {
+            return Ok(Takeover::Gone);
+        }
+        if let Some(holder) = live_holder(dir) {
+            return Ok(Takeover::Busy(holder));
+        }
+        match std::fs::remove_file(&path) {
+            Ok(()) => Ok(Takeover::Removed),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Takeover::Gone),
+            Err(e) => Err(e),
+        }
+    })();
+    let _ = std::fs::remove_file(&marker);
+    outcome
+}
+
 /// A held lock on a run directory; removed when dropped (a process killed by a signal leaves it,
 /// and the next trainer takes it over as stale).
 #[derive(Debug)]
@@ -140,31 +201,29 @@ impl RunLock {
             |holder| LockError::Busy { dir: dir.display().to_string(), lock: path.display().to_string(), holder };
         // Written in full to a temporary file, then linked into place: `hard_link` fails if
         // the lock exists, so of two trainers starting at once exactly one gets it.
-        let tmp = dir.join(format!(".lock-{}", std::process::id()));
+        let tmp = dir.join(format!(".lock-{}-{}", std::process::id(), NEXT_TEMP.fetch_add(1, Ordering::Relaxed)));
         let body = format!("pid {}\nhost {}\n", std::process::id(), host_name());
         {
             let mut f = OpenOptions::new().write(true).create(true).truncate(true).open(&tmp).map_err(io)?;
             f.write_all(body.as_bytes()).map_err(io)?;
         }
         let result = (|| {
-            for _ in 0..2 {
+            for _ in 0..TAKEOVER_TRIES {
                 match std::fs::hard_link(&tmp, &path) {
                     Ok(()) => return Ok(Self { path: path.clone(), last_refresh: Instant::now() }),
                     Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                         if let Some(holder) = live_holder(dir) {
                             return Err(busy(holder));
                         }
-                        // Stale (or unreadable): remove it and try once more.
-                        match std::fs::remove_file(&path) {
-                            Ok(()) => {}
-                            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                            Err(e) => return Err(io(e)),
+                        match remove_stale(dir).map_err(io)? {
+                            Takeover::Busy(holder) => return Err(busy(holder)),
+                            Takeover::Removed | Takeover::Gone => {}
+                            Takeover::Wait => std::thread::sleep(Duration::from_millis(20)),
                         }
                     }
                     Err(e) => return Err(io(e)),
                 }
             }
-            // Someone else linked a fresh lock between our removal and our second try.
             match live_holder(dir) {
                 Some(holder) => Err(busy(holder)),
                 None => Err(io(std::io::Error::other("the lock changed hands while it was being taken; try again"))),
@@ -285,6 +344,50 @@ mod tests {
         f.set_modified(SystemTime::now() - STALE_AFTER - Duration::from_secs(1)).unwrap();
         assert!(live_holder(dir.path()).is_none());
         assert!(RunLock::acquire(dir.path()).is_ok());
+    }
+
+    #[test]
+    fn of_trainers_taking_over_one_stale_lock_at_once_exactly_one_gets_it() {
+        let pid = dead_pid();
+        for round in 0..40 {
+            let dir = tempfile::tempdir().unwrap();
+            write_lock(dir.path(), pid, &host_name());
+            let start = std::sync::Barrier::new(6);
+            let outcomes: Vec<Result<RunLock, LockError>> = std::thread::scope(|scope| {
+                let handles: Vec<_> = (0..6)
+                    .map(|_| {
+                        scope.spawn(|| {
+                            start.wait();
+                            RunLock::acquire(dir.path())
+                        })
+                    })
+                    .collect();
+                handles.into_iter().map(|h| h.join().unwrap()).collect()
+            });
+            let held = outcomes.iter().filter(|o| o.is_ok()).count();
+            assert_eq!(held, 1, "round {round}: {outcomes:?}");
+            assert!(outcomes.iter().all(|o| o.is_ok() || matches!(o, Err(LockError::Busy { .. }))), "{outcomes:?}");
+            assert!(!dir.path().join(TAKEOVER_FILE).exists());
+        }
+    }
+
+    #[test]
+    fn a_takeover_in_progress_is_waited_for_and_one_left_by_a_dead_process_is_cleared() {
+        let dir = tempfile::tempdir().unwrap();
+        write_lock(dir.path(), dead_pid(), &host_name());
+        let marker = dir.path().join(TAKEOVER_FILE);
+        std::fs::write(&marker, "").unwrap();
+        // Another trainer is removing the stale lock (its marker is fresh): this one neither
+        // removes the lock nor takes it.
+        let err = RunLock::acquire(dir.path()).unwrap_err();
+        assert!(matches!(err, LockError::Io { .. }) && err.to_string().contains("try again"), "{err}");
+        assert!(dir.path().join(LOCK_FILE).exists() && marker.exists());
+        // A marker older than a takeover can take is litter: cleared, and the lock taken over.
+        let f = OpenOptions::new().append(true).open(&marker).unwrap();
+        f.set_modified(SystemTime::now() - TAKEOVER_STALE_AFTER - Duration::from_secs(1)).unwrap();
+        let lock = RunLock::acquire(dir.path()).unwrap();
+        assert!(std::fs::read_to_string(lock.path()).unwrap().starts_with(&format!("pid {}\n", std::process::id())));
+        assert!(!marker.exists());
     }
 
     #[test]
