@@ -12,6 +12,7 @@ pub mod evaluate;
 pub mod memory;
 pub mod metrics;
 pub mod parallel;
+pub mod per_run_tables;
 pub mod plot;
 pub mod recording;
 pub mod render;
