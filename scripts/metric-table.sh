@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # A markdown table of training metrics from a study's runs: for each variant, the mean over its
 # seeds of each metric at each step (metrics.csv is logged every 100 steps; a step with no row
-# is left blank). Numbers come straight from the runs' metrics.csv files.
+# is left blank). Numbers come straight from the finished runs' metrics.csv files (PARTIAL=1: also
+# those of runs still training).
 #   scripts/metric-table.sh STUDY_DIR CONDITION "values/q_global losses/actor_loss" "2000 5000 10000"
 set -euo pipefail
 if [ $# -ne 4 ]; then
@@ -17,7 +18,13 @@ echo "$header"
 echo "$rule"
 for vdir in "$study"/*/; do
   variant=$(basename "$vdir")
-  files=$(ls "$vdir$condition"/seed-*/metrics.csv 2>/dev/null || true)
+  # Finished runs only (those with a summary.json): a run still training would change n at the
+  # steps it has reached. PARTIAL=1 includes them.
+  files=""
+  for f in "$vdir$condition"/seed-*/metrics.csv; do
+    [ -f "$f" ] || continue
+    if [ -f "$(dirname "$f")/summary.json" ] || [ "${PARTIAL:-0}" = 1 ]; then files="$files $f"; fi
+  done
   [ -n "$files" ] || continue
   for m in $metrics; do
     row=$(awk -F, -v metric="$m" -v steps="$steps" '
