@@ -163,3 +163,55 @@ fn a_second_runner_of_the_same_study_is_refused_and_a_killed_ones_litter_is_clea
     drop(fresh);
     assert!(snapshots().is_empty());
 }
+
+#[test]
+fn no_run_starts_after_the_start_deadline_and_the_next_run_trains_the_rest() {
+    // Three runs of 1000 steps (800 updates: seconds each), two at a time, none to start after
+    // 1 s: seeds 0 and 1 start at once (planning takes milliseconds), seed 2 could start only
+    // when one of them has finished, so it is left and named; the same command without the flag
+    // trains it.
+    let dir = tempfile::tempdir().unwrap();
+    let study = pendulum_study(dir.path(), "deadline.toml", 3, 1000);
+    let out = dir.path().join("runs");
+    let seed_dir = |seed: u32| out.join(format!("pendulum-tiny/base/default/seed-{seed}"));
+    let first = run_two_jobs(&study, &out, &["--no-report", "--no-start-after", "1s"]).wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&first.stderr);
+    assert!(first.status.success(), "runs left for later are not a failure: {err}");
+    for seed in 0..2 {
+        assert!(seed_dir(seed).join("summary.json").is_file(), "seed {seed} was started and finishes: {err}");
+    }
+    assert!(!seed_dir(2).exists(), "seed 2 must not start after the deadline: {err}");
+    assert!(err.contains("1 run(s) not started (--no-start-after 1s)"), "{err}");
+    assert!(err.contains(&seed_dir(2).display().to_string()), "the run left is named: {err}");
+
+    let second = run_two_jobs(&study, &out, &["--no-report"]).wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(second.status.success(), "{err}");
+    assert!(err.contains("3 run(s), 2 already done, 1 to run"), "{err}");
+    assert!(seed_dir(2).join("summary.json").is_file(), "{err}");
+}
+
+#[test]
+fn a_zero_start_window_starts_nothing_in_either_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = pendulum_study(dir.path(), "zero.toml", 2, 300);
+    for jobs in ["1", "2"] {
+        let out = dir.path().join(format!("runs-{jobs}"));
+        let output = Command::new(env!("CARGO_BIN_EXE_mmrl"))
+            .args(["run", study.to_str().unwrap(), "--jobs", jobs, "--no-report", "--no-start-after", "0s", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "--jobs {jobs}: {err}");
+        assert!(err.contains("2 run(s) not started (--no-start-after 0s)"), "--jobs {jobs}: {err}");
+        let base = out.join("pendulum-tiny/base/default");
+        assert!(!base.join("seed-0").exists() && !base.join("seed-1").exists(), "--jobs {jobs}: nothing trains");
+    }
+    let bad = Command::new(env!("CARGO_BIN_EXE_mmrl"))
+        .args(["run", study.to_str().unwrap(), "--no-start-after", "90"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("`45s`, `90m`, `2h`"));
+}

@@ -84,6 +84,11 @@ pub enum Command {
         /// name and the study's name, conditions and seed count) instead of training again.
         #[arg(long, value_name = "DIR")]
         reuse: Vec<PathBuf>,
+        /// Start no run later than this after launch (`45s`, `90m`, `2h`): the runs started
+        /// before then finish; the others are listed and left for the next `mmrl run` (for a
+        /// session or an allocation that must end with every started run finished).
+        #[arg(long, value_name = "DURATION", value_parser = super::duration::parse_duration)]
+        no_start_after: Option<std::time::Duration>,
         #[command(flatten)]
         placement: Placement,
     },

@@ -13,6 +13,7 @@
 
 pub mod args;
 mod describe;
+mod duration;
 mod eval;
 mod plugins;
 mod render;
@@ -68,8 +69,9 @@ fn dispatch(cli: Cli) -> Result<()> {
             study::check_memory(&study, max_memory)
         }
         Command::Train(args) => train::train_command(args),
-        Command::Run { file, jobs, only, index, reuse, placement, no_report } => {
-            run::run_study(&file, jobs, only.as_deref(), index, &reuse, placement, !no_report)
+        Command::Run { file, jobs, only, index, reuse, no_start_after, placement, no_report } => {
+            let selection = run::RunSelection { jobs, only: only.as_deref(), index, reuse: &reuse, no_start_after };
+            run::run_study(&file, &selection, placement, !no_report)
         }
         Command::Status { file, out, steps } => status::status_command(&file, out, steps),
         Command::Slurm { file, partition, time, gpus_per_task, cpus_per_task, out, script } => {

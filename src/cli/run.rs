@@ -8,17 +8,31 @@ use crate::experiment::study_runner::{PlannedRun, RunState, at_index, filter, pl
 use crate::experiment::{TrainOptions, resolved_config, reuse, train};
 use anyhow::{Result, bail};
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Which runs `mmrl run` trains, and how many at a time.
+pub(super) struct RunSelection<'a> {
+    /// Parallel runs (processes).
+    pub jobs: usize,
+    /// `--only key=value,...`.
+    pub only: Option<&'a str>,
+    /// `--index I`.
+    pub index: Option<usize>,
+    /// `--reuse DIR` directories.
+    pub reuse: &'a [PathBuf],
+    /// `--no-start-after`: no run starts later than this after launch.
+    pub no_start_after: Option<Duration>,
+}
 
 /// Run `mmrl run`.
 pub(super) fn run_study(
     file: &std::path::Path,
-    jobs: usize,
-    only: Option<&str>,
-    index: Option<usize>,
-    reuse: &[PathBuf],
+    &RunSelection { jobs, only, index, reuse, no_start_after }: &RunSelection,
     Placement { steps, out, device, max_memory }: Placement,
     report: bool,
 ) -> Result<()> {
+    let launched = Instant::now();
+    let start_before = no_start_after.map(|d| launched + d);
     let device = device.as_str();
     if jobs == 0 {
         bail!("--jobs must be at least 1");
@@ -55,8 +69,13 @@ pub(super) fn run_study(
         todo.len()
     );
     let mut failures = Vec::new();
+    let mut not_started = Vec::new();
     if jobs <= 1 {
         for (k, p) in todo.iter().enumerate() {
+            if start_before.is_some_and(|t| Instant::now() >= t) {
+                not_started.extend(todo[k..].iter().map(|p| p.dir.display().to_string()));
+                break;
+            }
             let v = study.variant(&p.spec.variant).expect("matrix variants exist");
             eprintln!(
                 "[run {}/{}] {} / {} / seed {}",
@@ -90,7 +109,16 @@ pub(super) fn run_study(
             device,
             steps_per_run: steps.unwrap_or(study.settings.steps),
         };
-        failures = crate::experiment::parallel::run_parallel(&todo, jobs, &settings)?;
+        let outcome = crate::experiment::parallel::run_parallel(&todo, jobs, &settings, start_before)?;
+        (failures, not_started) = (outcome.failures, outcome.not_started);
+    }
+    if let Some(window) = no_start_after.filter(|_| !not_started.is_empty()) {
+        eprintln!(
+            "{} run(s) not started (--no-start-after {}s); the same command trains them later:\n  {}",
+            not_started.len(),
+            window.as_secs(),
+            not_started.join("\n  ")
+        );
     }
     if !failures.is_empty() {
         bail!("{} run(s) failed:\n  {}", failures.len(), failures.join("\n  "));

@@ -1,9 +1,10 @@
 //! `mmrl run --jobs N`: N `mmrl train` child processes at a time, the cores split between them
 //! (`RAYON_NUM_THREADS`), each logging to its run's `train.log`, with one live progress display
 //! for all of them (runs done, each running run's step, an ETA from the study's throughput so
-//! far). Children read their progress into `progress.txt`; on Linux each child is told to
-//! terminate if the parent dies (`PR_SET_PDEATHSIG`), so killing `mmrl run` never leaves
-//! orphans training on (a killed run resumes from its checkpoint next time).
+//! far); with a start deadline (`--no-start-after`) no child starts after it. Children write
+//! their progress into `progress.txt`; on Linux each child is told to terminate if the parent
+//! dies (`PR_SET_PDEATHSIG`), so killing `mmrl run` never leaves orphans training on (a killed
+//! run resumes from its checkpoint next time).
 
 use super::run_lock;
 use super::study_runner::PlannedRun;
@@ -122,19 +123,39 @@ fn label(p: &PlannedRun) -> String {
     format!("{}/{}/{}", p.spec.variant, p.spec.condition, p.spec.seed)
 }
 
-/// Run `todo` with `jobs` children; returns the directories of the runs that failed.
-pub fn run_parallel(todo: &[PlannedRun], jobs: usize, s: &ChildSettings) -> std::io::Result<Vec<String>> {
+/// What became of a [`run_parallel`]'s runs besides those that finished.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ParallelOutcome {
+    /// Directories of the runs that failed (or were being trained by another process).
+    pub failures: Vec<String>,
+    /// Directories of the runs not started because `start_before` had passed.
+    pub not_started: Vec<String>,
+}
+
+/// Run `todo` with `jobs` children, starting none at or after `start_before` (the runs already
+/// started finish).
+pub fn run_parallel(
+    todo: &[PlannedRun],
+    jobs: usize,
+    s: &ChildSettings,
+    start_before: Option<Instant>,
+) -> std::io::Result<ParallelOutcome> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / jobs).max(1);
     let terminal = std::io::stderr().is_terminal();
     let mut queue = todo.iter();
     let mut running: Vec<(Child, &PlannedRun, usize)> = Vec::new();
     let mut failures = Vec::new();
+    let mut not_started = Vec::new();
     let (mut done, mut steps_done) = (0usize, 0usize);
     let start = Instant::now();
     let mut last_line = Instant::now() - Duration::from_secs(3600);
     loop {
         while running.len() < jobs {
+            if start_before.is_some_and(|t| Instant::now() >= t) {
+                not_started.extend(queue.by_ref().map(|p| p.dir.display().to_string()));
+                break;
+            }
             let Some(p) = queue.next() else { break };
             // A run another process is training is not started twice (its child would be
             // refused too, but only after truncating the holder's train.log).
@@ -181,8 +202,8 @@ pub fn run_parallel(todo: &[PlannedRun], jobs: usize, s: &ChildSettings) -> std:
                     format!("{} {step}/{total}", label(p))
                 })
                 .collect();
-            let left = (todo.len() - done) * s.steps_per_run
-                - (now_steps - steps_done).min((todo.len() - done) * s.steps_per_run);
+            let runs_left = todo.len() - done - not_started.len();
+            let left = runs_left * s.steps_per_run - (now_steps - steps_done).min(runs_left * s.steps_per_run);
             let rate = now_steps as f64 / start.elapsed().as_secs_f64().max(1e-3);
             let eta = if now_steps > 0 { format_eta(left as f64 / rate) } else { "-".into() };
             let line = format!("runs {done}/{} done | {} | eta {eta}", todo.len(), parts.join(" | "));
@@ -193,5 +214,5 @@ pub fn run_parallel(todo: &[PlannedRun], jobs: usize, s: &ChildSettings) -> std:
             }
         }
     }
-    Ok(failures)
+    Ok(ParallelOutcome { failures, not_started })
 }
