@@ -154,7 +154,7 @@ fn every_run_s_final_weights_are_listed_and_plotted_one_line_per_seed() {
         .unwrap();
     write_report(&study).unwrap();
     let md = std::fs::read_to_string(study.join("report.md")).unwrap();
-    assert!(md.contains("| variant | condition | seed | events | rgb |"), "{md}");
+    assert!(md.contains("| variant | condition | seed | weight of events | weight of rgb |"), "{md}");
     assert!(md.contains("| HAVE | ClearNight | 0 | 0.990 | 0.010 |"), "{md}");
     assert!(md.contains("| HAVE | ClearNight | 1 | 0.010 | 0.990 (0.100) |"), "{md}");
     assert!(!md.contains("| GVE | ClearNight |"), "GVE logs no weights: {md}");

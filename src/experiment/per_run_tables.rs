@@ -74,7 +74,7 @@ pub fn weights_section(runs: &[RunRecord]) -> String {
          brackets where logged, of `fusion_spread/weight_<modality>` (the batch std: near 0 when every \
          state gets the same weighting, up to 0.5 when states switch between modalities).\n\n\
          | variant | condition | seed | {} |\n|---|---|---|{}\n",
-        modalities.join(" | "),
+        modalities.iter().map(|m| format!("weight of {m}")).collect::<Vec<_>>().join(" | "),
         "---|".repeat(modalities.len())
     );
     let mut sorted = weighted;
