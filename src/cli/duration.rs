@@ -18,9 +18,21 @@ pub fn parse_duration(text: &str) -> Result<Duration, String> {
     n.checked_mul(seconds_per).map(Duration::from_secs).ok_or_else(|| format!("`{text}` is too long a duration"))
 }
 
+/// A duration in the form [`parse_duration`] reads, in the largest unit that divides it
+/// exactly (`7200 s` is `2h`, `5400 s` is `90m`); sub-second parts are dropped.
+pub fn format_duration(duration: Duration) -> String {
+    let seconds = duration.as_secs();
+    match seconds {
+        0 => "0s".to_string(),
+        s if s % 3600 == 0 => format!("{}h", s / 3600),
+        s if s % 60 == 0 => format!("{}m", s / 60),
+        s => format!("{s}s"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::parse_duration;
+    use super::{format_duration, parse_duration};
     use std::time::Duration;
 
     #[test]
@@ -29,6 +41,16 @@ mod tests {
         assert_eq!(parse_duration("90m"), Ok(Duration::from_secs(5400)));
         assert_eq!(parse_duration("2h"), Ok(Duration::from_secs(7200)));
         assert_eq!(parse_duration("0s"), Ok(Duration::ZERO));
+    }
+
+    #[test]
+    fn formatting_reads_back_in_the_largest_exact_unit() {
+        for (text, shown) in [("2h", "2h"), ("120m", "2h"), ("90m", "90m"), ("45s", "45s"), ("60s", "1m"), ("0s", "0s")]
+        {
+            let duration = parse_duration(text).unwrap();
+            assert_eq!(format_duration(duration), shown, "{text}");
+            assert_eq!(parse_duration(shown), Ok(duration), "{text}");
+        }
     }
 
     #[test]

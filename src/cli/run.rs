@@ -114,9 +114,9 @@ pub(super) fn run_study(
     }
     if let Some(window) = no_start_after.filter(|_| !not_started.is_empty()) {
         eprintln!(
-            "{} run(s) not started (--no-start-after {}s); the same command trains them later:\n  {}",
+            "{} run(s) not started (--no-start-after {}); the same command trains them later:\n  {}",
             not_started.len(),
-            window.as_secs(),
+            super::duration::format_duration(window),
             not_started.join("\n  ")
         );
     }
