@@ -109,7 +109,11 @@ where
                         .draw_series(LineSeries::new(c.iter().copied(), colour.mix(0.8).stroke_width(1)))
                         .map_err(|x| e(&x))?;
                     if k == 0 {
-                        drawn.label(format!("{} ({} seeds, one line each)", s.name(), curves.len())).legend(legend);
+                        let seeds = match curves.len() {
+                            1 => "1 seed".to_string(),
+                            n => format!("{n} seeds, one line each"),
+                        };
+                        drawn.label(format!("{} ({seeds})", s.name())).legend(legend);
                     }
                 }
             }
