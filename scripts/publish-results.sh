@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Copy a finished study's results into docs/results/<study>/ for committing: report.md,
-# report.csv, plots/, and per run (under per-run/, since `runs/` is git-ignored) its
+# report.csv, comparisons.csv, plots/, and per run (under per-run/, since `runs/` is git-ignored) its
 # config.toml, summary.json, eval.csv, metrics.csv (the training metrics every 100 steps, ~50 KB
 # for 10k steps: what `mmrl report` draws the modality weights from and scripts/metric-table.sh
 # reads, so a copy back into runs/ rebuilds the whole report) and, for a run adopted with
@@ -13,6 +13,7 @@ dest=${2:?usage: publish-results.sh STUDY_DIR DEST_DIR}
 [ -f "$src/report.md" ] || { echo "error: $src/report.md is missing (run mmrl report $src first)" >&2; exit 1; }
 mkdir -p "$dest"
 cp "$src/report.md" "$src/report.csv" "$dest/"
+[ -f "$src/comparisons.csv" ] && cp "$src/comparisons.csv" "$dest/"
 rm -rf "$dest/plots"
 cp -r "$src/plots" "$dest/plots"
 runs=0

@@ -11,6 +11,8 @@
 //! - [`config`]: the study file: raw TOML -> variants merged -> validated, built-ready runs.
 //! - [`cli`]: the `mmrl` command line as a library entry point ([`cli::main`]), for plugin
 //!   crates' own binaries.
+//! - [`stats`]: the report's statistics (bootstrap intervals, IQM, Welch, probability of
+//!   improvement, seeds needed), pure functions.
 //! - [`plugins`]: the built-in plugins (source in `plugins/`), registered through `inventory`.
 
 pub mod cli;
@@ -22,3 +24,4 @@ pub mod plugin;
 pub mod plugins;
 pub mod replay;
 pub mod sac;
+pub mod stats;

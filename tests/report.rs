@@ -1,5 +1,6 @@
-//! `mmrl report` on fabricated run directories: the aggregation against hand-computed means and
-//! standard deviations, the best-per-condition marking, the CSV and the plots.
+//! `mmrl report` on fabricated run directories: the aggregation against hand-computed means,
+//! sample standard deviations and bootstrap intervals, the best-per-condition marking, the CSV
+//! and the plots.
 
 use mmrl::experiment::report::write_report;
 use serde_json::json;
@@ -31,11 +32,12 @@ fn fabricate(study: &Path, variant: &str, condition: &str, seed: u64, ret: f64, 
 fn report_tables_match_hand_computed_statistics() {
     let tmp = tempfile::tempdir().unwrap();
     let study = tmp.path().join("demo");
-    // HAVE on ClearNoon: returns 10, 20, 30 -> mean 20, population std sqrt(200/3) = 8.165.
+    // HAVE on ClearNoon: returns 10, 20, 30 -> mean 20, sample std 10; with 3 seeds the 95 %
+    // bootstrap interval of the mean is their range (the all-lowest resample has p = 1/27).
     for (seed, r) in [(0, 10.0), (1, 20.0), (2, 30.0)] {
         fabricate(&study, "HAVE", "ClearNoon", seed, r, 100.0 + r);
     }
-    // GVE on ClearNoon: 15 and 25 -> mean 20? No: 12 and 16 -> mean 14, std 2.
+    // GVE on ClearNoon: 12 and 16 -> mean 14, sample std sqrt(8) = 2.83, interval [12, 16].
     for (seed, r) in [(0, 12.0), (1, 16.0)] {
         fabricate(&study, "GVE", "ClearNoon", seed, r, 50.0);
     }
@@ -43,13 +45,19 @@ fn report_tables_match_hand_computed_statistics() {
     let files = write_report(&study).unwrap();
     let md = std::fs::read_to_string(study.join("report.md")).unwrap();
     let csv = std::fs::read_to_string(study.join("report.csv")).unwrap();
-    assert!(md.contains("| ClearNoon | 14.0 +- 2.0 (2) | **20.0 +- 8.2 (3)** |"), "{md}");
-    assert!(md.contains("| ClearNight | 5.0 +- 0.0 (1) | - |"), "{md}");
-    // D (m): HAVE 110, 120, 130 -> 120 +- 8.2; best.
-    assert!(md.contains("**120.0 +- 8.2 (3)**"), "{md}");
-    // Collisions: every run 1.0 on average; lower is better, ties all bold.
-    assert!(csv.contains("ER,ClearNoon,HAVE,20,8.16496580927726,3"), "{csv}");
-    assert!(csv.contains("ER,ClearNoon,GVE,14,2,2"), "{csv}");
+    assert!(md.contains("| ClearNoon | 14.0 +- 2.8 (2) [12.0, 16.0] | **20.0 +- 10.0 (3) [10.0, 30.0]** |"), "{md}");
+    assert!(md.contains("| ClearNight | 5.0 +- - (1) [5.0, 5.0] | - |"), "{md}");
+    // D (m): HAVE 110, 120, 130 -> 120 +- 10; best.
+    assert!(md.contains("**120.0 +- 10.0 (3) [110.0, 130.0]**"), "{md}");
+    // The area under the D curve: eval.csv has D 0 at step 1000, then the final D.
+    assert!(md.contains("## D (m) AUC") && md.contains("**60.0 +- 5.0 (3) [55.0, 65.0]**"), "{md}");
+    assert!(csv.contains("ER,ClearNoon,HAVE,20,10,3,10,30,NaN"), "{csv}");
+    assert!(csv.contains("ER,ClearNoon,GVE,14,2.8284271247461903,2,12,16,NaN"), "{csv}");
+    // The comparisons: HAVE vs GVE on ClearNoon's final D (120 vs 50: every HAVE seed above).
+    assert!(md.contains("## Comparisons on D (m) (the claims' measure)"), "{md}");
+    assert!(md.contains("| ClearNoon | GVE vs HAVE | -70.0 ["), "{md}");
+    assert!(md.contains("leaning behind (n = 2 vs 3 too few to decide)"), "{md}");
+    assert!(md.contains("2 vs 3: 0.200"), "the smallest p at these seed counts: {md}");
     // Per seed: each run's D at each evaluation (eval.csv has D 0 at step 1000, then the final D).
     assert!(
         md.contains("### ClearNoon: evaluation D (m) at each evaluation step\n\n| variant | seed | 1000 | 2000 |"),
@@ -93,7 +101,7 @@ fn metrics_no_env_reports_are_left_out_of_the_report() {
     }
     write_report(&study).unwrap();
     let md = std::fs::read_to_string(study.join("report.md")).unwrap();
-    assert!(md.contains("| cheetah-run | 400.0 +- 100.0 (2) |"), "{md}");
+    assert!(md.contains("| cheetah-run | 400.0 +- 141.4 (2) [300.0, 500.0] |"), "{md}");
     assert!(!md.contains("## D (m)") && !md.contains("## collisions"), "{md}");
     // Without distances the per-seed table shows the return (step 1000: half the final return).
     assert!(md.contains("### cheetah-run: evaluation return at each evaluation step"), "{md}");
@@ -121,7 +129,7 @@ fn the_late_collision_share_is_a_diagnostic_without_a_best() {
     assert!(md.contains("## collision steps after 10 s (%)"), "{md}");
     // (75 + 50) / 2 over the two seeds with collisions; the random run has none recorded as late
     // (an older summary without the field): no value.
-    assert!(md.contains("| ClearNoon | 62.5 +- 12.5 (2) | - |"), "{md}");
+    assert!(md.contains("| ClearNoon | 62.5 +- 17.7 (2) [50.0, 75.0] | - |"), "{md}");
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! `mmrl run --reuse DIR`: a study adopts another study's finished run only where the two train
 //! the same numbers, and what it adopts is what training it again gives.
 
+use mmrl::experiment::provenance::without_provenance;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -49,21 +50,37 @@ fn an_identical_run_is_adopted_and_equals_training_it_again() {
     assert!(log.contains("--reuse: 1 run(s) adopted"), "{log}");
 
     let source = out.join("source/base/default/seed-0");
+    // Every run records where its numbers came from.
+    let summary: serde_json::Value = serde_json::from_str(&read(&source.join("summary.json"))).unwrap();
+    let p = &summary["provenance"];
+    for field in ["mmrl_version", "git_commit", "git_dirty", "binary_sha256", "rustc", "cpu_model", "host", "started"] {
+        assert!(p[field].as_str().is_some_and(|v| !v.is_empty()), "{field}: {summary}");
+    }
+    assert_eq!(p["binary_sha256"].as_str().unwrap().len(), 64, "{summary}");
+    assert!(p["finished"].as_str().unwrap() >= p["started"].as_str().unwrap());
+    assert!(p["isa"]["gemm"].is_string() && p["isa"]["burn_simd"].is_string() && p["isa"]["conv"].is_string());
+    assert!(p["threads"].as_u64().unwrap() >= 1 && p["first_step"] == 1);
+    assert!(read(&source.join("config.toml")).contains("\n# provenance: mmrl 0.1.0 commit "));
     let adopted = out.join("ablation/renamed/default/seed-0");
     let trained = out.join("ablation/faster/default/seed-0");
     assert!(read(&adopted.join("reused-from.txt")).starts_with(source.to_str().unwrap()));
     assert!(!trained.join("reused-from.txt").exists(), "a changed config trains");
     assert!(trained.join("summary.json").is_file());
     assert!(!adopted.join("checkpoint").exists());
-    let summary: serde_json::Value = serde_json::from_str(&read(&adopted.join("summary.json"))).unwrap();
-    assert_eq!(summary["variant"], "renamed");
+    // Byte for byte: the adopted files are the source's (the report takes the variant name from
+    // the directory; reused-from.txt names it too).
+    for file in ["summary.json", "eval.csv", "metrics.csv"] {
+        assert_eq!(std::fs::read(adopted.join(file)).unwrap(), std::fs::read(source.join(file)).unwrap(), "{file}");
+    }
+    assert!(read(&adopted.join("reused-from.txt")).contains("variant here: renamed"));
 
     // Training the renamed arm from scratch gives what was adopted: the rule is sound.
     let o = mmrl(&["run", file.to_str().unwrap(), "--out", fresh_s, "--no-report", "--only", "variant=renamed"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let retrained = fresh.join("ablation/renamed/default/seed-0");
     assert_eq!(read(&retrained.join("eval.csv")), read(&adopted.join("eval.csv")));
-    assert_eq!(read(&retrained.join("config.toml")), read(&adopted.join("config.toml")));
+    let config = |run: &Path| without_provenance(&read(&run.join("config.toml")));
+    assert_eq!(config(&retrained), config(&adopted));
     assert_eq!(final_returns(&retrained), final_returns(&adopted));
     assert_ne!(final_returns(&trained), final_returns(&adopted), "the changed arm trained its own numbers");
 

@@ -41,6 +41,7 @@ fn status_reports_done_partial_missing_and_foreign_runs() {
             late_collisions: vec![],
         },
         threads: Some(2),
+        provenance: None,
     };
     std::fs::write(done.dir.join("summary.json"), serde_json::to_string(&done).unwrap()).unwrap();
     // seed 1: checkpoint at 600, progress at 700 (fresh: running).

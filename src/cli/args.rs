@@ -92,10 +92,26 @@ pub enum Command {
         #[command(flatten)]
         placement: Placement,
     },
-    /// Aggregate a study directory's runs into report.md, report.csv and plots.
+    /// Aggregate a study directory's runs into report.md, report.csv, comparisons.csv and plots.
     Report {
         /// The study directory (`<output>/<study>`).
         dir: PathBuf,
+        /// The measure the comparisons decide on: `final` (the final evaluation) or `auc` (the
+        /// mean of every evaluation over the run). Default: the study file's `[report] metric`
+        /// with `--study`, else `final`.
+        #[arg(long, value_parser = ["final", "auc"])]
+        metric: Option<String>,
+        /// Compare this variant with each other one (default: every pair; or the study file's
+        /// `[report] focus` with `--study`).
+        #[arg(long)]
+        focus: Option<String>,
+        /// Take `[report]` from this study file.
+        #[arg(long, value_name = "FILE")]
+        study: Option<PathBuf>,
+        /// Average runs of different instruction-set levels in one cell (refused by default:
+        /// their numerics differ).
+        #[arg(long)]
+        allow_mixed: bool,
     },
     /// Evaluate a finished run's checkpoint with the deterministic mean action.
     Eval {

@@ -95,8 +95,21 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Render(args) => render::render_command(args),
-        Command::Report { dir } => {
-            let files = crate::experiment::report::write_report(&dir).map_err(anyhow::Error::msg)?;
+        Command::Report { dir, metric, focus, study, allow_mixed } => {
+            let mut settings = match study {
+                Some(file) => crate::config::load_study(&file)?.report,
+                None => crate::config::ReportSettings::default(),
+            };
+            match metric.as_deref() {
+                Some("auc") => settings.metric = crate::config::ClaimMetric::Auc,
+                Some(_) => settings.metric = crate::config::ClaimMetric::Final,
+                None => {}
+            }
+            if focus.is_some() {
+                settings.focus = focus;
+            }
+            let options = crate::experiment::report::ReportOptions { settings, allow_mixed, ..Default::default() };
+            let files = crate::experiment::report::write_report_with(&dir, &options).map_err(anyhow::Error::msg)?;
             for f in files {
                 println!("{}", f.display());
             }

@@ -127,7 +127,8 @@ pub(super) fn run_study(
         return Ok(());
     }
     let study_dir = root.join(&study.settings.name);
-    match crate::experiment::report::write_report(&study_dir) {
+    let options = crate::experiment::report::ReportOptions { settings: study.report.clone(), ..Default::default() };
+    match crate::experiment::report::write_report_with(&study_dir, &options) {
         Ok(_) => eprintln!("report: {}", study_dir.join("report.md").display()),
         Err(e) => eprintln!("no report written: {e}"),
     }

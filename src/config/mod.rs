@@ -14,12 +14,14 @@
 pub mod error;
 pub mod grid;
 pub mod names;
+pub mod report;
 pub mod resolve;
 pub mod sac;
 pub mod schema;
 pub mod variant;
 
 pub use error::ConfigError;
+pub use report::{ClaimMetric, ReportSettings};
 pub use resolve::{ResolvedVariant, RunSpec, Study, load_study, parse_study};
 pub use sac::{AuxConfig, CriticTarget, Policy, SacConfig, UpdateSchedule};
 pub use schema::{StudyFile, StudySettings};

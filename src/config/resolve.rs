@@ -90,6 +90,8 @@ pub struct Study {
     pub settings: StudySettings,
     /// Every variant, in file order.
     pub variants: Vec<ResolvedVariant>,
+    /// `[report]`.
+    pub report: super::report::ReportSettings,
 }
 
 impl Study {
@@ -164,6 +166,7 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
         }
     }
 
+    let report = file.report.clone();
     let mut variants = Vec::new();
     if overrides.is_empty() {
         let v = resolve_variant("base", file).map_err(|e| invalid(e.field, e.message))?;
@@ -193,7 +196,16 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
             ));
         }
     }
-    Ok(Study { path: path.to_path_buf(), settings: variants[0].config.study.clone(), variants })
+    if let Some(focus) = &report.focus
+        && !variants.iter().any(|v| &v.name == focus)
+    {
+        let names: Vec<&str> = variants.iter().map(|v| v.name.as_str()).collect();
+        return Err(invalid(
+            "report.focus".into(),
+            format!("there is no variant named `{focus}`; variants are {}", quoted(&names)),
+        ));
+    }
+    Ok(Study { path: path.to_path_buf(), settings: variants[0].config.study.clone(), variants, report })
 }
 
 fn merged_file(raw: &toml::Table, over: &VariantOverride) -> Result<StudyFile, String> {

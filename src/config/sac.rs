@@ -97,7 +97,8 @@ pub struct SacConfig {
     pub critic_tau: f64,
     /// Soft-update rate of the target encoder (0.005).
     pub encoder_tau: f64,
-    /// Soft-update rate of the target mixers / fusion (0.005).
+    /// Soft-update rate of the target fusion module (0.005); the value estimator's mixers and heads
+    /// follow `critic_tau`.
     pub mixer_tau: f64,
     /// Initial temperature alpha (0.01).
     pub init_temperature: f64,

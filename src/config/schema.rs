@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The sections a study file may have, in order (for error messages).
-pub const SECTIONS: [&str; 10] =
-    ["study", "env", "modality", "encoder", "encoders", "fusion", "value", "sac", "variant", "grid"];
+pub const SECTIONS: [&str; 11] =
+    ["study", "env", "modality", "encoder", "encoders", "fusion", "value", "sac", "variant", "grid", "report"];
 
 /// The sections a `[[variant]]` may override.
 pub const OVERRIDABLE: [&str; 7] = ["env", "modality", "encoder", "encoders", "fusion", "value", "sac"];
@@ -111,6 +111,10 @@ pub struct StudyFile {
     /// `[grid]`: axes of partial overrides, expanded in [`super::grid`] into more variants.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grid: Option<toml::Table>,
+    /// `[report]`: what the study's claims are judged on. Never written into a run's resolved
+    /// config (it reaches no training).
+    #[serde(default, skip_serializing)]
+    pub report: super::report::ReportSettings,
 }
 
 fn default_fusion() -> Box<dyn FusionConfig> {

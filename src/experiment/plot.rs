@@ -1,16 +1,17 @@
 //! The report's line charts, as PNG and SVG: curves averaged over seeds (mean line with a
-//! +- std band) and per-seed lines (one thin line per seed, one colour per series), the latter for
+//! 95 % stratified-bootstrap band of the mean, `stats::Bootstrap`) and per-seed lines (one thin line per seed, one colour per series), the latter for
 //! quantities whose seeds can split into groups that a mean would hide (modality weights).
 
-use super::metrics::mean_std;
+use crate::stats::Bootstrap;
+use crate::stats::bootstrap::pooled_mean;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// One named series of a chart.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Series {
-    /// (step, mean, std) over seeds: drawn as the mean with a +- std band.
-    Band(String, Vec<(f64, f64, f64)>),
+    /// (step, mean, lower, upper) over seeds: drawn as the mean with a band from lower to upper.
+    Band(String, Vec<(f64, f64, f64, f64)>),
     /// One (step, value) curve per seed: drawn as thin lines of one colour, no average.
     Seeds(String, Vec<Vec<(f64, f64)>>),
 }
@@ -25,22 +26,24 @@ impl Series {
     /// Every (x, y) the series covers, band edges included.
     fn extent(&self) -> Vec<(f64, f64)> {
         match self {
-            Series::Band(_, b) => b.iter().flat_map(|&(x, m, s)| [(x, m - s), (x, m + s)]).collect(),
+            Series::Band(_, b) => b.iter().flat_map(|&(x, m, lo, hi)| [(x, m), (x, lo), (x, hi)]).collect(),
             Series::Seeds(_, curves) => curves.iter().flatten().copied().collect(),
         }
     }
 }
 
-/// Mean and std across seeds at each step present in every seed's curve.
-pub fn band(curves: &[&Vec<(f64, f64)>]) -> Vec<(f64, f64, f64)> {
+/// The mean across seeds and its 95 % bootstrap interval ([`Bootstrap::default`], seeded, so
+/// the band is the same on every report) at each step present in every seed's curve.
+pub fn band(curves: &[&Vec<(f64, f64)>]) -> Vec<(f64, f64, f64, f64)> {
     let Some(first) = curves.first() else { return Vec::new() };
     first
         .iter()
         .filter_map(|&(step, _)| {
             let ys: Option<Vec<f64>> =
                 curves.iter().map(|c| c.iter().find(|(s, _)| *s == step).map(|(_, y)| *y)).collect();
-            let (m, s) = mean_std(&ys?);
-            Some((step, m, s))
+            let ys = ys?;
+            let ci = Bootstrap { reps: 5_000, ..Bootstrap::default() }.ci(&[&ys], pooled_mean);
+            Some((step, ci.point, ci.lo, ci.hi))
         })
         .collect()
 }
@@ -94,11 +97,11 @@ where
         let legend = move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2));
         match s {
             Series::Band(name, b) => {
-                let mut area: Vec<(f64, f64)> = b.iter().map(|&(x, m, sd)| (x, m + sd)).collect();
-                area.extend(b.iter().rev().map(|&(x, m, sd)| (x, m - sd)));
+                let mut area: Vec<(f64, f64)> = b.iter().map(|&(x, _, _, hi)| (x, hi)).collect();
+                area.extend(b.iter().rev().map(|&(x, _, lo, _)| (x, lo)));
                 chart.draw_series(std::iter::once(Polygon::new(area, colour.mix(0.2)))).map_err(|x| e(&x))?;
                 chart
-                    .draw_series(LineSeries::new(b.iter().map(|&(x, m, _)| (x, m)), colour.stroke_width(2)))
+                    .draw_series(LineSeries::new(b.iter().map(|&(x, m, _, _)| (x, m)), colour.stroke_width(2)))
                     .map_err(|x| e(&x))?
                     .label(name.as_str())
                     .legend(legend);
@@ -148,7 +151,8 @@ mod tests {
     fn band_keeps_only_steps_every_seed_has() {
         let a = vec![(1.0, 1.0), (2.0, 3.0)];
         let b = vec![(1.0, 3.0)];
-        assert_eq!(band(&[&a, &b]), vec![(1.0, 2.0, 1.0)]);
+        // Two seeds: the bootstrap interval of their mean spans their values.
+        assert_eq!(band(&[&a, &b]), vec![(1.0, 2.0, 1.0, 3.0)]);
     }
 
     #[test]
@@ -156,7 +160,7 @@ mod tests {
         let s = [Series::Seeds("rgb".into(), vec![vec![(0.0, 0.2), (10.0, 0.4)]])];
         let (_, _, lo, hi) = y_range(&s, Some((0.0, 1.0))).unwrap();
         assert!((lo + 0.05).abs() < 1e-12 && (hi - 1.05).abs() < 1e-12, "{lo} {hi}");
-        let wide = [Series::Band("q".into(), vec![(0.0, 1.0, 1.0)])];
+        let wide = [Series::Band("q".into(), vec![(0.0, 1.0, 0.0, 2.0)])];
         let (_, _, lo, hi) = y_range(&wide, Some((0.0, 1.0))).unwrap();
         assert!(lo < 0.0 && hi > 2.0, "{lo} {hi}");
         assert!(y_range(&[], None).is_none());

@@ -10,10 +10,11 @@
 //! ablation whose `HAVE` arm is the main comparison's `HAVE` (`examples/mini/refusion.toml` and
 //! `examples/mini/main.toml`) need not train it twice.
 //!
-//! An adopted run directory holds the source's results (`summary.json` with this study's variant
-//! name and directory, `eval.csv`, `metrics.csv`, the TensorBoard file, `train.log`), this
-//! study's `config.toml` and `reused-from.txt` naming the source; no checkpoint (`mmrl eval` the
-//! source for that). It is assembled in a temporary sibling directory and renamed into place, so
+//! An adopted run directory holds the source's results byte for byte (`summary.json`, which
+//! still names the source's variant and directory, `eval.csv`, `metrics.csv`, the TensorBoard
+//! file, `train.log`), this study's `config.toml` (with the source's provenance lines) and
+//! `reused-from.txt` naming the source and this study's variant; `mmrl report` takes the variant
+//! from the directory for such a run. No checkpoint (`mmrl eval` the source for that). It is assembled in a temporary sibling directory and renamed into place, so
 //! a killed adoption leaves no half-written run.
 
 use super::train::RunSummary;
@@ -22,9 +23,13 @@ use std::path::{Path, PathBuf};
 /// The `[study]` keys that do not reach a run's training.
 const MATRIX_ONLY_STUDY_KEYS: [&str; 5] = ["name", "conditions", "seeds", "first_seed", "output"];
 
-/// The files of a finished run that an adoption copies as they are (`summary.json` is rewritten,
-/// `config.toml` is this study's).
-const COPIED_FILES: [&str; 5] = ["eval.csv", "metrics.csv", "events.out.tfevents.0.mmrl", "train.log", "progress.txt"];
+/// The files of a finished run that an adoption copies as they are (`config.toml` is this
+/// study's).
+const COPIED_FILES: [&str; 6] =
+    ["summary.json", "eval.csv", "metrics.csv", "events.out.tfevents.0.mmrl", "train.log", "progress.txt"];
+
+/// The file that marks an adopted run (see the module docs).
+pub const REUSED_FROM: &str = "reused-from.txt";
 
 /// The part of a resolved config that decides what a run trains: the header line without the
 /// variant's name, and the TOML without the matrix-only `[study]` keys. `None` when `text` is not
@@ -97,10 +102,13 @@ pub fn adopt(source: &Path, dest: &Path, variant: &str, config: &str) -> Result<
     }
     let summary_path = source.join("summary.json");
     let text = std::fs::read_to_string(&summary_path).map_err(io(&summary_path))?;
-    let mut summary: RunSummary =
-        serde_json::from_str(&text).map_err(|error| ReuseError::Summary { path: summary_path.clone(), error })?;
-    summary.variant = variant.to_string();
-    summary.dir = dest.to_path_buf();
+    serde_json::from_str::<RunSummary>(&text)
+        .map_err(|error| ReuseError::Summary { path: summary_path.clone(), error })?;
+    let source_provenance: String = std::fs::read_to_string(source.join("config.toml"))
+        .unwrap_or_default()
+        .split_inclusive('\n')
+        .filter(|l| l.starts_with(super::provenance::CONFIG_MARKER))
+        .collect();
     let parent = dest.parent().expect("a run directory has a parent");
     std::fs::create_dir_all(parent).map_err(io(parent))?;
     let name = dest.file_name().expect("a run directory has a name").to_string_lossy();
@@ -119,13 +127,13 @@ pub fn adopt(source: &Path, dest: &Path, variant: &str, config: &str) -> Result<
         let path = staging.join(file);
         std::fs::write(&path, contents).map_err(io(&path))
     };
-    write("config.toml", config)?;
-    write("summary.json", &serde_json::to_string_pretty(&summary).expect("a summary serialises"))?;
+    write("config.toml", &format!("{config}{source_provenance}"))?;
     write(
-        "reused-from.txt",
+        REUSED_FROM,
         &format!(
-            "{}\nThis run's results are that run's: the two configs agree in everything that reaches \
-             training (src/experiment/reuse.rs). No checkpoint here; `mmrl eval` the source.\n",
+            "{}\nvariant here: {variant}\nThis run's results are that run's, copied byte for byte: the two \
+             configs agree in everything that reaches training (src/experiment/reuse.rs). No checkpoint \
+             here; `mmrl eval` the source.\n",
             source.display()
         ),
     )?;

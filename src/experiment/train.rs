@@ -87,6 +87,10 @@ pub struct RunSummary {
     /// core time); absent in summaries written before it was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threads: Option<usize>,
+    /// Where the numbers came from (build, machine, instruction sets, times) of the process that
+    /// finished the run; absent in summaries written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<super::provenance::Provenance>,
 }
 
 /// Why a run stopped.
@@ -211,6 +215,7 @@ pub fn train(
                     .clone()
                     .ok_or_else(|| TrainError::Checkpoint("no final evaluation".into()))?,
                 threads: None,
+                provenance: None,
             };
             let path = dir.join("summary.json");
             if !path.is_file() {
@@ -237,9 +242,12 @@ pub fn train(
         if opts.progress {
             eprintln!("[{}/{condition}/seed-{seed}] resuming at step {}", variant.name, state.step);
         }
-    } else {
+    }
+    let provenance = super::provenance::Provenance::now(first_step);
+    if first_step == 1 {
         let config_path = dir.join("config.toml");
-        write_atomically(&config_path, resolved.as_bytes()).map_err(io(&config_path))?;
+        let text = format!("{resolved}{}", provenance.config_comment());
+        write_atomically(&config_path, text.as_bytes()).map_err(io(&config_path))?;
     }
     // Episodes start at a reset, fresh or resumed (checkpoints are taken at episode boundaries).
     let obs = env.reset(seed.wrapping_mul(1_000_003) + episode);
@@ -388,6 +396,7 @@ pub fn train(
         seconds: elapsed(&start),
         final_eval: last_eval.expect("the final step evaluates"),
         threads: Some(rayon::current_num_threads()),
+        provenance: Some(provenance.finished_now()),
     };
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).expect("summary serialises");

@@ -1,20 +1,44 @@
-//! `mmrl report`: a study directory's runs -> `report.md` (tables of conditions x variants,
-//! mean +- std over seeds, best per condition in bold, in the paper's Table A1 format),
-//! `report.csv`, learning curves per condition (mean with a std band over seeds) and, for
-//! methods that log modality weights, the weights over training (one line per seed, since seeds
-//! can settle on different weightings) as PNG and SVG, with a table of each run's final weights;
-//! and every run's evaluation curve as numbers (per seed, per evaluation step).
+//! `mmrl report`: a study directory's runs -> `report.md` (tables of conditions x variants in the
+//! paper's Table A1 format, with the field's statistics: mean +- sample std, bootstrap intervals,
+//! IQM; the final evaluation and the area under the evaluation curve), the comparisons of each
+//! pair of variants (difference with its interval, Welch's p, probability of improvement,
+//! verdict, seeds and core-hours still needed), provenance (commits, instruction sets, CPUs),
+//! `report.csv`, `comparisons.csv`, learning curves per condition (mean with a 95 % bootstrap
+//! band) and, for methods that log modality weights, the weights over training (one line per
+//! seed) as PNG and SVG, with a table of each run's final weights; and every run's evaluation
+//! curve as numbers.
 //!
-//! Everything is rebuilt from the run directories' `summary.json`, `eval.csv` and `metrics.csv`.
+//! Everything is rebuilt from the run directories' `summary.json`, `eval.csv` and `metrics.csv`;
+//! the bootstrap is seeded, so the same runs give the same report.
+
+pub mod cells;
+pub mod comparisons;
+pub mod per_run_tables;
+pub mod provenance;
 
 use super::metrics::mean_std;
-use super::per_run_tables::{per_seed_section, weights_section};
 use super::plot::{Series, band, plot};
 use super::train::RunSummary;
+use crate::config::{ClaimMetric, ReportSettings};
 use crate::engine::checkpoint::write_atomically;
+use crate::stats::Bootstrap;
+use cells::{AUC_D, AUC_ER, FINAL_D, FINAL_ER, MEASURES};
+use per_run_tables::{per_seed_section, weights_section};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// How a report is made: the study's `[report]` settings, whether runs of different
+/// instruction-set levels may share a cell, and the bootstrap.
+#[derive(Clone, Debug, Default)]
+pub struct ReportOptions {
+    /// The measure the comparisons decide on, and the focus variant.
+    pub settings: ReportSettings,
+    /// Average runs of different instruction-set levels in one cell (refused otherwise).
+    pub allow_mixed: bool,
+    /// The bootstrap of every interval.
+    pub bootstrap: Bootstrap,
+}
 
 /// One finished run as the report sees it.
 #[derive(Clone, Debug)]
@@ -27,10 +51,19 @@ pub struct RunRecord {
     pub seed: u64,
     /// The run's step budget.
     pub steps: usize,
-    /// Final-evaluation values, in [`METRICS`]' order: mean episode return, mean distance, mean
-    /// collision steps, and the share (%) of collision steps after the first 10 s (NaN without
-    /// collisions).
-    pub final_metrics: [f64; 4],
+    /// The run's values, in [`MEASURES`]' order: the final evaluation's mean episode return, mean
+    /// distance, mean collision steps and share (%) of collision steps after the first 10 s (NaN
+    /// without collisions); the mean over every evaluation of the return and of D (the areas
+    /// under the curves; NaN where the env reports no distance).
+    pub values: [f64; 6],
+    /// Wall-clock seconds x threads.
+    pub core_seconds: f64,
+    /// The commit (`0123abcd`, `+dirty`), from the run's provenance.
+    pub commit: Option<String>,
+    /// The instruction-set key ([`crate::experiment::provenance::Isa::key`]).
+    pub isa: Option<String>,
+    /// The CPU model.
+    pub cpu: Option<String>,
     /// (step, mean eval return) of every evaluation.
     pub curve: Vec<(f64, f64)>,
     /// (step, mean eval distance) of every evaluation (empty where the env reports none).
@@ -41,10 +74,6 @@ pub struct RunRecord {
     /// before `fusion_spread/` was logged).
     pub weight_spread: BTreeMap<String, Vec<(f64, f64)>>,
 }
-
-/// The report's metrics: name, and whether higher is better (`None`: a diagnostic, no best).
-pub const METRICS: [(&str, Option<bool>); 4] =
-    [("ER", Some(true)), ("D (m)", Some(true)), ("collisions", Some(false)), ("collision steps after 10 s (%)", None)];
 
 /// The share (%) of `late` among `all` collision steps, NaN when there were none.
 fn late_share(late: &[f64], all: &[f64]) -> f64 {
@@ -90,20 +119,37 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                 };
                 let steps = s.steps;
                 let e = &s.final_eval;
-                let final_metrics = [
+                let curve = read_curve(&run.join("eval.csv"), 1);
+                let distance_curve = read_curve(&run.join("eval.csv"), 3);
+                let area = |c: &[(f64, f64)]| mean_std(&c.iter().map(|(_, y)| *y).collect::<Vec<_>>()).0;
+                let values = [
                     e.mean_return,
                     mean_std(&e.distances).0,
                     mean_std(&e.collisions).0,
                     late_share(&e.late_collisions, &e.collisions),
+                    area(&curve),
+                    area(&distance_curve),
                 ];
+                // An adopted run (`--reuse`) keeps the source's summary byte for byte; its variant
+                // here is the directory's.
+                let variant = if run.join(super::reuse::REUSED_FROM).is_file() {
+                    variant.file_name().map_or(s.variant.clone(), |n| n.to_string_lossy().to_string())
+                } else {
+                    s.variant.clone()
+                };
+                let p = s.provenance.as_ref();
                 out.push(RunRecord {
-                    variant: s.variant,
-                    condition: s.condition,
+                    variant,
+                    condition: s.condition.clone(),
                     seed: s.seed,
                     steps,
-                    final_metrics,
-                    curve: read_curve(&run.join("eval.csv"), 1),
-                    distance_curve: read_curve(&run.join("eval.csv"), 3),
+                    values,
+                    core_seconds: s.seconds * s.threads.unwrap_or(1) as f64,
+                    commit: p.map(|p| p.commit_label()),
+                    isa: p.map(|p| p.isa.key()),
+                    cpu: p.map(|p| p.cpu_model.clone()),
+                    curve,
+                    distance_curve,
                     weights: read_named(&run.join("metrics.csv"), "fusion/weight_"),
                     weight_spread: read_named(&run.join("metrics.csv"), "fusion_spread/weight_"),
                 });
@@ -170,106 +216,20 @@ fn read_named(path: &Path, prefix: &str) -> BTreeMap<String, Vec<(f64, f64)>> {
     out
 }
 
-/// Aggregated cell: mean, std (population, over seeds), number of seeds.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Cell {
-    /// Mean over seeds.
-    pub mean: f64,
-    /// Standard deviation over seeds (ddof = 0).
-    pub std: f64,
-    /// Seeds.
-    pub n: usize,
-}
-
-/// metric index -> condition -> variant -> cell.
-pub type Table = Vec<BTreeMap<String, BTreeMap<String, Cell>>>;
-
-/// Aggregate final metrics over seeds (a seed without a value, NaN, is left out of its cell).
-pub fn aggregate(runs: &[RunRecord]) -> Table {
-    (0..METRICS.len())
-        .map(|m| {
-            let mut groups: BTreeMap<String, BTreeMap<String, Vec<f64>>> = BTreeMap::new();
-            for r in runs {
-                groups
-                    .entry(r.condition.clone())
-                    .or_default()
-                    .entry(r.variant.clone())
-                    .or_default()
-                    .extend(Some(r.final_metrics[m]).filter(|v| !v.is_nan()));
-            }
-            groups
-                .into_iter()
-                .map(|(c, vs)| {
-                    let cells = vs
-                        .into_iter()
-                        .map(|(v, xs)| {
-                            let (mean, std) = if xs.is_empty() { (f64::NAN, f64::NAN) } else { mean_std(&xs) };
-                            (v, Cell { mean, std, n: xs.len() })
-                        })
-                        .collect();
-                    (c, cells)
-                })
-                .collect()
-        })
-        .collect()
-}
-
-/// The Markdown report text and the CSV text for a table.
-pub fn render(study: &str, table: &Table) -> (String, String) {
-    let mut md = format!(
-        "# Study `{study}`\n\nFinal evaluation, mean +- std over seeds (n = seeds); best per condition in bold.\n"
-    );
-    let mut csv = String::from("metric,condition,variant,mean,std,seeds\n");
-    for ((name, higher), by_condition) in METRICS.iter().zip(table) {
-        if by_condition.values().flat_map(|cells| cells.values()).all(|c| c.mean.is_nan()) {
-            continue; // no run's env reports it (distance and collisions outside driving)
-        }
-        let variants: Vec<String> = {
-            let mut v: Vec<String> = by_condition.values().flat_map(|m| m.keys().cloned()).collect();
-            v.sort();
-            v.dedup();
-            v
-        };
-        let _ = writeln!(
-            md,
-            "\n## {name}\n\n| condition | {} |\n|---|{}",
-            variants.join(" | "),
-            "---|".repeat(variants.len())
-        );
-        for (condition, cells) in by_condition {
-            let best = higher.map(|higher| {
-                cells.values().map(|c| c.mean).fold(if higher { f64::NEG_INFINITY } else { f64::INFINITY }, |a, b| {
-                    if higher { a.max(b) } else { a.min(b) }
-                })
-            });
-            let row: Vec<String> = variants
-                .iter()
-                .map(|v| match cells.get(v) {
-                    None => "-".into(),
-                    Some(c) if c.n == 0 => "-".into(),
-                    Some(c) => {
-                        let text = format!("{:.1} +- {:.1} ({})", c.mean, c.std, c.n);
-                        if Some(c.mean) == best && cells.len() > 1 { format!("**{text}**") } else { text }
-                    }
-                })
-                .collect();
-            let _ = writeln!(md, "| {condition} | {} |", row.join(" | "));
-            for (v, c) in cells.iter().filter(|(_, c)| c.n > 0) {
-                let _ = writeln!(csv, "{name},{condition},{v},{},{},{}", c.mean, c.std, c.n);
-            }
-        }
-    }
-    (md, csv)
-}
-
 /// Curves of several seeds, by modality name.
 type CurvesByName<'a> = BTreeMap<&'a str, Vec<&'a Vec<(f64, f64)>>>;
 
-/// Write `report.md`, `report.csv` and the plots for `study_dir`; returns the files written.
-/// Everything is built in a staging directory first, so a failure leaves the previous report as
-/// it was; runs left out (partial, damaged) are listed in the report and in the error when none
-/// is usable; seeds of one cell with different step budgets are refused.
+/// [`write_report_with`] with the default options.
 pub fn write_report(study_dir: &Path) -> Result<Vec<PathBuf>, String> {
+    write_report_with(study_dir, &ReportOptions::default())
+}
+
+/// Write `report.md`, `report.csv`, `comparisons.csv` and the plots for `study_dir`; returns the
+/// files written. Everything is built in a staging directory first, so a failure leaves the
+/// previous report as it was; runs left out (partial, damaged) are listed in the report and in
+/// the error when none is usable; seeds of one cell with different step budgets are refused, and
+/// so are runs of different instruction-set levels in one cell unless `options.allow_mixed`.
+pub fn write_report_with(study_dir: &Path, options: &ReportOptions) -> Result<Vec<PathBuf>, String> {
     let (runs, left_out) = collect(study_dir).map_err(|e| format!("{}: {e}", study_dir.display()))?;
     let listed = |left: &[LeftOut]| -> String {
         left.iter().map(|l| format!("\n  {}: {}", l.dir.display(), l.reason)).collect()
@@ -282,9 +242,25 @@ pub fn write_report(study_dir: &Path) -> Result<Vec<PathBuf>, String> {
         ));
     }
     check_budgets(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
+    if let Some(focus) = &options.settings.focus
+        && !runs.iter().any(|r| &r.variant == focus)
+    {
+        let mut names: Vec<&str> = runs.iter().map(|r| r.variant.as_str()).collect();
+        names.dedup();
+        names.sort();
+        names.dedup();
+        return Err(format!(
+            "{}: focus `{focus}` is not a variant here; variants are {}",
+            study_dir.display(),
+            names.join(", ")
+        ));
+    }
+    if !options.allow_mixed {
+        provenance::check_mixed_isa(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
+    }
     let staging = study_dir.join(format!(".report-new-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);
-    let result = build_report(study_dir, &staging, &runs, &left_out);
+    let result = build_report(study_dir, &staging, &runs, &left_out, options);
     let outcome = result.and_then(|names| {
         let fail = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
         let plots = study_dir.join("plots");
@@ -292,7 +268,7 @@ pub fn write_report(study_dir: &Path) -> Result<Vec<PathBuf>, String> {
             std::fs::remove_dir_all(&plots).map_err(|e| fail(&plots, e))?;
         }
         std::fs::rename(staging.join("plots"), &plots).map_err(|e| fail(&plots, e))?;
-        for name in ["report.csv", "report.md"] {
+        for name in ["report.csv", "comparisons.csv", "report.md"] {
             let to = study_dir.join(name);
             std::fs::rename(staging.join(name), &to).map_err(|e| fail(&to, e))?;
         }
@@ -305,19 +281,51 @@ pub fn write_report(study_dir: &Path) -> Result<Vec<PathBuf>, String> {
     outcome
 }
 
+/// The comparison sections: first on the measure the claims use (`[report] metric`), then on the
+/// other one for reference; D where the env reports distance, else the return.
+fn comparisons_sections(table: &cells::Table, runs: &[RunRecord], options: &ReportOptions) -> (String, String) {
+    let has = |m: usize| table[m].values().flat_map(|c| c.values()).any(|c| c.n() > 0);
+    let (final_m, auc_m) = if has(FINAL_D) { (FINAL_D, AUC_D) } else { (FINAL_ER, AUC_ER) };
+    let order = match options.settings.metric {
+        ClaimMetric::Final => [(final_m, "the claims' measure"), (auc_m, "for reference")],
+        ClaimMetric::Auc => [(auc_m, "the claims' measure"), (final_m, "for reference")],
+    };
+    let mut md = String::new();
+    let mut csv = String::from(comparisons::CSV_HEADER);
+    for (m, role) in order {
+        if !has(m) {
+            continue;
+        }
+        let pairs = comparisons::compare_all(&table[m], runs, options.settings.focus.as_deref(), &options.bootstrap);
+        if pairs.is_empty() {
+            continue;
+        }
+        let name = MEASURES[m].0;
+        let (section, rows) =
+            comparisons::render(&format!("Comparisons on {name} ({role})"), name, &pairs, options.bootstrap.confidence);
+        md.push_str(&section);
+        csv.push_str(&rows);
+    }
+    (md, csv)
+}
+
 /// Write the whole report into `staging`; returns the written files relative to it.
 fn build_report(
     study_dir: &Path,
     staging: &Path,
     runs: &[RunRecord],
     left_out: &[LeftOut],
+    options: &ReportOptions,
 ) -> Result<Vec<PathBuf>, String> {
     let study = study_dir.file_name().map_or("study".into(), |n| n.to_string_lossy().to_string());
-    let table = aggregate(runs);
-    let (mut md, csv) = render(&study, &table);
+    let table = cells::aggregate(runs, &options.bootstrap);
+    let (mut md, csv) = cells::render(&study, &table);
+    let (comparisons_md, comparisons_csv) = comparisons_sections(&table, runs, options);
+    md.push_str(&comparisons_md);
+    md.push_str(&provenance::section(runs));
     let plots = staging.join("plots");
     std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;
-    let mut files = vec![staging.join("report.md"), staging.join("report.csv")];
+    let mut files = vec![staging.join("report.md"), staging.join("report.csv"), staging.join("comparisons.csv")];
     let conditions: Vec<String> = table[0].keys().cloned().collect();
     md.push_str("\n## Learning curves\n");
     for c in &conditions {
@@ -366,7 +374,7 @@ fn build_report(
             let _ = writeln!(md, "- `{}`: {}", rel.display(), l.reason);
         }
     }
-    for (name, text) in [("report.md", &md), ("report.csv", &csv)] {
+    for (name, text) in [("report.md", &md), ("report.csv", &csv), ("comparisons.csv", &comparisons_csv)] {
         let p = staging.join(name);
         write_atomically(&p, text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?;
     }

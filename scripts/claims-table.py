@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""The README's Results table, printed from the published studies' comparisons.csv (numbers are
+copied from `mmrl report`'s output, never typed).
+
+    python3 scripts/claims-table.py [final|auc]
+
+Each claim names its study, the two arms and the condition; a row whose arms the report
+compares the other way round is flipped (difference negated, interval swapped, P(X > Y) -> 1 - P).
+"""
+import csv
+import sys
+
+# (claim, study, X, Y): the report's pairs, claim side first.
+CLAIMS = [
+    ("HAVE vs GVE", "mini-main", "HAVE", "GVE"),
+    ("HAVE vs LVE", "mini-main", "HAVE", "LVE"),
+    ("HAVE vs Transfuser-like", "mini-main", "HAVE", "Transfuser"),
+    ("HAVE vs EFNet-like", "mini-main", "HAVE", "EFNet"),
+    ("H vs the direct mean (Table A1)", "mini-refusion", "HAVE", "direct-mean"),
+    ("bi-level vs uni-level (Fig. A8)", "mini-uni-level", "HAVE", "uni-level"),
+    ("HAVE `paper` vs `fused` update", "mini-schedule", "HAVE-paper", "HAVE-fused"),
+    ("HAVE vs no reward loss (A.5)", "mini-aux-ablation", "HAVE", "no-reward"),
+    ("HAVE vs no aux losses (A.5)", "mini-aux-ablation", "HAVE", "no-aux"),
+]
+
+FLIP = {"ahead": "behind", "behind": "ahead"}
+
+
+def flipped_verdict(v):
+    for a, b in FLIP.items():
+        if v.startswith(a) or v.startswith("leaning " + a):
+            return v.replace(a, b, 1)
+    return v
+
+
+def main():
+    measure = {"final": "D (m)", "auc": "D (m) AUC"}[sys.argv[1] if len(sys.argv) > 1 else "final"]
+    print(f"| claim | condition | X - Y, {measure} [95 % CI] | Welch p | P(X > Y) | n | verdict | seeds per arm for 80 % power (more core-h) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for claim, study, x, y in CLAIMS:
+        rows = [r for r in csv.DictReader(open(f"docs/results/{study}/comparisons.csv")) if r["measure"] == measure]
+        for r in rows:
+            if {r["x"], r["y"]} != {x, y}:
+                continue
+            d, lo, hi = float(r["difference"]), float(r["ci_low"]), float(r["ci_high"])
+            poi, verdict, nx, ny = float(r["p_improvement"]), r["verdict"], r["n_x"], r["n_y"]
+            if r["x"] != x:
+                d, lo, hi, poi, verdict, nx, ny = -d, -hi, -lo, 1 - poi, flipped_verdict(verdict), ny, nx
+                verdict = verdict.replace(f"n = {ny} vs {nx}", f"n = {nx} vs {ny}")
+            seeds = r["seeds_80_power"] or "> 10000"
+            if r["extra_core_hours"]:
+                seeds += f" (+{float(r['extra_core_hours']):.1f})"
+            if verdict in ("ahead", "behind"):
+                seeds = "decided"
+            p = float(r["welch_p"])
+            print(f"| {claim} | {r['condition']} | {d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {p:.3f} | {poi:.2f} | {nx} v {ny} | {verdict} | {seeds} |")
+
+
+if __name__ == "__main__":
+    main()

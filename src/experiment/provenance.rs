@@ -1,0 +1,230 @@
+//! Where a run's numbers came from: the build (mmrl version, git commit and dirty flag, the
+//! binary's SHA-256, rustc), the machine (CPU model, host, threads) and the instruction-set level
+//! each kernel family dispatched to, with the run's start and end times. Recorded in every
+//! `summary.json` and as a comment at the end of `config.toml`.
+//!
+//! Runs on CPUs of different instruction-set levels compute different numbers from the first
+//! update (the AVX-512 and AVX2 micro-kernels sum in other orders), so `mmrl report` refuses to put
+//! them in one cell unless told to ([`Isa::key`] is what it compares).
+
+use serde::{Deserialize, Serialize};
+use sha2::Digest;
+
+/// The instruction-set level each CPU kernel family picks on this machine, at run time.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Isa {
+    /// gemm's matmul micro-kernels (burn's matmuls and the conv layer's im2col route): built
+    /// with `x86-v4`, so AVX-512F where the CPU has it.
+    pub gemm: String,
+    /// burn flex's SIMD layer (macerator: reductions, pooling, bias, element-wise ops), built
+    /// with its `avx512` feature.
+    pub burn_simd: String,
+    /// mmrl's own direct conv kernels (`engine::conv::direct`): AVX2 + FMA or the gemm route.
+    pub conv: String,
+}
+
+impl Isa {
+    /// What this machine dispatches to.
+    pub fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            let v3 = has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("f16c") && has!("lzcnt");
+            let v4 =
+                v3 && has!("avx512f") && has!("avx512bw") && has!("avx512cd") && has!("avx512dq") && has!("avx512vl");
+            let level = |v4: bool, v3: bool| {
+                if v4 {
+                    "x86-64-v4"
+                } else if v3 {
+                    "x86-64-v3"
+                } else {
+                    "x86-64 below v3"
+                }
+            };
+            Isa {
+                gemm: level(has!("avx512f"), has!("avx2") && has!("fma")).into(),
+                burn_simd: level(v4, v3).into(),
+                conv: if has!("avx2") && has!("fma") { "avx2+fma" } else { "gemm route" }.into(),
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let arch = std::env::consts::ARCH.to_string();
+            Isa { gemm: arch.clone(), burn_simd: arch, conv: "gemm route".into() }
+        }
+    }
+
+    /// One string for comparing runs: equal keys, the same kernels.
+    pub fn key(&self) -> String {
+        format!("gemm {}, simd {}, conv {}", self.gemm, self.burn_simd, self.conv)
+    }
+}
+
+/// Everything recorded about where and how a run was computed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// mmrl's crate version.
+    pub mmrl_version: String,
+    /// The git commit the binary was built from ("unknown" outside a checkout).
+    pub git_commit: String,
+    /// Whether tracked files differed from that commit at build time ("unknown" without git).
+    pub git_dirty: String,
+    /// SHA-256 of the running binary ("unknown" when it cannot be read).
+    pub binary_sha256: String,
+    /// `rustc --version` of the build.
+    pub rustc: String,
+    /// The CPU's model name (`/proc/cpuinfo`).
+    pub cpu_model: String,
+    /// The instruction-set level of each kernel family.
+    pub isa: Isa,
+    /// Worker threads (rayon's pool).
+    pub threads: usize,
+    /// The host name.
+    pub host: String,
+    /// When this process started the run (UTC, RFC 3339).
+    pub started: String,
+    /// When it finished (UTC, RFC 3339); empty until then.
+    #[serde(default)]
+    pub finished: String,
+    /// The step this process started at (1 for a fresh run, later for a resumed one, whose earlier
+    /// steps may have run elsewhere: the start's provenance is in `config.toml`).
+    #[serde(default = "one")]
+    pub first_step: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+impl Provenance {
+    /// This process, now, starting at `first_step`.
+    pub fn now(first_step: usize) -> Provenance {
+        Provenance {
+            mmrl_version: env!("CARGO_PKG_VERSION").into(),
+            git_commit: env!("MMRL_GIT_COMMIT").into(),
+            git_dirty: env!("MMRL_GIT_DIRTY").into(),
+            binary_sha256: binary_sha256(),
+            rustc: env!("MMRL_RUSTC").into(),
+            cpu_model: cpu_model(),
+            isa: Isa::detect(),
+            threads: rayon::current_num_threads(),
+            host: host_name(),
+            started: utc_now(),
+            finished: String::new(),
+            first_step,
+        }
+    }
+
+    /// The same, marked finished now.
+    pub fn finished_now(mut self) -> Provenance {
+        self.finished = utc_now();
+        self
+    }
+
+    /// The commit with its dirty flag, short: `0123abcd` or `0123abcd+dirty`.
+    pub fn commit_label(&self) -> String {
+        let short: String = self.git_commit.chars().take(8).collect();
+        if self.git_dirty == "true" { format!("{short}+dirty") } else { short }
+    }
+
+    /// The comment block appended to a run's `config.toml` (every line starts with
+    /// [`CONFIG_MARKER`], so readers can strip it: [`without_provenance`]).
+    pub fn config_comment(&self) -> String {
+        format!(
+            "{CONFIG_MARKER} mmrl {} commit {} rustc {}\n{CONFIG_MARKER} binary sha256 {}\n\
+             {CONFIG_MARKER} cpu {} ({}), {} thread(s), host {}, started {}\n",
+            self.mmrl_version,
+            self.commit_label(),
+            self.rustc,
+            self.binary_sha256,
+            self.cpu_model,
+            self.isa.key(),
+            self.threads,
+            self.host,
+            self.started
+        )
+    }
+}
+
+/// The first characters of each provenance line in `config.toml`.
+pub const CONFIG_MARKER: &str = "# provenance:";
+
+/// `config.toml`'s text without its provenance lines: the resolved config that runs compare.
+pub fn without_provenance(text: &str) -> String {
+    text.split_inclusive('\n').filter(|l| !l.starts_with(CONFIG_MARKER)).collect()
+}
+
+fn binary_sha256() -> String {
+    let Ok(exe) = std::env::current_exe() else { return "unknown".into() };
+    let Ok(mut file) = std::fs::File::open(exe) else { return "unknown".into() };
+    let mut hasher = sha2::Sha256::new();
+    match std::io::copy(&mut file, &mut hasher) {
+        Ok(_) => format!("{:x}", hasher.finalize()),
+        Err(_) => "unknown".into(),
+    }
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
+fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .ok()
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Now, as `YYYY-MM-DDTHH:MM:SSZ`.
+pub fn utc_now() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    rfc3339(secs)
+}
+
+/// Seconds since the Unix epoch as `YYYY-MM-DDTHH:MM:SSZ` (proleptic Gregorian, UTC).
+pub fn rfc3339(secs: u64) -> String {
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from a day count (Hinnant's days-to-civil, era of 400 years).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1_460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dates_are_civil() {
+        assert_eq!(rfc3339(0), "1970-01-01T00:00:00Z");
+        assert_eq!(rfc3339(951_782_400), "2000-02-29T00:00:00Z");
+        assert_eq!(rfc3339(1_798_761_599), "2026-12-31T23:59:59Z");
+    }
+
+    #[test]
+    fn provenance_lines_strip_back_to_the_config() {
+        let config = "# run: variant A / condition C / seed 0 / 10 steps\n[sac]\nlr = 0.001\n";
+        let p = Provenance::now(1);
+        let written = format!("{config}{}", p.config_comment());
+        assert_ne!(written, config);
+        assert_eq!(without_provenance(&written), config);
+        assert!(!p.git_commit.is_empty() && p.threads >= 1);
+        assert!(p.binary_sha256.len() == 64 || p.binary_sha256 == "unknown");
+    }
+}

@@ -1,0 +1,184 @@
+//! The report's comparisons: for each condition, each pair of variants (or the study's `focus`
+//! against each other one) on one measure: the difference of means with its 95 % bootstrap
+//! interval, Welch's p, the probability of improvement P(X > Y) with its interval, the verdict
+//! (`stats::comparison`), and for a pair not yet told apart the seeds per arm it asks for and
+//! what they would cost in core-hours (from the runs' recorded wall time and threads).
+
+use super::RunRecord;
+use super::cells::Cell;
+use crate::stats::{Bootstrap, Comparison, Verdict, compare, smallest_permutation_p};
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+
+/// One compared pair.
+#[derive(Clone, Debug)]
+pub struct Pair {
+    /// The condition.
+    pub condition: String,
+    /// Arm X (the focus, or the first by name).
+    pub x: String,
+    /// Arm Y.
+    pub y: String,
+    /// The statistics and the verdict.
+    pub comparison: Comparison,
+    /// Core-hours of the runs the 80 %-power seed count adds to both arms; `None` when decided or
+    /// without a seed count.
+    pub extra_core_hours: Option<f64>,
+    /// Whether the two arms' runs ran on more than one instruction-set level.
+    pub mixed_isa: bool,
+}
+
+/// Mean core-hours per run of `variant` in `condition` (NaN without runs).
+fn core_hours_per_run(runs: &[RunRecord], variant: &str, condition: &str) -> f64 {
+    let hours: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.variant == variant && r.condition == condition)
+        .map(|r| r.core_seconds / 3600.0)
+        .collect();
+    hours.iter().sum::<f64>() / hours.len() as f64
+}
+
+fn isas<'a>(runs: &'a [RunRecord], variants: [&str; 2], condition: &str) -> BTreeSet<&'a str> {
+    runs.iter()
+        .filter(|r| variants.contains(&r.variant.as_str()) && r.condition == condition)
+        .filter_map(|r| r.isa.as_deref())
+        .collect()
+}
+
+/// Every pair of one measure's cells (`by_condition`: condition -> variant -> cell), the focus
+/// first where given.
+pub fn compare_all(
+    by_condition: &BTreeMap<String, BTreeMap<String, Cell>>,
+    runs: &[RunRecord],
+    focus: Option<&str>,
+    bootstrap: &Bootstrap,
+) -> Vec<Pair> {
+    let mut out = Vec::new();
+    for (condition, cells) in by_condition {
+        let names: Vec<&String> = cells.iter().filter(|(_, c)| c.n() > 0).map(|(v, _)| v).collect();
+        let mut pairs: Vec<(&String, &String)> = Vec::new();
+        match focus {
+            Some(f) => pairs.extend(names.iter().filter(|v| v.as_str() != f).filter_map(|v| {
+                let x = names.iter().find(|n| n.as_str() == f)?;
+                Some((*x, *v))
+            })),
+            None => {
+                for (i, x) in names.iter().enumerate() {
+                    pairs.extend(names[i + 1..].iter().map(|y| (*x, *y)));
+                }
+            }
+        }
+        for (x, y) in pairs {
+            let comparison = compare(&cells[x].values, &cells[y].values, bootstrap);
+            let decided = matches!(comparison.verdict, Verdict::Ahead | Verdict::Behind);
+            let extra_core_hours = comparison.seeds_needed.powered.filter(|_| !decided).map(|n| {
+                let more =
+                    |arm: &str, have: usize| n.saturating_sub(have) as f64 * core_hours_per_run(runs, arm, condition);
+                more(x, comparison.n_x) + more(y, comparison.n_y)
+            });
+            out.push(Pair {
+                condition: condition.clone(),
+                x: x.clone(),
+                y: y.clone(),
+                mixed_isa: isas(runs, [x, y], condition).len() > 1,
+                comparison,
+                extra_core_hours,
+            });
+        }
+    }
+    out
+}
+
+fn seeds_text(p: &Pair) -> String {
+    let c = &p.comparison;
+    if matches!(c.verdict, Verdict::Ahead | Verdict::Behind) {
+        return "decided".into();
+    }
+    let n = |v: Option<usize>| v.map_or("> 10000".to_string(), |n| n.to_string());
+    if c.difference.point == 0.0 {
+        return "no observed difference".into();
+    }
+    let cost = p.extra_core_hours.filter(|h| h.is_finite()).map_or(String::new(), |h| format!(", +{h:.1} core-h"));
+    format!("{} / {}{cost}", n(c.seeds_needed.told_apart), n(c.seeds_needed.powered))
+}
+
+/// The Markdown section (title `title`) and CSV rows (`measure` in the first column) of `pairs`.
+pub fn render(title: &str, measure: &str, pairs: &[Pair], confidence: f64) -> (String, String) {
+    let pct = confidence * 100.0;
+    let mut md = format!(
+        "\n## {title}\n\nX - Y: the difference of means with its {pct:.0} % bootstrap interval (X and Y resampled \
+         independently); Welch: the two-sided p of Welch's t-test; P(X > Y): the probability of improvement with its \
+         interval. Verdict: ahead / behind where the interval excludes 0 and the seed counts could reach p < {:.2} \
+         at all; leaning where the interval excludes 0 but they cannot; else cannot be told. Seeds per arm: where the \
+         observed difference and spreads would give p < {:.2} (a coin flip) / where a study has 80 % power, and the \
+         core-hours the latter adds.\n\n\
+         | condition | X vs Y | X - Y [{pct:.0} % CI] | Welch p | P(X > Y) [{pct:.0} % CI] | verdict | seeds per arm |\n\
+         |---|---|---|---|---|---|---|\n",
+        1.0 - confidence,
+        1.0 - confidence
+    );
+    let mut csv = String::new();
+    for p in pairs {
+        let c = &p.comparison;
+        let mut verdict = c.verdict.words(c.n_x, c.n_y);
+        if p.mixed_isa {
+            verdict.push_str(" (arms on different instruction sets)");
+        }
+        let _ = writeln!(
+            md,
+            "| {} | {} vs {} | {:+.1} [{:+.1}, {:+.1}] | {:.3} | {:.2} [{:.2}, {:.2}] | {verdict} | {} |",
+            p.condition,
+            p.x,
+            p.y,
+            c.difference.point,
+            c.difference.lo,
+            c.difference.hi,
+            c.welch.p,
+            c.improvement.point,
+            c.improvement.lo,
+            c.improvement.hi,
+            seeds_text(p)
+        );
+        let opt = |v: Option<usize>| v.map_or(String::new(), |n| n.to_string());
+        let _ = writeln!(
+            csv,
+            "{measure},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            p.condition,
+            p.x,
+            p.y,
+            c.n_x,
+            c.n_y,
+            c.difference.point,
+            c.difference.lo,
+            c.difference.hi,
+            c.welch.p,
+            c.improvement.point,
+            c.improvement.lo,
+            c.improvement.hi,
+            c.smallest_p,
+            c.verdict.words(c.n_x, c.n_y),
+            opt(c.seeds_needed.told_apart),
+            opt(c.seeds_needed.powered),
+            p.extra_core_hours.map_or(String::new(), |h| h.to_string())
+        );
+    }
+    let counts: BTreeSet<(usize, usize)> = pairs
+        .iter()
+        .map(|p| (p.comparison.n_x.min(p.comparison.n_y), p.comparison.n_x.max(p.comparison.n_y)))
+        .collect();
+    if !counts.is_empty() {
+        let listed: Vec<String> =
+            counts.iter().map(|&(a, b)| format!("{a} vs {b}: {:.3}", smallest_permutation_p(a, b))).collect();
+        let _ = writeln!(
+            md,
+            "\nThe smallest two-sided p any exact test can give at these seed counts: {}.",
+            listed.join("; ")
+        );
+    }
+    (md, csv)
+}
+
+/// The header of the comparisons CSV.
+pub const CSV_HEADER: &str = "measure,condition,x,y,n_x,n_y,difference,ci_low,ci_high,welch_p,p_improvement,\
+                              p_improvement_low,p_improvement_high,smallest_p,verdict,seeds_told_apart,seeds_80_power,\
+                              extra_core_hours\n";

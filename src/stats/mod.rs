@@ -1,0 +1,24 @@
+//! Statistics for study reports, after Agarwal et al. 2021 ("Deep Reinforcement Learning at the
+//! Edge of the Statistical Precipice", the `rliable` library) and Welch (1947).
+//!
+//! Pure functions of `f64` slices, no I/O, no burn: the report (`experiment::report`) calls them
+//! per cell (a variant in a condition, one value per seed) and per pair of variants.
+//! Everything random is seeded ([`Bootstrap::seed`]), so a report is deterministic.
+//! Reference values for fixed inputs come from `rliable` / `scipy`
+//! (`scripts/stats_reference.py` -> `tests/data/stats_reference.json`, checked by
+//! `tests/stats_reference.rs`).
+
+pub mod bootstrap;
+pub mod comparison;
+pub mod improvement;
+pub mod seeds_needed;
+pub mod special;
+pub mod summary;
+pub mod welch;
+
+pub use bootstrap::{Bootstrap, Interval};
+pub use comparison::{Comparison, Verdict, compare, min_decidable_seeds, smallest_permutation_p};
+pub use improvement::probability_of_improvement;
+pub use seeds_needed::{SeedsNeeded, seeds_needed};
+pub use summary::{iqm, mean, sample_std};
+pub use welch::{Welch, welch};
