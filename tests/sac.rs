@@ -165,3 +165,50 @@ fn a_random_policy_never_updates_and_evaluates_the_same_way_twice() {
     assert_eq!(c.updates, 10, "a learned policy updates after init_steps");
     assert_ne!(a.final_eval.returns, c.final_eval.returns);
 }
+
+#[test]
+fn the_start_burst_runs_init_steps_updates_at_the_first_learning_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = study(&tiny_pixels("kind = \"concat\"", "kind = \"gve\"\nhidden = [16, 16]", ""));
+    let burst = study(&tiny_pixels("kind = \"concat\"", "kind = \"gve\"\nhidden = [16, 16]", "start_burst = true"));
+    let sac = &burst.variants[0].config.sac;
+    let init = sac.init_steps;
+    assert_eq!((sac.updates_at(init), sac.updates_at(init + 1), sac.updates_at(init + 2)), (0, init, 1));
+    let a = train(&plain, &plain.variants[0], "default", 0, &TrainOptions::quiet(dir.path().join("a"))).unwrap();
+    let b = train(&burst, &burst.variants[0], "default", 0, &TrainOptions::quiet(dir.path().join("b"))).unwrap();
+    assert_eq!(a.updates, 80);
+    assert_eq!(b.updates, init as u64 + 79, "init_steps at the first learning step, then one per step");
+    assert_eq!(b.updates, sac.updates_by(120));
+    // The switch is written into the run's config only when on, so default runs keep their
+    // resolved config (and --reuse / resume identity) unchanged.
+    let config = |dir: &Path| std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config(&b.dir).contains("start_burst = true") && !config(&a.dir).contains("start_burst"));
+    let err = parse_study(
+        Path::new("t.toml"),
+        &tiny_pixels("kind = \"concat\"", "kind = \"gve\"", "start_burst = true")
+            .replace("init_steps = 40", "init_steps = 0"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("sac.start_burst") && err.contains("init_steps >= 1"), "{err}");
+}
+
+#[test]
+fn aux_models_can_start_at_pytorch_s_default_init() {
+    let text = |extra: &str| tiny_pixels("kind = \"concat\"", "kind = \"gve\"\nhidden = [16, 16]", extra);
+    let pytorch = text("").replace("aux = { hidden = 16 }", "aux = { hidden = 16, init = \"pytorch\" }");
+    let (orthogonal, pytorch) = (study(&text("")), study(&pytorch));
+    assert_eq!(pytorch.variants[0].config.sac.aux.init, mmrl::engine::LinearInit::Pytorch);
+    // The first update's aux losses differ (other initial aux models), the critic's does not.
+    let batch = |s: &Study| filled_buffer(s, 50, 3).sample(8, &mut ChaCha8Rng::seed_from_u64(4));
+    let first = |s: &Study| Agent::new(&s.variants[0], 9, &cpu()).unwrap().update(batch(s));
+    let (o, p) = (first(&orthogonal), first(&pytorch));
+    assert_eq!(o["losses/qf_loss"], p["losses/qf_loss"], "the critic step comes before the aux models act");
+    let aux: Vec<&String> = o.keys().filter(|k| k.starts_with("losses/") && k.contains("aux")).collect();
+    assert!(!aux.is_empty(), "{:?}", o.keys().collect::<Vec<_>>());
+    assert!(
+        aux.iter().any(|k| o[*k] != p[*k]),
+        "aux losses: {:?}",
+        aux.iter().map(|k| (o[*k], p[*k])).collect::<Vec<_>>()
+    );
+}

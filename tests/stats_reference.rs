@@ -43,7 +43,7 @@ fn exact_statistics_match_scipy_and_rliable() {
         close(&format!("{name}: Welch t"), w.t, case["welch_t"].as_f64().unwrap(), 1e-9);
         close(&format!("{name}: Welch df"), w.df, case["welch_df"].as_f64().unwrap(), 1e-9);
         close(&format!("{name}: Welch p"), w.p, case["welch_p"].as_f64().unwrap(), 1e-9);
-        let poi = probability_of_improvement(&[x.clone()], &[y.clone()]);
+        let poi = probability_of_improvement(std::slice::from_ref(&x), std::slice::from_ref(&y));
         close(&format!("{name}: P(X > Y)"), poi, case["improvement"].as_f64().unwrap(), 1e-12);
     }
 }

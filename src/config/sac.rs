@@ -2,6 +2,7 @@
 //! (supplement Table A4; `../shared/reference/have-method.md`).
 
 use crate::engine::AdamSettings;
+use crate::engine::layers::LinearInit;
 use crate::replay::AugmentConfig;
 use serde::{Deserialize, Serialize};
 
@@ -55,11 +56,26 @@ pub struct AuxConfig {
     pub reward: bool,
     /// Hidden width of each aux model (512).
     pub hidden: usize,
+    /// How the aux models' linear layers are initialised: `orthogonal` (mmrl's default, as every
+    /// other layer) or `pytorch` (`nn.Linear`'s default, as the released code leaves them;
+    /// docs/fidelity.md). Written into a run's config only when not the default.
+    #[serde(skip_serializing_if = "is_orthogonal")]
+    pub init: LinearInit,
+}
+
+fn is_orthogonal(init: &LinearInit) -> bool {
+    *init == LinearInit::Orthogonal
 }
 
 impl Default for AuxConfig {
     fn default() -> Self {
-        Self { transition_global: true, transition_local: true, reward: true, hidden: 512 }
+        Self {
+            transition_global: true,
+            transition_local: true,
+            reward: true,
+            hidden: 512,
+            init: LinearInit::Orthogonal,
+        }
     }
 }
 
@@ -77,6 +93,11 @@ pub struct SacConfig {
     pub replay_capacity: usize,
     /// Gradient updates per env step after `init_steps` (1).
     pub updates_per_step: usize,
+    /// The released code's start burst (SAC-AE's habit): the first learning step runs
+    /// `init_steps` updates at once instead of `updates_per_step` (default off: one update per
+    /// step from the start; docs/fidelity.md). Written into a run's config only when on.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub start_burst: bool,
     /// Critic learning rate (1e-3).
     pub critic_lr: f64,
     /// Actor learning rate (1e-3).
@@ -129,6 +150,7 @@ impl Default for SacConfig {
             init_steps: 1000,
             replay_capacity: 100_000,
             updates_per_step: 1,
+            start_burst: false,
             critic_lr: 1e-3,
             actor_lr: 1e-3,
             encoder_lr: 1e-3,
@@ -159,6 +181,28 @@ impl SacConfig {
         self.policy == Policy::Random
     }
 
+    /// Gradient updates at env step `step` (1-based): none before learning starts or for the
+    /// random policy; `init_steps` at the first learning step with `start_burst`; else
+    /// `updates_per_step`.
+    pub fn updates_at(&self, step: usize) -> usize {
+        if self.is_random() || step <= self.init_steps {
+            0
+        } else if self.start_burst && step == self.init_steps + 1 {
+            self.init_steps
+        } else {
+            self.updates_per_step
+        }
+    }
+
+    /// Gradient updates done by the end of env step `step` (the sum of [`SacConfig::updates_at`]).
+    pub fn updates_by(&self, step: usize) -> u64 {
+        if self.is_random() || step <= self.init_steps {
+            return 0;
+        }
+        let first = self.updates_at(self.init_steps + 1) as u64;
+        first + ((step - self.init_steps - 1) * self.updates_per_step) as u64
+    }
+
     /// Check every value; the error names the field (relative to `[sac]`) and the allowed range.
     pub fn validate(&self) -> Result<(), (String, String)> {
         self.augment.validate()?;
@@ -174,6 +218,12 @@ impl SacConfig {
             if v == 0 {
                 return err(f, "must be at least 1".into());
             }
+        }
+        if self.start_burst && self.init_steps == 0 {
+            return err(
+                "start_burst",
+                "bursts `init_steps` updates at the first learning step; set init_steps >= 1".into(),
+            );
         }
         if self.replay_capacity < self.batch_size {
             return err(

@@ -289,7 +289,7 @@ pub fn train(
         }
 
         if step > sac.init_steps && !random_policy {
-            for _ in 0..sac.updates_per_step {
+            for _ in 0..sac.updates_at(step) {
                 let batch = replay.sample(sac.batch_size, &mut rng);
                 let t0 = Instant::now();
                 let m = agent.update(batch);
@@ -421,8 +421,7 @@ fn check_counters(
     if state.finished && state.step != steps {
         return Err(format!("it says finished at step {}, but the budget is {steps}", state.step));
     }
-    let expected =
-        if sac.is_random() { 0 } else { (state.step.saturating_sub(sac.init_steps) * sac.updates_per_step) as u64 };
+    let expected = sac.updates_by(state.step);
     if state.agent.updates != expected {
         return Err(format!("step {} implies {expected} updates, but it records {}", state.step, state.agent.updates));
     }

@@ -134,7 +134,7 @@ impl Agent {
         );
         let h = cfg.aux.hidden;
         let aux = |label: &str, input: usize, output: usize| {
-            Net::new(AuxModel::new(input, h, output, &mut root.rng.fork(label), device), cfg.adam)
+            Net::new(AuxModel::new(input, h, output, cfg.aux.init, &mut root.rng.fork(label), device), cfg.adam)
         };
         let aux_local = if variant.runs_local_transitions() {
             variant

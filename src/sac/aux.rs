@@ -2,7 +2,7 @@
 //! A transition model per modality and one for the global latent predict the next latent from
 //! (latent, action); the reward model predicts r from (f^g, a).
 
-use crate::engine::{InitRng, layer_norm, linear};
+use crate::engine::{InitRng, LinearInit, layer_norm, linear_with};
 use burn::module::Module;
 use burn::nn::{LayerNorm, Linear};
 use burn::tensor::{Device, Tensor, activation::relu};
@@ -16,12 +16,19 @@ pub struct AuxModel {
 }
 
 impl AuxModel {
-    /// `input -> hidden -> output`.
-    pub fn new(input: usize, hidden: usize, output: usize, rng: &mut InitRng, device: &Device) -> Self {
+    /// `input -> hidden -> output`, its linear layers drawn by `init`.
+    pub fn new(
+        input: usize,
+        hidden: usize,
+        output: usize,
+        init: LinearInit,
+        rng: &mut InitRng,
+        device: &Device,
+    ) -> Self {
         Self {
-            fc1: linear(input, hidden, rng, device),
+            fc1: linear_with(init, input, hidden, rng, device),
             norm: layer_norm(hidden, device),
-            fc2: linear(hidden, output, rng, device),
+            fc2: linear_with(init, hidden, output, rng, device),
         }
     }
 

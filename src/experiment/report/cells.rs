@@ -122,13 +122,12 @@ pub fn render(study: &str, table: &Table) -> (String, String) {
         );
         for (condition, cells) in by_condition {
             let best = higher.map(|higher| {
-                cells
-                    .values()
-                    .filter(|c| c.n() > 0)
-                    .map(|c| c.mean.point)
-                    .fold(if higher { f64::NEG_INFINITY } else { f64::INFINITY }, |a, b| {
+                cells.values().filter(|c| c.n() > 0).map(|c| c.mean.point).fold(
+                    if higher { f64::NEG_INFINITY } else { f64::INFINITY },
+                    |a, b| {
                         if higher { a.max(b) } else { a.min(b) }
-                    })
+                    },
+                )
             });
             let row: Vec<String> = variants
                 .iter()
