@@ -12,7 +12,7 @@ pub struct Cli {
 }
 
 /// Where and how long runs go: shared by `train` and `run`.
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone)]
 pub struct Placement {
     /// Environment steps per run (default: the study's `steps`).
     #[arg(long)]
@@ -89,6 +89,21 @@ pub enum Command {
         /// session or an allocation that must end with every started run finished).
         #[arg(long, value_name = "DURATION", value_parser = super::duration::parse_duration)]
         no_start_after: Option<std::time::Duration>,
+        /// Add seeds in stages until every compared pair (the study's `[report]` focus and
+        /// metric) is told apart or `--max-seeds` is reached, deciding each pair with a
+        /// group-sequential rule whose error rate survives the repeated looks (`stats::sequential`).
+        #[arg(long)]
+        until_decided: bool,
+        /// With `--until-decided`: the most seeds per arm.
+        #[arg(long, default_value_t = 10, value_name = "N")]
+        max_seeds: usize,
+        /// With `--until-decided`: seeds per arm at each look (`3,5,7,10`; default: the study's
+        /// seeds, then 2 more at a time, `--max-seeds` last).
+        #[arg(long, value_name = "N,N,...")]
+        stages: Option<String>,
+        /// With `--until-decided`: how alpha (0.05) is spent across the looks.
+        #[arg(long, default_value = "pocock", value_parser = ["pocock", "obrien-fleming"])]
+        spending: String,
         #[command(flatten)]
         placement: Placement,
     },

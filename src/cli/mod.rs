@@ -18,6 +18,7 @@ mod eval;
 mod plugins;
 mod render;
 mod run;
+mod sequential;
 mod status;
 mod study;
 mod train;
@@ -69,9 +70,36 @@ fn dispatch(cli: Cli) -> Result<()> {
             study::check_memory(&study, max_memory)
         }
         Command::Train(args) => train::train_command(args),
-        Command::Run { file, jobs, only, index, reuse, no_start_after, placement, no_report } => {
+        Command::Run {
+            file,
+            jobs,
+            only,
+            index,
+            reuse,
+            no_start_after,
+            until_decided,
+            max_seeds,
+            stages,
+            spending,
+            placement,
+            no_report,
+        } => {
             let selection = run::RunSelection { jobs, only: only.as_deref(), index, reuse: &reuse, no_start_after };
-            run::run_study(&file, &selection, placement, !no_report)
+            if until_decided {
+                if only.is_some() || index.is_some() || no_report {
+                    anyhow::bail!(
+                        "--until-decided runs the whole study and its report; drop --only, --index and --no-report"
+                    );
+                }
+                let spending = if spending == "obrien-fleming" {
+                    crate::stats::Spending::OBrienFleming
+                } else {
+                    crate::stats::Spending::Pocock
+                };
+                sequential::run_until_decided(&file, &selection, placement, max_seeds, stages.as_deref(), spending)
+            } else {
+                run::run_study(&file, &selection, placement, !no_report)
+            }
         }
         Command::Status { file, out, steps } => status::status_command(&file, out, steps),
         Command::Slurm { file, partition, time, gpus_per_task, cpus_per_task, out, script } => {

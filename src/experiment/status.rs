@@ -87,7 +87,7 @@ fn run_status(dir: &Path, expected_config: &str, now: SystemTime) -> RunStatus {
         return RunStatus::Missing;
     }
     if let Ok(existing) = std::fs::read_to_string(dir.join("config.toml"))
-        && super::provenance::without_provenance(&existing) != expected_config
+        && !super::reuse::same_training(&existing, expected_config)
     {
         return RunStatus::Foreign;
     }

@@ -104,7 +104,9 @@ pub fn plan(
         let dir = run_dir(root, &study.settings.name, &r.variant, &r.condition, r.seed);
         if let Ok(existing) = std::fs::read_to_string(dir.join("config.toml")) {
             let v = study.variant(&r.variant).expect("matrix variants exist");
-            if super::provenance::without_provenance(&existing) != resolved_config(v, &r.condition, r.seed, steps) {
+            // The same training, names and matrix-only `[study]` keys aside (reuse.rs): a study
+            // may grow its seed count or conditions over runs it already has.
+            if !super::reuse::same_training(&existing, &resolved_config(v, &r.condition, r.seed, steps)) {
                 differing.push(format!("  {}/{}/seed-{}", r.variant, r.condition, r.seed));
             }
         }

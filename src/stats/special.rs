@@ -113,6 +113,66 @@ pub fn t_quantile(q: f64, df: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// The standard normal distribution function Phi(x): erf's Taylor series for |x| / sqrt(2) < 1.8,
+/// erfc's continued fraction (Lentz) beyond; absolute error about 1e-15.
+pub fn normal_cdf(x: f64) -> f64 {
+    if x.is_nan() {
+        return f64::NAN;
+    }
+    let z = x.abs() / std::f64::consts::SQRT_2;
+    let erfc = if z < 1.8 { 1.0 - erf_series(z) } else { erfc_fraction(z) };
+    if x >= 0.0 { 1.0 - 0.5 * erfc } else { 0.5 * erfc }
+}
+
+/// erf(z) = 2 / sqrt(pi) sum_n (-1)^n z^(2n+1) / (n! (2n + 1)).
+fn erf_series(z: f64) -> f64 {
+    let (mut term, mut sum) = (z, z);
+    for n in 1..200 {
+        term *= -z * z / n as f64;
+        let add = term / (2 * n + 1) as f64;
+        sum += add;
+        if add.abs() < 1e-17 * sum.abs() {
+            break;
+        }
+    }
+    2.0 / std::f64::consts::PI.sqrt() * sum
+}
+
+/// erfc(z) = exp(-z^2) / sqrt(pi) / (z + (1/2) / (z + 1 / (z + (3/2) / (z + ...)))), z > 0.
+fn erfc_fraction(z: f64) -> f64 {
+    const TINY: f64 = 1e-300;
+    let guard = |v: f64| if v.abs() < TINY { TINY } else { v };
+    let (mut f, mut c, mut d) = (guard(z), guard(z), 0.0);
+    for n in 1..10_000 {
+        let a = n as f64 / 2.0;
+        d = 1.0 / guard(z + a * d);
+        c = guard(z + a / c);
+        let delta = c * d;
+        f *= delta;
+        if (delta - 1.0).abs() < 1e-16 {
+            break;
+        }
+    }
+    (-z * z).exp() / std::f64::consts::PI.sqrt() / f
+}
+
+/// The `q` quantile (0 < q < 1) of the standard normal, by bisection on [`normal_cdf`].
+pub fn normal_quantile(q: f64) -> f64 {
+    let (mut lo, mut hi) = (-40.0, 40.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if normal_cdf(mid) < q {
+            lo = mid
+        } else {
+            hi = mid
+        }
+        if hi - lo < 1e-13 {
+            break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,5 +203,19 @@ mod tests {
         }
         // The textbook two-sided 95 % critical value at 2 degrees of freedom.
         assert!((t_quantile(0.975, 2.0) - 4.302_652_729_7).abs() < 1e-8);
+    }
+
+    #[test]
+    fn the_normal_distribution_matches_its_tables() {
+        assert_eq!(normal_cdf(0.0), 0.5);
+        for (x, phi) in [
+            (1.0, 0.841_344_746_068_542_9),
+            (1.959_963_984_540_054, 0.975),
+            (-3.0, 0.001_349_898_031_630_094_6),
+            (5.0, 0.999_999_713_348_428_1),
+        ] {
+            assert!((normal_cdf(x) - phi).abs() < 1e-13, "{x}: {}", normal_cdf(x));
+        }
+        assert!((normal_quantile(0.975) - 1.959_963_984_540_054).abs() < 1e-10);
     }
 }

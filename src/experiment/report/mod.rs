@@ -15,6 +15,7 @@ pub mod cells;
 pub mod comparisons;
 pub mod per_run_tables;
 pub mod provenance;
+pub mod sequential;
 
 use super::metrics::mean_std;
 use super::plot::{Series, band, plot};
@@ -322,6 +323,12 @@ fn build_report(
     let (mut md, csv) = cells::render(&study, &table);
     let (comparisons_md, comparisons_csv) = comparisons_sections(&table, runs, options);
     md.push_str(&comparisons_md);
+    if let Ok(text) = std::fs::read_to_string(study_dir.join(sequential::FILE)) {
+        match serde_json::from_str::<sequential::SequentialRecord>(&text) {
+            Ok(record) => md.push_str(&sequential::section(&record)),
+            Err(e) => return Err(format!("{}: {e}", study_dir.join(sequential::FILE).display())),
+        }
+    }
     md.push_str(&provenance::section(runs));
     let plots = staging.join("plots");
     std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;
