@@ -13,6 +13,9 @@ use crate::sac::Agent;
 use anyhow::{Context, Result, anyhow, bail};
 use std::path::Path;
 
+/// The most frames `--gif-steps` records (episodes are at most this long).
+const MAX_GIF_STEPS: usize = 1_000_000;
+
 /// GIF frame delay in hundredths of a second: 5 = 20 Hz, the driving env's step rate.
 const GIF_DELAY_CS: u16 = 5;
 
@@ -32,6 +35,9 @@ pub(super) fn eval_command(
     }
     if gif.is_some() && gif_steps == 0 {
         bail!("--gif-steps must be at least 1");
+    }
+    if gif_steps > MAX_GIF_STEPS {
+        bail!("--gif-steps must be at most {MAX_GIF_STEPS} (an episode's frames), got {gif_steps}");
     }
     let LoadedRun { mut agent, mut env, seed } = load_run(run_dir, condition, &device)?;
     let mut recorder = EpisodeRecorder::new(&env.spec().modalities, 0, gif_steps + 1);
@@ -100,6 +106,14 @@ fn load_run(dir: &Path, condition: Option<&str>, device: &burn::tensor::Device) 
         bail!("condition `{condition}` is not one of {}", valid.join(", "));
     }
     let mut agent = Agent::new(v, seed, device)?;
+    if !crate::experiment::checkpoint::has_checkpoint(dir) {
+        let progress = crate::experiment::train::read_progress(dir)
+            .map_or(String::new(), |(step, steps)| format!(" (it reached step {step} of {steps})"));
+        bail!(
+            "{}: no checkpoint yet{progress}: the run stopped before its first checkpoint; resume it with              `mmrl train ... --resume` or `mmrl run`, which start it over",
+            dir.display()
+        );
+    }
     let (state, params) = crate::experiment::checkpoint::load_verified_params(dir)?;
     if let Some(bad) = params.iter().find(|t| t.values.iter().any(|x| !x.is_finite())) {
         bail!(

@@ -33,7 +33,27 @@ use std::process::ExitCode;
 /// Parse the process's arguments and run the subcommand; errors are printed as `error: ...`
 /// and give exit code 1 (clap's own usage errors exit with 2).
 pub fn main() -> ExitCode {
+    cap_worker_threads();
     exit_code(run_args(std::env::args_os()))
+}
+
+/// The most worker threads per core that `RAYON_NUM_THREADS` may ask for.
+const MAX_THREADS_PER_CORE: usize = 4;
+
+/// Cap `RAYON_NUM_THREADS` at [`MAX_THREADS_PER_CORE`] x the cores (at least 8), with a warning:
+/// a typo like 100000 would otherwise spawn threads for a minute and then panic in the pool.
+fn cap_worker_threads() {
+    let Some(value) = std::env::var_os("RAYON_NUM_THREADS") else { return };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cap = (cores * MAX_THREADS_PER_CORE).max(8);
+    if let Some(n) = value.to_str().and_then(|s| s.trim().parse::<usize>().ok())
+        && n > cap
+    {
+        eprintln!(
+            "warning: RAYON_NUM_THREADS={n} is more than {cap} ({MAX_THREADS_PER_CORE} x the {cores} core(s)); using {cap}"
+        );
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(cap).build_global();
+    }
 }
 
 /// Run the CLI on `args` (the first one is the program name, as in `std::env::args_os`);

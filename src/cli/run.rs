@@ -32,7 +32,8 @@ pub(super) fn run_study(
     report: bool,
 ) -> Result<()> {
     let launched = Instant::now();
-    let start_before = no_start_after.map(|d| launched + d);
+    // A window too long for the clock to represent is no deadline at all.
+    let start_before = no_start_after.and_then(|d| launched.checked_add(d));
     let device = device.as_str();
     if jobs == 0 {
         bail!("--jobs must be at least 1");

@@ -10,6 +10,9 @@ pub(super) fn status_command(file: &Path, out: Option<PathBuf>, steps: Option<us
     super::study::check_steps(steps)?;
     let study = load_study(file)?;
     let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+    if root.exists() && !root.is_dir() {
+        anyhow::bail!("--out {}: not a directory (give the runs' root, e.g. runs)", root.display());
+    }
     println!("study `{}` under {}", study.settings.name, root.join(&study.settings.name).display());
     print!("{}", study_status(&study, &root, steps, std::time::SystemTime::now()).render());
     Ok(())

@@ -35,12 +35,16 @@ pub(super) fn check_memory(study: &Study, max_memory: Option<f64>) -> Result<()>
     Ok(())
 }
 
+/// The largest step budget (`study.steps` has the same bound).
+const MAX_STEPS: usize = 1_000_000_000;
+
 /// A `--steps` override must pass the same check as the file's `steps`.
 pub(super) fn check_steps(steps: Option<usize>) -> Result<()> {
-    if steps == Some(0) {
-        bail!("--steps must be at least 1 (as study.steps)");
+    match steps {
+        Some(0) => bail!("--steps must be at least 1 (as study.steps)"),
+        Some(n) if n > MAX_STEPS => bail!("--steps must be at most {MAX_STEPS} (as study.steps), got {n}"),
+        _ => Ok(()),
     }
-    Ok(())
 }
 
 /// The variant named `name`, or the only one.

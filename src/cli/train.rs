@@ -6,7 +6,7 @@ use super::study::{check_memory, check_steps, load_runnable, pick_variant};
 use crate::engine::DeviceChoice;
 use crate::experiment::{TrainOptions, train};
 use anyhow::{Result, bail};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Run `mmrl train`.
 pub(super) fn train_command(args: TrainArgs) -> Result<()> {
@@ -37,7 +37,9 @@ pub(super) fn train_command(args: TrainArgs) -> Result<()> {
     let seed = seed.unwrap_or(first);
     // Into the study's own output a foreign seed would join the study's runs (and its
     // report); elsewhere (an explicit --out) it stands alone.
-    if !any_seed && out.is_none() && !(first..first + count).contains(&seed) {
+    // `--out` naming the study's own output (`--out runs`) is the study's output too.
+    let into_study_output = out.as_ref().is_none_or(|o| same_directory(o, Path::new(&study.settings.output)));
+    if !any_seed && into_study_output && !(first..first + count).contains(&seed) {
         bail!(
             "--seed {seed} is outside the study's seeds {first}..={} (study.seeds = {count}, first_seed = {first}); \
              pass --any-seed to train it into the study's output anyway, or --out for a separate directory",
@@ -83,4 +85,25 @@ pub(super) fn train_command(args: TrainArgs) -> Result<()> {
         summary.seconds
     );
     Ok(())
+}
+
+/// Whether `a` and `b` name the same directory (resolved through links where they exist, else
+/// made absolute and normalised lexically).
+fn same_directory(a: &Path, b: &Path) -> bool {
+    let resolve = |p: &Path| {
+        std::fs::canonicalize(p).unwrap_or_else(|_| {
+            let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+            abs.components().fold(PathBuf::new(), |mut acc, c| {
+                match c {
+                    std::path::Component::ParentDir => {
+                        acc.pop();
+                    }
+                    std::path::Component::CurDir => {}
+                    other => acc.push(other),
+                }
+                acc
+            })
+        })
+    };
+    resolve(a) == resolve(b)
 }

@@ -6,8 +6,10 @@ pub fn check_safe_name(name: &str) -> Result<(), String> {
     let ok_chars = name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'));
     if name.is_empty() || name.len() > 64 || !ok_chars || name.starts_with('.') {
         return Err(format!(
-            "`{name}` is not a safe directory name: use 1-64 characters from A-Z a-z 0-9 . _ - \
-             not starting with `.`"
+            "`{}` is not a safe directory name: use 1-64 characters from A-Z a-z 0-9 . _ - \
+             not starting with `.`",
+            // Escaped, so a control character (ESC, NUL) in a refused name never reaches the terminal.
+            name.escape_debug()
         ));
     }
     Ok(())
@@ -16,6 +18,13 @@ pub fn check_safe_name(name: &str) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::check_safe_name;
+
+    #[test]
+    fn a_refused_name_is_echoed_escaped() {
+        let err = check_safe_name("bad\u{1b}[31mred\0").unwrap_err();
+        assert!(err.contains("`bad\\u{1b}[31mred\\0`"), "{err}");
+        assert!(!err.contains('\u{1b}') && !err.contains('\0'), "{err:?}");
+    }
 
     #[test]
     fn accepts_plain_names_and_rejects_paths() {

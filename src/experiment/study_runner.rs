@@ -71,6 +71,11 @@ pub fn filter(matrix: Vec<RunSpec>, only: &str) -> Result<Vec<RunSpec>, StudyErr
             None => wanted.push((k.to_string(), vec![v.to_string()])),
         }
     }
+    if wanted.is_empty() {
+        return Err(StudyError::Filter(format!(
+            "`{only}` names no key=value (an unset shell variable?); give variant=, condition= or seed="
+        )));
+    }
     let value = |r: &RunSpec, k: &str| match k {
         "variant" => r.variant.clone(),
         "condition" => r.condition.clone(),

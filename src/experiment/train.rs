@@ -144,6 +144,22 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
     move |error| TrainError::Io { path: path.to_path_buf(), error }
 }
 
+/// Remove the temporary files (`.NAME.tmp-PID`, from `write_atomically`) that a killed trainer
+/// left in `dir` and its checkpoint directories: this process holds the run's lock, so no other
+/// trainer is writing them.
+fn remove_stale_temporaries(dir: &Path) {
+    for d in [dir.to_path_buf(), dir.join("checkpoint"), dir.join("checkpoint.old")] {
+        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        for e in entries.flatten() {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            if name.starts_with('.') && name.contains(".tmp-") && e.path().is_file() {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 /// Train `variant` under `condition` with `seed`; see the module docs for what it writes. With
 /// `resume`, a run directory holding a checkpoint continues from it (a finished run returns its
 /// summary), ending with the same results as an uninterrupted run.
@@ -170,6 +186,7 @@ pub fn train(
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     // Held until the run returns: a second trainer of this directory is refused, not interleaved.
     let mut lock = super::run_lock::RunLock::acquire(&dir)?;
+    remove_stale_temporaries(&dir);
     let resolved = resolved_config(variant, condition, seed, steps);
     let hash = config_hash(&resolved);
     let ckpt_err = |e: CheckpointError| TrainError::Checkpoint(e.to_string());

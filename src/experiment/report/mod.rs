@@ -48,8 +48,10 @@ pub struct RunRecord {
     pub variant: String,
     /// Condition name.
     pub condition: String,
-    /// Seed.
+    /// Seed (as `summary.json` records it).
     pub seed: u64,
+    /// The run directory.
+    pub dir: PathBuf,
     /// The run's step budget.
     pub steps: usize,
     /// The run's values, in [`MEASURES`]' order: the final evaluation's mean episode return, mean
@@ -143,6 +145,7 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                     variant,
                     condition: s.condition.clone(),
                     seed: s.seed,
+                    dir: run.clone(),
                     steps,
                     values,
                     core_seconds: s.seconds * s.threads.unwrap_or(1) as f64,
@@ -158,6 +161,27 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
         }
     }
     Ok((out, left_out))
+}
+
+/// Refuse two run directories that hold the same run (variant, condition and the seed recorded
+/// in `summary.json`), e.g. a copied `seed-1` holding seed 0's run: counting it twice would make
+/// n = 2 of one run. The message names both directories.
+pub fn check_duplicates(runs: &[RunRecord]) -> Result<(), String> {
+    let mut seen: BTreeMap<(&str, &str, u64), &Path> = BTreeMap::new();
+    for r in runs {
+        if let Some(first) = seen.insert((&r.variant, &r.condition, r.seed), &r.dir) {
+            return Err(format!(
+                "{} and {} both hold {} / {} seed {} (by their summary.json): a run is counted once; \
+                 remove the copy",
+                first.display(),
+                r.dir.display(),
+                r.variant,
+                r.condition,
+                r.seed
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Refuse to average seeds trained for different step budgets: the message names the cell and
@@ -243,6 +267,7 @@ pub fn write_report_with(study_dir: &Path, options: &ReportOptions) -> Result<Ve
         ));
     }
     check_budgets(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
+    check_duplicates(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
     if let Some(focus) = &options.settings.focus
         && !runs.iter().any(|r| &r.variant == focus)
     {

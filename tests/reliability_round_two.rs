@@ -1,0 +1,133 @@
+//! Bad input, round two (issue "Reliability, round two"), met through the binary: numeric
+//! arguments that used to panic or wrap, an empty `--only`, `status --out` on a file, `eval` of a
+//! run without a checkpoint, and the temporary files a killed trainer leaves behind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn mmrl_env(args: &[&str], env: &[(&str, &str)]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mmrl"))
+        .args(args)
+        .envs(env.iter().copied())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    (out.status.success(), text)
+}
+
+fn mmrl(args: &[&str]) -> (bool, String) {
+    mmrl_env(args, &[])
+}
+
+/// The tiny pendulum study, shortened, in `dir`.
+fn study(dir: &Path) -> PathBuf {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/pendulum-tiny.toml")).unwrap();
+    let path = dir.join("study.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn numeric_arguments_beyond_their_range_are_refused_or_harmless_never_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = study(dir.path());
+    let (f, out) = (file.to_str().unwrap(), dir.path().join("runs"));
+    let out = out.to_str().unwrap();
+    // 19: --steps above study.steps' bound.
+    let (ok, text) = mmrl(&["train", f, "--steps", "2000000000", "--out", out]);
+    assert!(!ok && text.contains("--steps must be at most 1000000000"), "{text}");
+    // 19: --gif-steps that would wrap.
+    let (ok, text) = mmrl(&["eval", out, "--gif", "x.gif", "--gif-steps", "18446744073709551615"]);
+    assert!(!ok && text.contains("--gif-steps must be at most") && !text.contains("panicked"), "{text}");
+    // 4: a --no-start-after window the clock cannot hold is no deadline (and no panic); a
+    // validation error elsewhere (here --jobs 0) is what ends it, so nothing trains.
+    for window in ["18446744073709551615s", "9223372036854775807s"] {
+        let (ok, text) = mmrl(&["run", f, "--out", out, "--no-start-after", window, "--jobs", "0"]);
+        assert!(!ok && !text.contains("panicked") && text.contains("--jobs must be at least 1"), "{window}: {text}");
+    }
+}
+
+#[test]
+fn an_absurd_thread_count_is_capped_with_a_warning() {
+    // 5: RAYON_NUM_THREADS=100000 used to spawn threads for a minute, then panic.
+    let (ok, text) = mmrl_env(&["validate", "examples/pendulum-tiny.toml"], &[("RAYON_NUM_THREADS", "100000")]);
+    assert!(ok, "{text}");
+    assert!(text.contains("warning: RAYON_NUM_THREADS=100000 is more than") && text.contains("; using "), "{text}");
+}
+
+#[test]
+fn an_empty_only_and_a_file_as_out_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = study(dir.path());
+    let f = file.to_str().unwrap();
+    // 17: `--only "$UNSET"` used to train the whole matrix.
+    let (ok, text) = mmrl(&["run", f, "--out", dir.path().join("runs").to_str().unwrap(), "--only", ""]);
+    assert!(!ok && text.contains("names no key=value"), "{text}");
+    assert!(!dir.path().join("runs").exists(), "nothing trained");
+    // 16: `status --out <a regular file>` used to list every run as missing, exit 0.
+    let (ok, text) = mmrl(&["status", f, "--out", f]);
+    assert!(!ok && text.contains("not a directory"), "{text}");
+}
+
+#[test]
+fn eval_of_a_run_without_a_checkpoint_says_so_and_a_rerun_clears_stale_temporaries() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = study(dir.path());
+    let out = dir.path().join("runs");
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let (ok, text) = mmrl(&["train", f, "--steps", "300", "--out", o]);
+    assert!(ok, "{text}");
+    let run = out.join("pendulum-tiny/base/default/seed-0");
+    // 12: what a trainer killed mid-write leaves: rerunning (here a resume of the finished run)
+    // removes it.
+    for stale in [run.join(".progress.txt.tmp-4242"), run.join("checkpoint/.state.json.tmp-4242")] {
+        std::fs::write(&stale, "half written").unwrap();
+    }
+    let (ok, text) = mmrl(&["train", f, "--steps", "300", "--out", o, "--resume"]);
+    assert!(ok, "{text}");
+    assert!(!run.join(".progress.txt.tmp-4242").exists() && !run.join("checkpoint/.state.json.tmp-4242").exists());
+    // 9: a run stopped before its first checkpoint: the directory has a config, no checkpoint.
+    std::fs::remove_dir_all(run.join("checkpoint")).unwrap();
+    let _ = std::fs::remove_dir_all(run.join("checkpoint.old"));
+    let (ok, text) = mmrl(&["eval", run.to_str().unwrap(), "--episodes", "1"]);
+    assert!(!ok && text.contains("no checkpoint yet"), "{text}");
+    assert!(!text.contains("No such file"), "{text}");
+}
+
+#[test]
+fn a_copied_run_directory_is_not_counted_as_a_second_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = study(dir.path());
+    let out = dir.path().join("runs");
+    let (ok, text) = mmrl(&["train", file.to_str().unwrap(), "--steps", "300", "--out", out.to_str().unwrap()]);
+    assert!(ok, "{text}");
+    // 6: `seed-1` holding seed 0's run used to report as "(2)" seeds.
+    let seeds = out.join("pendulum-tiny/base/default");
+    let copy = Command::new("cp").arg("-r").arg(seeds.join("seed-0")).arg(seeds.join("seed-1")).status().unwrap();
+    assert!(copy.success());
+    let (ok, text) = mmrl(&["report", out.join("pendulum-tiny").to_str().unwrap()]);
+    assert!(!ok && text.contains("both hold base / default seed 0") && text.contains("seed-1"), "{text}");
+    assert!(!out.join("pendulum-tiny/report.md").exists(), "nothing written");
+}
+
+#[test]
+fn the_seed_guard_sees_the_study_s_own_output_however_it_is_spelled() {
+    let dir = tempfile::tempdir().unwrap();
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/pendulum-tiny.toml")).unwrap();
+    let out = dir.path().join("runs");
+    let file = dir.path().join("study.toml");
+    std::fs::write(&file, text.replace("[study]", &format!("[study]\noutput = \"{}\"", out.display()))).unwrap();
+    // 8: `--out` spelling out the study's own output (here with a `.` in it) used to pass the guard,
+    // and report then averaged seed 7 with seed 0.
+    let spelled = format!("{}/./runs", dir.path().display());
+    let (ok, text) = mmrl(&["train", file.to_str().unwrap(), "--seed", "7", "--steps", "300", "--out", &spelled]);
+    assert!(!ok && text.contains("--seed 7 is outside the study's seeds"), "{text}");
+    // Another directory stands alone and is allowed.
+    let other = dir.path().join("elsewhere");
+    let (ok, text) =
+        mmrl(&["train", file.to_str().unwrap(), "--seed", "7", "--steps", "300", "--out", other.to_str().unwrap()]);
+    assert!(ok, "{text}");
+}
