@@ -131,3 +131,44 @@ fn the_seed_guard_sees_the_study_s_own_output_however_it_is_spelled() {
         mmrl(&["train", file.to_str().unwrap(), "--seed", "7", "--steps", "300", "--out", other.to_str().unwrap()]);
     assert!(ok, "{text}");
 }
+
+#[test]
+fn status_calls_a_checkpoint_damaged_where_run_would_refuse_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = study(dir.path());
+    let out = dir.path().join("runs");
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let (ok, text) = mmrl(&["train", f, "--steps", "300", "--out", o]);
+    assert!(ok, "{text}");
+    let run = out.join("pendulum-tiny/base/default/seed-0");
+    // A partial run (no summary) stopped long ago (no fresh progress) whose checkpoint state is
+    // cut short.
+    std::fs::remove_file(run.join("summary.json")).unwrap();
+    let _ = std::fs::remove_file(run.join("progress.txt"));
+    let state = run.join("checkpoint/state.json");
+    let text = std::fs::read_to_string(&state).unwrap();
+    std::fs::write(&state, &text[..text.len() / 2]).unwrap();
+    let (_, status) = mmrl(&["status", f, "--out", o, "--steps", "300"]);
+    // 13: it used to say "partial: no checkpoint yet" and count 0 damaged.
+    assert!(status.contains("damaged") && status.contains("checkpoint"), "{status}");
+    assert!(status.contains("1 from another config or damaged"), "{status}");
+    let (ok, run_text) = mmrl(&["run", f, "--out", o, "--steps", "300"]);
+    assert!(!ok, "run refuses it too: {run_text}");
+}
+
+#[test]
+fn written_variants_are_capped_as_grids_are() {
+    // 15: 10,001 written [[variant]]s used to be accepted (and validation grew quadratically).
+    let dir = tempfile::tempdir().unwrap();
+    let mut text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/pendulum-tiny.toml")).unwrap();
+    for i in 0..10_001 {
+        text.push_str(&format!("\n[[variant]]\nname = \"v{i}\"\n"));
+    }
+    let file = dir.path().join("many.toml");
+    std::fs::write(&file, text).unwrap();
+    let t0 = std::time::Instant::now();
+    let (ok, out) = mmrl(&["validate", file.to_str().unwrap()]);
+    assert!(!ok && out.contains("10001 [[variant]]s, more than 10000"), "{out}");
+    eprintln!("refused in {:?}", t0.elapsed());
+}

@@ -67,9 +67,10 @@ fn status_reports_done_partial_missing_and_foreign_runs() {
     // 200 core-s per 1200 steps; left: 600 (seed 1) + 1200 (seed 2, no checkpoint) + 1200 (seed 3).
     let left = status.core_seconds_left().unwrap();
     assert!((left - 200.0 / 1200.0 * 3000.0).abs() < 1e-9, "{left}");
-    // An hour later seed 1 is no longer running, only partial.
+    // An hour later seed 1 is no longer running, and its checkpoint (a bare state.json, which
+    // `run` would refuse) is judged: damaged.
     let later = study_status(&study, &root, None, SystemTime::now() + Duration::from_secs(3600));
-    assert!(matches!(later.rows[1].status, RunStatus::Partial { running: false, .. }));
+    assert!(matches!(&later.rows[1].status, RunStatus::Damaged(why) if why.starts_with("checkpoint:")));
 
     let out = Command::new(env!("CARGO_BIN_EXE_mmrl"))
         .args(["status", &file.display().to_string(), "--out", &root.display().to_string()])

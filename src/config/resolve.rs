@@ -155,14 +155,26 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
     check_settings(&file.study).map_err(|(p, m)| invalid(format!("study.{p}"), m))?;
     let mut overrides = check_variants(&file.variant).map_err(|(p, m)| invalid(p, m))?;
     if let Some(grid) = &file.grid {
+        let written: std::collections::HashMap<String, String> =
+            overrides.iter().map(|v| (v.name.clone(), v.place.clone())).collect();
         for g in expand_grid(grid).map_err(|(p, m)| invalid(p, m))? {
-            if let Some(written) = overrides.iter().find(|v| v.name == g.name) {
+            if let Some(place) = written.get(&g.name) {
                 return Err(invalid(
                     g.place.clone(),
-                    format!("has the same name as {}; rename one (grid entries take a `name`)", written.place),
+                    format!("has the same name as {place}; rename one (grid entries take a `name`)"),
                 ));
             }
             overrides.push(g);
+        }
+        if overrides.len() > crate::config::grid::MAX_GRID_VARIANTS {
+            return Err(invalid(
+                "grid".into(),
+                format!(
+                    "{} variants with the written ones, more than {}",
+                    overrides.len(),
+                    crate::config::grid::MAX_GRID_VARIANTS
+                ),
+            ));
         }
     }
 

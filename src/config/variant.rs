@@ -1,5 +1,6 @@
 //! `[[variant]]` overrides: each names itself and replaces or merges whole sections.
 
+use super::grid::MAX_GRID_VARIANTS;
 use super::names::check_safe_name;
 use super::schema::OVERRIDABLE;
 use toml::{Table, Value};
@@ -18,7 +19,14 @@ pub struct VariantOverride {
 /// Check the `[[variant]]` tables: each has a unique, safe `name` and overrides only sections
 /// that exist. Errors are `(place, message)`.
 pub fn check_variants(raw: &[Table]) -> Result<Vec<VariantOverride>, (String, String)> {
+    if raw.len() > MAX_GRID_VARIANTS {
+        return Err((
+            "variant".into(),
+            format!("{} [[variant]]s, more than {MAX_GRID_VARIANTS} (the bound grids have)", raw.len()),
+        ));
+    }
     let mut out: Vec<VariantOverride> = Vec::new();
+    let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     for (i, table) in raw.iter().enumerate() {
         let place = format!("variant[{i}]");
         let name = match table.get("name") {
@@ -29,7 +37,7 @@ pub fn check_variants(raw: &[Table]) -> Result<Vec<VariantOverride>, (String, St
             None => return Err((place, "has no `name`".into())),
         };
         check_safe_name(&name).map_err(|m| (format!("{place}.name"), m))?;
-        if let Some(j) = out.iter().position(|v| v.name == name) {
+        if let Some(j) = seen.insert(name.clone(), i) {
             return Err((format!("{place}.name"), format!("duplicate variant name `{name}` (also variant[{j}])")));
         }
         let mut sections = Table::new();
@@ -80,11 +88,15 @@ pub fn merge(base: &Value, over: &Value) -> Value {
     }
 }
 
-/// The base document (without `variant` and `grid`) with one variant's sections applied.
+/// The base document (without `variant` and `grid`) with one variant's sections applied. The
+/// `variant` and `grid` entries are skipped, not copied and dropped, so applying each of n
+/// variants stays linear in n.
 pub fn apply(base: &Table, variant: &VariantOverride) -> Table {
-    let mut doc = base.clone();
-    doc.remove("variant");
-    doc.remove("grid");
+    let mut doc: Table = base
+        .iter()
+        .filter(|(k, _)| !matches!(k.as_str(), "variant" | "grid"))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
     for (key, value) in &variant.sections {
         let new = match doc.get(key) {
             Some(old) => merge(old, value),

@@ -97,19 +97,27 @@ fn run_status(dir: &Path, expected_config: &str, now: SystemTime) -> RunStatus {
             Err(e) => RunStatus::Damaged(format!("summary.json: {e}")),
         };
     }
+    let age = |path: &Path| {
+        std::fs::metadata(path).and_then(|m| m.modified()).ok().map(|t| now.duration_since(t).unwrap_or_default())
+    };
+    let running = age(&dir.join("progress.txt")).is_some_and(|a| a < RUNNING_WITHIN)
+        || super::run_lock::live_holder(dir).is_some();
+    // A checkpoint that `run` would refuse (unreadable state, a file whose checksum does not
+    // match) is damaged here too; not judged while the run looks alive (it may be writing).
+    if !running
+        && super::checkpoint::has_checkpoint(dir)
+        && let Err(e) = super::checkpoint::load_verified_params(dir)
+    {
+        return RunStatus::Damaged(format!("checkpoint: {e}"));
+    }
     let state = dir.join("checkpoint").join("state.json");
     let checkpoint_step = std::fs::read_to_string(&state)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .and_then(|v| v.get("step")?.as_u64())
         .map(|s| s as usize);
-    let age = |path: &Path| {
-        std::fs::metadata(path).and_then(|m| m.modified()).ok().map(|t| now.duration_since(t).unwrap_or_default())
-    };
     let checkpoint_age = checkpoint_step.and(age(&state));
     let live_step = read_progress(dir).map(|(step, _)| step);
-    let running = age(&dir.join("progress.txt")).is_some_and(|a| a < RUNNING_WITHIN)
-        || super::run_lock::live_holder(dir).is_some();
     RunStatus::Partial { checkpoint_step, checkpoint_age, live_step, running }
 }
 
