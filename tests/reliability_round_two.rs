@@ -172,3 +172,40 @@ fn written_variants_are_capped_as_grids_are() {
     assert!(!ok && out.contains("10001 [[variant]]s, more than 10000"), "{out}");
     eprintln!("refused in {:?}", t0.elapsed());
 }
+
+#[test]
+fn widths_are_bounded_and_the_memory_estimate_counts_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/mini/main.toml")).unwrap();
+    let check = |edit: &dyn Fn(&str) -> String, args: &[&str]| {
+        let file = dir.path().join("s.toml");
+        std::fs::write(&file, edit(&base)).unwrap();
+        let mut a = vec!["validate", file.to_str().unwrap()];
+        a.extend_from_slice(args);
+        mmrl(&a)
+    };
+    // 1, 2: widths that validated and then aborted in allocation.
+    for (edit, place) in [
+        ("[sac]\naux = { hidden = 100000000 }\n", "sac.aux.hidden: must be in 1..=16384"),
+        ("[encoder]\nkind = \"sac-ae\"\nlatent = 100000\n", "encoder.latent: must be in 1..=16384"),
+        ("[fusion]\nkind = \"fc-concat\"\nlatent = 1000000\n", "fusion.latent: must be in 1..=16384"),
+        ("[fusion]\nkind = \"transfuser\"\nlayers = 1000000\n", "fusion.layers: must be in 1..=64"),
+        ("[fusion]\nkind = \"transfuser\"\nexpansion = 1000000\n", "fusion.expansion: must be in 1..=64"),
+        ("[fusion]\nkind = \"efnet\"\nexpansion = 1000000\n", "fusion.expansion: must be in 1..=64"),
+        ("[fusion]\nkind = \"efnet\"\nlatent = 1000000\n", "fusion.latent: must be in 1..=16384"),
+    ] {
+        let section = edit.lines().next().unwrap();
+        let replace = |t: &str| {
+            let start = t.find(&format!("{section}\n")).unwrap();
+            let end = t[start + section.len() + 1..].find("\n\n").map_or(t.len(), |e| start + section.len() + 1 + e);
+            format!("{}{}{}", &t[..start], edit, &t[end..])
+        };
+        let (ok, text) = check(&replace, &[]);
+        assert!(!ok && text.contains(place), "{edit}: {text}");
+    }
+    // Legal but wide: the parameters (x 16 bytes: weight, gradient, Adam's moments) are counted
+    // and can be what the budget refuses.
+    let wide = |t: &str| t.replace("[encoder]\nkind = \"sac-ae\"\n", "[encoder]\nkind = \"sac-ae\"\nlatent = 16384\n");
+    let (ok, text) = check(&wide, &["--max-memory", "2"]);
+    assert!(!ok && text.contains("the biggest item is the parameters with gradients and Adam state"), "{text}");
+}

@@ -7,7 +7,7 @@
 
 use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output};
 use crate::engine::Net;
-use crate::plugin::error::positive;
+use crate::plugin::error::width;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, InvalidConfig, ModalitySpec, PluginInfo, PluginKind, Projection,
 };
@@ -43,7 +43,7 @@ pub const LAYERS: [ConvLayer; 4] = [
 #[typetag::serde(name = "conv4")]
 impl EncoderConfig for Conv4Config {
     fn encoded(&self, modality: &ModalitySpec) -> Result<EncodedSpec, InvalidConfig> {
-        positive("latent", self.latent)?;
+        width("latent", self.latent)?;
         let map = stack_output("conv4", &LAYERS, modality)?;
         Ok(EncodedSpec { name: modality.name.clone(), map, latent: self.latent })
     }

@@ -6,7 +6,7 @@
 
 use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output};
 use crate::engine::Net;
-use crate::plugin::error::positive;
+use crate::plugin::error::width;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, InvalidConfig, ModalitySpec, PluginInfo, PluginKind, Projection,
 };
@@ -53,8 +53,8 @@ impl SacAeConfig {
 #[typetag::serde(name = "sac-ae")]
 impl EncoderConfig for SacAeConfig {
     fn encoded(&self, modality: &ModalitySpec) -> Result<EncodedSpec, InvalidConfig> {
-        positive("filters", self.filters)?;
-        positive("latent", self.latent)?;
+        width("filters", self.filters)?;
+        width("latent", self.latent)?;
         let map = stack_output("sac-ae", &self.layers(), modality)?;
         Ok(EncodedSpec { name: modality.name.clone(), map, latent: self.latent })
     }

@@ -17,7 +17,6 @@
 use super::fc_concat::common_spatial;
 use super::tokens::{TokenMlp, from_tokens, l2_normalise, to_tokens};
 use crate::engine::{InitRng, Net, layer_norm, linear, stable_softmax};
-use crate::plugin::error::positive;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
@@ -157,9 +156,10 @@ impl EfnetConfig {
     }
 
     fn check(&self, inputs: &[EncodedSpec]) -> Result<(usize, Vec<usize>), InvalidConfig> {
-        positive("heads", self.heads)?;
-        positive("expansion", self.expansion)?;
-        positive("latent", self.latent)?;
+        use crate::plugin::error::{MAX_EXPANSION, at_most, width};
+        width("heads", self.heads)?;
+        at_most("expansion", self.expansion, MAX_EXPANSION)?;
+        width("latent", self.latent)?;
         common_spatial("efnet", inputs)?;
         let roles = self.roles(inputs)?;
         let c = inputs[roles.0].map[0];

@@ -4,7 +4,7 @@
 //! Shapes: maps `[B, C_i, h, w]` (same h, w) -> `[B, sum C_i, h, w]` -> `[B, latent]`.
 
 use crate::engine::Net;
-use crate::plugin::error::positive;
+use crate::plugin::error::width;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
@@ -62,7 +62,7 @@ impl FusionConfig for FcConcatConfig {
     }
 
     fn output_dim(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig> {
-        positive("latent", self.latent)?;
+        width("latent", self.latent)?;
         common_spatial("fc-concat", inputs)?;
         Ok(self.latent)
     }

@@ -13,7 +13,6 @@
 use super::tokens::{TransformerBlock, from_tokens, to_tokens};
 use crate::engine::Net;
 use crate::engine::layer_norm;
-use crate::plugin::error::positive;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
@@ -101,14 +100,15 @@ impl FusionModule for Transfuser {
 
 impl TransfuserConfig {
     fn check(&self, inputs: &[EncodedSpec]) -> Result<usize, InvalidConfig> {
-        for (f, v) in [
-            ("layers", self.layers),
-            ("heads", self.heads),
-            ("expansion", self.expansion),
-            ("grid", self.grid),
-            ("latent", self.latent),
+        use crate::plugin::error::{MAX_EXPANSION, MAX_GRID, MAX_LAYERS, MAX_WIDTH, at_most};
+        for (f, v, max) in [
+            ("layers", self.layers, MAX_LAYERS),
+            ("heads", self.heads, MAX_WIDTH),
+            ("expansion", self.expansion, MAX_EXPANSION),
+            ("grid", self.grid, MAX_GRID),
+            ("latent", self.latent, MAX_WIDTH),
         ] {
-            positive(f, v)?;
+            at_most(f, v, max)?;
         }
         let Some(first) = inputs.first() else { return Err(InvalidConfig::new("", "needs at least one modality")) };
         let c = first.map[0];

@@ -219,6 +219,12 @@ impl SacConfig {
                 return err(f, "must be at least 1".into());
             }
         }
+        if self.aux.hidden > crate::plugin::error::MAX_WIDTH {
+            return err(
+                "aux.hidden",
+                format!("must be in 1..={}, got {}", crate::plugin::error::MAX_WIDTH, self.aux.hidden),
+            );
+        }
         if self.start_burst && self.init_steps == 0 {
             return err(
                 "start_burst",

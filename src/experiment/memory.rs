@@ -4,7 +4,9 @@
 //! simple (a rough guess that catches impossible sizes, not a measurement): replay at capacity
 //! (frames stored once per transition; event voxels at 5 % non-zero), the update batch, encoder
 //! activations (per sample 8 x its input plus 16 x the trunk's output map, for the online pass on
-//! s and the two passes on s'), and the cameras' render buffers (256 bytes per pixel).
+//! s and the two passes on s'), the cameras' render buffers (256 bytes per pixel), and the
+//! parameters mmrl's core builds with their gradients and Adam state ([`core_parameters`]'s
+//! list; plugin layers other than the encoders' latent heads are not counted).
 
 use crate::config::ResolvedVariant;
 use crate::plugin::{FrameStorage, ModalitySpec};
@@ -48,6 +50,35 @@ pub fn render_bytes(modalities: &[ModalitySpec]) -> u64 {
         .unwrap_or(0)
 }
 
+/// Parameters of the parts mmrl's core builds, whatever the plugins: each encoder's latent head
+/// (map -> latent, the largest layer of a pixel encoder) three times (the critic's, its target's
+/// and the actor's), the aux models (`Linear -> LayerNorm -> Linear`) and the actor trunk. The
+/// conv trunks, fusion layers and value heads are not counted. Each parameter costs 16 bytes: the
+/// f32 weight, its gradient and Adam's two moments.
+fn core_parameters(v: &ResolvedVariant) -> f64 {
+    let sac = &v.config.sac;
+    let a = v.env.action.dim() as f64;
+    let g = v.global_dim as f64;
+    let heads: f64 = v.encoded.iter().map(|e| (e.map.iter().product::<usize>() as f64 + 1.0) * e.latent as f64).sum();
+    let h = sac.aux.hidden as f64;
+    let aux_model = |input: f64, output: f64| (input + 1.0) * h + 2.0 * h + (h + 1.0) * output;
+    let mut aux = 0.0;
+    if v.runs_local_transitions() {
+        aux += v.encoded.iter().map(|e| aux_model(e.latent as f64 + a, e.latent as f64)).sum::<f64>();
+    }
+    if sac.aux.transition_global {
+        aux += aux_model(g + a, g);
+    }
+    if sac.aux.reward {
+        aux += aux_model(g + a, 1.0);
+    }
+    let mut widths = vec![g];
+    widths.extend(sac.actor_hidden.iter().map(|&w| w as f64));
+    widths.push(2.0 * a);
+    let actor: f64 = widths.windows(2).map(|w| (w[0] + 1.0) * w[1]).sum();
+    3.0 * heads + aux + actor
+}
+
 /// The estimate for one variant, biggest item first.
 pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
     let sac = &v.config.sac;
@@ -69,6 +100,10 @@ pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
         },
         MemoryItem { name: format!("encoder activations (batch {})", sac.batch_size), bytes: activations as u64 },
         MemoryItem { name: "render buffers (two envs: training and evaluation)".into(), bytes: 2 * render_bytes(mods) },
+        MemoryItem {
+            name: "parameters with gradients and Adam state (encoder latent heads, aux models, actor trunk)".into(),
+            bytes: (16.0 * core_parameters(v)) as u64,
+        },
     ];
     items.sort_by_key(|i| std::cmp::Reverse(i.bytes));
     items

@@ -43,6 +43,12 @@ pub fn in_ranges(prefix: &str, checks: &[(&str, f32, f32, f32)]) -> Result<(), I
 pub const MAX_WIDTH: usize = 16_384;
 /// The most frames a modality may stack.
 pub const MAX_STACK: usize = 16;
+/// The most layers (blocks) a fusion may stack, and the largest expansion factor and token grid.
+pub const MAX_LAYERS: usize = 64;
+/// The largest MLP expansion factor of an attention block.
+pub const MAX_EXPANSION: usize = 64;
+/// The largest token grid side.
+pub const MAX_GRID: usize = 64;
 
 /// `Ok` if `value` is a usable layer width (1..=[`MAX_WIDTH`]), else an error naming `field`.
 pub fn width(field: &str, value: usize) -> Result<(), InvalidConfig> {
