@@ -209,3 +209,24 @@ fn widths_are_bounded_and_the_memory_estimate_counts_parameters() {
     let (ok, text) = check(&wide, &["--max-memory", "2"]);
     assert!(!ok && text.contains("the biggest item is the parameters with gradients and Adam state"), "{text}");
 }
+
+#[test]
+fn the_memory_budget_is_the_process_limit_where_that_is_smaller() {
+    // 18: under `ulimit -v` a replay of several GiB used to pass the check against the machine's
+    // memory and then abort in allocation.
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/mini/main.toml")).unwrap();
+    let file = dir.path().join("s.toml");
+    std::fs::write(&file, base.replace("replay_capacity = 10000", "replay_capacity = 3000000")).unwrap();
+    let machine = mmrl(&["validate", file.to_str().unwrap()]);
+    let limited = Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v 4194304 && exec '{}' validate '{}'", env!("CARGO_BIN_EXE_mmrl"), file.display()))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&limited.stderr);
+    assert!(machine.0, "the machine (24 GiB) holds it: {}", machine.1);
+    assert!(!limited.status.success(), "{text}");
+    assert!(text.contains("more than the 4.0 GiB available (the process's address-space limit (ulimit -v))"), "{text}");
+    assert!(text.contains("replay buffer (3000000 transitions)"), "{text}");
+}

@@ -117,6 +117,47 @@ pub fn machine_memory() -> Option<u64> {
     Some(kib * 1024)
 }
 
+/// The process's address-space limit (`ulimit -v`, RLIMIT_AS) in bytes, if one is set.
+pub fn address_space_limit() -> Option<u64> {
+    let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit writes one rlimit into the struct it is given.
+    let ok = unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut limit) } == 0;
+    (ok && limit.rlim_cur != libc::RLIM_INFINITY).then_some(limit.rlim_cur as u64)
+}
+
+/// The memory limit of this process's cgroup (v2 `memory.max`, or v1 `memory.limit_in_bytes`) in
+/// bytes, if one is set.
+pub fn cgroup_limit() -> Option<u64> {
+    let own = std::fs::read_to_string("/proc/self/cgroup").ok()?;
+    // v2: one line `0::/path`; v1: `N:memory:/path`.
+    let (v2, v1) = own.lines().fold((None, None), |(v2, v1), l| {
+        let mut parts = l.splitn(3, ':');
+        match (parts.next(), parts.next(), parts.next()) {
+            (Some("0"), Some(""), Some(path)) => (Some(path.to_string()), v1),
+            (_, Some(c), Some(path)) if c.split(',').any(|c| c == "memory") => (v2, Some(path.to_string())),
+            _ => (v2, v1),
+        }
+    });
+    let read = |file: String| std::fs::read_to_string(file).ok().and_then(|t| t.trim().parse::<u64>().ok());
+    v2.and_then(|p| read(format!("/sys/fs/cgroup{p}/memory.max")))
+        .or_else(|| v1.and_then(|p| read(format!("/sys/fs/cgroup/memory{p}/memory.limit_in_bytes"))))
+        // v1 reports "no limit" as a huge number.
+        .filter(|&b| b < 1 << 60)
+}
+
+/// The smallest of the machine's memory, the address-space limit and the cgroup limit, with
+/// what it is; `None` when none is known.
+pub fn memory_limit() -> Option<(u64, &'static str)> {
+    [
+        machine_memory().map(|b| (b, "the machine's memory")),
+        address_space_limit().map(|b| (b, "the process's address-space limit (ulimit -v)")),
+        cgroup_limit().map(|b| (b, "the cgroup's memory limit")),
+    ]
+    .into_iter()
+    .flatten()
+    .min_by_key(|(b, _)| *b)
+}
+
 /// `bytes` as GiB with one decimal.
 pub fn gib(bytes: u64) -> String {
     format!("{:.1} GiB", bytes as f64 / f64::from(1u32 << 30))
@@ -125,13 +166,18 @@ pub fn gib(bytes: u64) -> String {
 /// Refuse `items` (one variant's estimate) if their sum exceeds `budget` bytes; the error names
 /// the variant, the total and the biggest item.
 pub fn check(variant: &str, items: &[MemoryItem], budget: u64) -> Result<(), String> {
+    check_against(variant, items, budget, "--max-memory")
+}
+
+/// [`check`], naming where the budget comes from (`--max-memory`, `ulimit -v`, ...).
+pub fn check_against(variant: &str, items: &[MemoryItem], budget: u64, source: &str) -> Result<(), String> {
     let total: u64 = items.iter().map(|i| i.bytes).fold(0, u64::saturating_add);
     if total <= budget {
         return Ok(());
     }
     let biggest = items.iter().max_by_key(|i| i.bytes).expect("items are never empty");
     Err(format!(
-        "variant `{variant}` needs about {} of memory, more than the {} available (--max-memory); \
+        "variant `{variant}` needs about {} of memory, more than the {} available ({source}); \
          the biggest item is the {} at {}",
         gib(total),
         gib(budget),
