@@ -29,6 +29,16 @@ fn study(dir: &Path) -> PathBuf {
     path
 }
 
+/// The tiny study trained for 300 steps under `dir/runs`: (study file, runs root, run directory).
+fn trained_run(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
+    let file = study(dir);
+    let out = dir.join("runs");
+    let (ok, text) = mmrl(&["train", file.to_str().unwrap(), "--steps", "300", "--out", out.to_str().unwrap()]);
+    assert!(ok, "{text}");
+    let run = out.join("pendulum-tiny/base/default/seed-0");
+    (file, out, run)
+}
+
 #[test]
 fn numeric_arguments_beyond_their_range_are_refused_or_harmless_never_a_panic() {
     let dir = tempfile::tempdir().unwrap();
@@ -74,12 +84,8 @@ fn an_empty_only_and_a_file_as_out_are_refused() {
 #[test]
 fn eval_of_a_run_without_a_checkpoint_says_so_and_a_rerun_clears_stale_temporaries() {
     let dir = tempfile::tempdir().unwrap();
-    let file = study(dir.path());
-    let out = dir.path().join("runs");
+    let (file, out, run) = trained_run(dir.path());
     let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
-    let (ok, text) = mmrl(&["train", f, "--steps", "300", "--out", o]);
-    assert!(ok, "{text}");
-    let run = out.join("pendulum-tiny/base/default/seed-0");
     // 12: what a trainer killed mid-write leaves: rerunning (here a resume of the finished run)
     // removes it.
     for stale in [run.join(".progress.txt.tmp-4242"), run.join("checkpoint/.state.json.tmp-4242")] {
@@ -99,10 +105,7 @@ fn eval_of_a_run_without_a_checkpoint_says_so_and_a_rerun_clears_stale_temporari
 #[test]
 fn a_copied_run_directory_is_not_counted_as_a_second_seed() {
     let dir = tempfile::tempdir().unwrap();
-    let file = study(dir.path());
-    let out = dir.path().join("runs");
-    let (ok, text) = mmrl(&["train", file.to_str().unwrap(), "--steps", "300", "--out", out.to_str().unwrap()]);
-    assert!(ok, "{text}");
+    let (_, out, _) = trained_run(dir.path());
     // 6: `seed-1` holding seed 0's run used to report as "(2)" seeds.
     let seeds = out.join("pendulum-tiny/base/default");
     let copy = Command::new("cp").arg("-r").arg(seeds.join("seed-0")).arg(seeds.join("seed-1")).status().unwrap();
@@ -135,12 +138,8 @@ fn the_seed_guard_sees_the_study_s_own_output_however_it_is_spelled() {
 #[test]
 fn status_calls_a_checkpoint_damaged_where_run_would_refuse_it() {
     let dir = tempfile::tempdir().unwrap();
-    let file = study(dir.path());
-    let out = dir.path().join("runs");
+    let (file, out, run) = trained_run(dir.path());
     let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
-    let (ok, text) = mmrl(&["train", f, "--steps", "300", "--out", o]);
-    assert!(ok, "{text}");
-    let run = out.join("pendulum-tiny/base/default/seed-0");
     // A partial run (no summary) stopped long ago (no fresh progress) whose checkpoint state is
     // cut short.
     std::fs::remove_file(run.join("summary.json")).unwrap();

@@ -98,15 +98,20 @@ pub fn t_cdf(t: f64, df: f64) -> f64 {
 /// The `q` quantile (0 < q < 1) of Student's t with `df` degrees of freedom, by bisection on
 /// [`t_cdf`] to 1e-12.
 pub fn t_quantile(q: f64, df: f64) -> f64 {
-    let (mut lo, mut hi) = (-1e6, 1e6);
+    bisect(|t| t_cdf(t, df), q, (-1e6, 1e6), 1e-12)
+}
+
+/// The x in `range` where the increasing `cdf` reaches `q`, by bisection to `tolerance`.
+fn bisect(cdf: impl Fn(f64) -> f64, q: f64, range: (f64, f64), tolerance: f64) -> f64 {
+    let (mut lo, mut hi) = range;
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if t_cdf(mid, df) < q {
+        if cdf(mid) < q {
             lo = mid
         } else {
             hi = mid
         }
-        if hi - lo < 1e-12 {
+        if hi - lo < tolerance {
             break;
         }
     }
@@ -158,19 +163,7 @@ fn erfc_fraction(z: f64) -> f64 {
 
 /// The `q` quantile (0 < q < 1) of the standard normal, by bisection on [`normal_cdf`].
 pub fn normal_quantile(q: f64) -> f64 {
-    let (mut lo, mut hi) = (-40.0, 40.0);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if normal_cdf(mid) < q {
-            lo = mid
-        } else {
-            hi = mid
-        }
-        if hi - lo < 1e-13 {
-            break;
-        }
-    }
-    0.5 * (lo + hi)
+    bisect(normal_cdf, q, (-40.0, 40.0), 1e-13)
 }
 
 #[cfg(test)]
