@@ -2,7 +2,7 @@
 //! fails cleanly, with a message that names the place, a non-zero exit, and nothing overwritten.
 
 use mmrl::engine::{load_safetensors, save_safetensors};
-use mmrl::experiment::checkpoint::sha256_hex;
+use mmrl::experiment::checkpoint::{STATE_CHECKSUM_FILE, sha256_hex};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -210,9 +210,12 @@ fn damaged_or_edited_checkpoints_are_refused_by_name_and_left_as_they_are() {
     // 6: counters edited in state.json.
     let out = copy("step-edited");
     let state = run_dir(&out).join("checkpoint/state.json");
+    // Resealed with its own checksum, so the counter check itself is what refuses it (an edit
+    // left unsealed is refused by the checksum: tests/reliability_round_two.rs).
     let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
     v["step"] = serde_json::json!(99999);
     std::fs::write(&state, v.to_string()).unwrap();
+    std::fs::write(state.with_file_name(STATE_CHECKSUM_FILE), sha256_hex(v.to_string().as_bytes())).unwrap();
     let (ok, err) = resume(&file, &out);
     assert!(!ok && err.contains("state.json") && err.contains("step 99999"), "{err}");
     // The untouched copy still resumes and finishes.
@@ -243,6 +246,7 @@ fn eval_says_when_a_run_is_partial_and_refuses_non_finite_parameters() {
     let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
     v["checksums"]["params.safetensors"] = serde_json::json!(sha256_hex(&std::fs::read(&params).unwrap()));
     std::fs::write(&state, v.to_string()).unwrap();
+    std::fs::write(state.with_file_name(STATE_CHECKSUM_FILE), sha256_hex(v.to_string().as_bytes())).unwrap();
     let (ok, _, err) = mmrl(&["eval", run.to_str().unwrap(), "--episodes", "1"]);
     assert!(!ok && err.contains(&tensors[0].name) && err.contains("NaN"), "{err}");
 }

@@ -229,3 +229,55 @@ fn the_memory_budget_is_the_process_limit_where_that_is_smaller() {
     assert!(text.contains("more than the 4.0 GiB available (the process's address-space limit (ulimit -v))"), "{text}");
     assert!(text.contains("replay buffer (3000000 transitions)"), "{text}");
 }
+
+#[test]
+fn an_edited_state_json_is_refused_by_its_own_checksum() {
+    // 7: editing only the episode count (or the generator's position) used to resume, with
+    // silently different numbers.
+    let dir = tempfile::tempdir().unwrap();
+    let (file, out, run) = trained_run(dir.path());
+    std::fs::remove_file(run.join("summary.json")).unwrap();
+    let state = run.join("checkpoint/state.json");
+    assert_eq!(std::fs::read_to_string(run.join("checkpoint/state.json.sha256")).unwrap().len(), 64);
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+    v["episode"] = serde_json::json!(v["episode"].as_u64().unwrap() + 1);
+    v["finished"] = serde_json::json!(false);
+    std::fs::write(&state, v.to_string()).unwrap();
+    let (ok, text) =
+        mmrl(&["train", file.to_str().unwrap(), "--steps", "300", "--out", out.to_str().unwrap(), "--resume"]);
+    assert!(!ok && text.contains("state.json") && text.contains("its own SHA-256 does not match"), "{text}");
+}
+
+#[test]
+fn output_paths_write_through_devices_and_symlinks() {
+    // 3: `eval --trace /dev/full` used to exit 0 and replace the device node with a regular file;
+    // `--trace` onto a symlink replaced the link.
+    let dir = tempfile::tempdir().unwrap();
+    let (_, _, run) = trained_run(dir.path());
+    let r = run.to_str().unwrap();
+    let (ok, text) = mmrl(&["eval", r, "--episodes", "1", "--trace", "/dev/full"]);
+    assert!(!ok && text.contains("cannot write /dev/full") && text.contains("No space left"), "{text}");
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata("/dev/full").unwrap().file_type().is_char_device(), "the device is still a device");
+    let (target, link) = (dir.path().join("trace.csv"), dir.path().join("link.csv"));
+    std::fs::write(&target, "old").unwrap();
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let (ok, text) = mmrl(&["eval", r, "--episodes", "1", "--trace", link.to_str().unwrap()]);
+    assert!(ok, "{text}");
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "the link stays a link");
+    assert!(
+        std::fs::read_to_string(&target).unwrap().starts_with("episode,step,"),
+        "the trace went to the link's target"
+    );
+    // A FIFO is written through (read by a thread here).
+    let fifo = dir.path().join("fifo");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read_to_string(fifo).unwrap())
+    };
+    let (ok, text) = mmrl(&["eval", r, "--episodes", "1", "--trace", fifo.to_str().unwrap()]);
+    assert!(ok, "{text}");
+    assert!(reader.join().unwrap().starts_with("episode,step,"));
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo(), "the FIFO is still a FIFO");
+}

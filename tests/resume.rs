@@ -93,6 +93,9 @@ fn corrupt_and_foreign_checkpoints_are_refused_and_left_alone() {
     let state = run_dir(out.path()).join("checkpoint/state.json");
     let text = std::fs::read_to_string(&state).unwrap().replace("\"finished\":true", "\"finished\":false");
     std::fs::write(&state, &text).unwrap();
+    // Resealed, so the damaged parameters are what is refused.
+    let sum = state.with_file_name(mmrl::experiment::checkpoint::STATE_CHECKSUM_FILE);
+    std::fs::write(sum, mmrl::experiment::checkpoint::sha256_hex(text.as_bytes())).unwrap();
     let damaged = std::fs::read(&ckpt).unwrap();
     let res = mmrl().args(train_args(out.path())).arg("--resume").output().unwrap();
     assert!(!res.status.success());

@@ -3,7 +3,7 @@
 
 use crate::config::load_study;
 use crate::engine::DeviceChoice;
-use crate::engine::checkpoint::write_atomically;
+use crate::engine::checkpoint::write_to_user_path;
 use crate::experiment::evaluate_observed;
 use crate::experiment::recording::EpisodeRecorder;
 use crate::experiment::render::encode_gif;
@@ -61,7 +61,7 @@ pub(super) fn eval_command(
         r.returns.len()
     );
     if let Some(path) = trace {
-        write_atomically(path, steps.to_csv().as_bytes())
+        write_to_user_path(path, steps.to_csv().as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
         println!("{}: every step of the {} episodes", path.display(), r.returns.len());
         for (name, mean, std, lo, hi) in steps.weight_summary() {
@@ -71,7 +71,7 @@ pub(super) fn eval_command(
     if let Some(path) = gif {
         let bytes =
             encode_gif(&recorder.frames, GIF_DELAY_CS).map_err(|e| anyhow!("cannot encode {}: {e}", path.display()))?;
-        write_atomically(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
+        write_to_user_path(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
         println!("{}: {} frames of evaluation episode 0", path.display(), recorder.frames.len());
     }
     Ok(())

@@ -100,6 +100,29 @@ pub fn save_safetensors(path: &Path, tensors: &[NamedTensor]) -> Result<(), Chec
     write_atomically(path, &data).map_err(io)
 }
 
+/// Write `data` to a path the user named (`--trace`, `--gif`): through an existing non-regular
+/// file (a device such as /dev/stdout or /dev/full, a FIFO) as it is, into a symlink's target
+/// (the link stays), and atomically (a temporary sibling and a rename) otherwise. OS errors come
+/// back as they are; the caller names the path.
+pub fn write_to_user_path(path: &Path, data: &[u8]) -> std::io::Result<()> {
+    match std::fs::metadata(path) {
+        Ok(meta) if !meta.is_file() && !meta.is_dir() => {
+            let mut f = std::fs::OpenOptions::new().write(true).open(path)?;
+            f.write_all(data)?;
+            f.flush()
+        }
+        _ => match std::fs::symlink_metadata(path) {
+            Ok(link) if link.file_type().is_symlink() => {
+                let target = std::fs::read_link(path)?;
+                let target =
+                    if target.is_absolute() { target } else { path.parent().unwrap_or(Path::new(".")).join(target) };
+                write_to_user_path(&target, data)
+            }
+            _ => write_atomically(path, data),
+        },
+    }
+}
+
 /// Write `data` to `path` via a temporary sibling file and a rename.
 pub fn write_atomically(path: &Path, data: &[u8]) -> std::io::Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));

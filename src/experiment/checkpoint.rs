@@ -51,6 +51,11 @@ pub struct TrainState {
     pub checksums: BTreeMap<String, String>,
 }
 
+/// The file beside `state.json` holding the SHA-256 (hex) of its bytes, so an edit of any
+/// counter (the episode count, the generator's position) is refused; absent in checkpoints
+/// written before it was recorded (their state.json is accepted unchecked).
+pub const STATE_CHECKSUM_FILE: &str = "state.json.sha256";
+
 /// SHA-256 of `bytes`, hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
@@ -101,8 +106,11 @@ pub fn save(
     }
     // state.json last: its presence marks a complete checkpoint.
     let state = TrainState { checksums, ..state.clone() };
+    let text = serde_json::to_string(&state).expect("state serialises");
+    let sum = fresh.join(STATE_CHECKSUM_FILE);
+    write_atomically(&sum, sha256_hex(text.as_bytes()).as_bytes()).map_err(io(&sum))?;
     let p = fresh.join("state.json");
-    write_atomically(&p, serde_json::to_string(&state).expect("state serialises").as_bytes()).map_err(io(&p))?;
+    write_atomically(&p, text.as_bytes()).map_err(io(&p))?;
     let current = checkpoint_dir(run);
     let old = run.join("checkpoint.old");
     let _ = std::fs::remove_dir_all(&old);
@@ -123,6 +131,15 @@ fn read_state(run: &Path) -> Result<(PathBuf, TrainState), CheckpointError> {
     }
     let p = dir.join("state.json");
     let text = std::fs::read_to_string(&p).map_err(io(&p))?;
+    if let Ok(want) = std::fs::read_to_string(dir.join(STATE_CHECKSUM_FILE))
+        && want.trim() != sha256_hex(text.as_bytes())
+    {
+        return Err(corrupt(
+            &p,
+            "its own SHA-256 does not match: the state was edited or damaged (counters, generator \
+             position); a resume from it would not give the uninterrupted run's numbers",
+        ));
+    }
     let state: TrainState = serde_json::from_str(&text).map_err(|e| corrupt(&p, e.to_string()))?;
     Ok((dir, state))
 }

@@ -138,14 +138,28 @@ pub fn plot(
 ) -> Result<Vec<PathBuf>, String> {
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    draw(SVGBackend::new(&svg, (800, 500)).into_drawing_area(), title, y_label, series, fixed_y)?;
-    draw(BitMapBackend::new(&png, (800, 500)).into_drawing_area(), title, y_label, series, fixed_y)?;
+    // plotters' errors do not name the file ("Drawing backend error: No space left on device").
+    draw(SVGBackend::new(&svg, (800, 500)).into_drawing_area(), title, y_label, series, fixed_y)
+        .map_err(|e| format!("{}: {e}", svg.display()))?;
+    draw(BitMapBackend::new(&png, (800, 500)).into_drawing_area(), title, y_label, series, fixed_y)
+        .map_err(|e| format!("{}: {e}", png.display()))?;
     Ok(vec![png, svg])
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_failed_write_names_the_file() {
+        // A "directory" that is a regular file: every write under it fails, as on a full disk.
+        let dir = tempfile::tempdir().unwrap();
+        let not_a_dir = dir.path().join("plots");
+        std::fs::write(&not_a_dir, "a file").unwrap();
+        let series = [Series::Band("q".into(), vec![(0.0, 1.0, 0.0, 2.0), (1.0, 2.0, 1.0, 3.0)])];
+        let err = plot(&not_a_dir, "curves", "t", "y", &series, None).unwrap_err();
+        assert!(err.contains(&not_a_dir.join("curves.").display().to_string()), "{err}");
+    }
 
     #[test]
     fn band_keeps_only_steps_every_seed_has() {
