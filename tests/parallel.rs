@@ -132,12 +132,15 @@ fn a_second_runner_of_the_same_study_is_refused_and_a_killed_ones_litter_is_clea
     }
     let log_before = std::fs::read_to_string(seed_dir(0).join("train.log")).unwrap();
 
-    // A second runner of the same study skips both runs, saying who trains them, and fails.
+    // A second runner of the same study skips both runs, saying who trains them; that is not a
+    // failure (the first runner finishes them and writes the report), so it exits 0 without a
+    // report of its own.
     let second = run_two_jobs(&study, &runs, &[]).wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&second.stderr);
-    assert!(!second.status.success(), "{err}");
+    assert!(second.status.success(), "{err}");
     assert_eq!(err.matches("SKIPPED, being trained by process").count(), 2, "{err}");
-    assert!(err.contains("2 run(s) failed"), "{err}");
+    assert!(err.contains("2 run(s) being trained by another process") && !err.contains("failed"), "{err}");
+    assert!(!runs.join("pendulum-tiny/report.md").exists(), "the second runner writes no report");
     let log_after = std::fs::read_to_string(seed_dir(0).join("train.log")).unwrap();
     assert!(log_after.starts_with(&log_before), "the running child's log was truncated");
 
@@ -214,4 +217,29 @@ fn a_zero_start_window_starts_nothing_in_either_mode() {
         .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("`45s`, `90m`, `2h`"));
+}
+
+#[test]
+fn two_runners_of_one_study_both_end_well_and_the_last_writes_the_report() {
+    // Two `mmrl run` of one study at once, one run at a time each: each skips what the other
+    // trains; neither counts that as a failure; the study ends complete with its report.
+    let dir = tempfile::tempdir().unwrap();
+    let study = pendulum_study(dir.path(), "twice.toml", 4, 1000);
+    let runs = dir.path().join("runs");
+    let start = || {
+        Command::new(env!("CARGO_BIN_EXE_mmrl"))
+            .args(["run", study.to_str().unwrap(), "--out", runs.to_str().unwrap()])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (start(), start());
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    let (ea, eb) = (String::from_utf8_lossy(&a.stderr), String::from_utf8_lossy(&b.stderr));
+    assert!(a.status.success() && b.status.success(), "A: {ea}\nB: {eb}");
+    assert!(!ea.contains("failed") && !eb.contains("failed"), "A: {ea}\nB: {eb}");
+    for seed in 0..4 {
+        assert!(runs.join(format!("pendulum-tiny/base/default/seed-{seed}/summary.json")).is_file());
+    }
+    assert!(runs.join("pendulum-tiny/report.md").is_file(), "A: {ea}\nB: {eb}");
 }

@@ -71,11 +71,17 @@ pub(super) fn run_study(
     );
     let mut failures = Vec::new();
     let mut not_started = Vec::new();
+    let mut elsewhere = Vec::new();
     if jobs <= 1 {
         for (k, p) in todo.iter().enumerate() {
             if start_before.is_some_and(|t| Instant::now() >= t) {
                 not_started.extend(todo[k..].iter().map(|p| p.dir.display().to_string()));
                 break;
+            }
+            if let Some(holder) = crate::experiment::run_lock::live_holder(&p.dir) {
+                eprintln!("[run {}/{}] {}: SKIPPED, being trained by {holder}", k + 1, todo.len(), p.dir.display());
+                elsewhere.push(format!("{} (being trained by {holder})", p.dir.display()));
+                continue;
             }
             let v = study.variant(&p.spec.variant).expect("matrix variants exist");
             eprintln!(
@@ -94,9 +100,20 @@ pub(super) fn run_study(
                 resume: true,
                 progress_file: false,
             };
-            if let Err(e) = train(&study, v, &p.spec.condition, p.spec.seed, &opts) {
-                eprintln!("error: {}/{}/seed-{}: {e}", p.spec.variant, p.spec.condition, p.spec.seed);
-                failures.push(p.dir.display().to_string());
+            match train(&study, v, &p.spec.condition, p.spec.seed, &opts) {
+                Ok(_) => {}
+                // Taken by another runner between the check above and the lock.
+                Err(crate::experiment::train::TrainError::Locked(crate::experiment::run_lock::LockError::Busy {
+                    holder,
+                    ..
+                })) => {
+                    eprintln!("[run {}/{}] {}: SKIPPED, being trained by {holder}", k + 1, todo.len(), p.dir.display());
+                    elsewhere.push(format!("{} (being trained by {holder})", p.dir.display()));
+                }
+                Err(e) => {
+                    eprintln!("error: {}/{}/seed-{}: {e}", p.spec.variant, p.spec.condition, p.spec.seed);
+                    failures.push(p.dir.display().to_string());
+                }
             }
         }
     } else {
@@ -111,7 +128,7 @@ pub(super) fn run_study(
             steps_per_run: steps.unwrap_or(study.settings.steps),
         };
         let outcome = crate::experiment::parallel::run_parallel(&todo, jobs, &settings, start_before)?;
-        (failures, not_started) = (outcome.failures, outcome.not_started);
+        (failures, not_started, elsewhere) = (outcome.failures, outcome.not_started, outcome.elsewhere);
     }
     if let Some(window) = no_start_after.filter(|_| !not_started.is_empty()) {
         eprintln!(
@@ -123,6 +140,23 @@ pub(super) fn run_study(
     }
     if !failures.is_empty() {
         bail!("{} run(s) failed:\n  {}", failures.len(), failures.join("\n  "));
+    }
+    // Runs another runner was training are not failures. Whichever runner ends last finds them
+    // all finished (each writes its summaries before it checks) and writes the report.
+    let unfinished: Vec<&String> = elsewhere
+        .iter()
+        .filter(|e| {
+            let dir = e.split(" (being trained by").next().unwrap_or(e);
+            !std::path::Path::new(dir).join("summary.json").is_file()
+        })
+        .collect();
+    if !unfinished.is_empty() {
+        eprintln!(
+            "{} run(s) being trained by another process, which finishes them and writes the report:\n  {}",
+            unfinished.len(),
+            unfinished.iter().map(|s| s.as_str()).collect::<Vec<_>>().join("\n  ")
+        );
+        return Ok(());
     }
     if !report {
         return Ok(());

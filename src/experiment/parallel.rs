@@ -126,8 +126,11 @@ fn label(p: &PlannedRun) -> String {
 /// What became of a [`run_parallel`]'s runs besides those that finished.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct ParallelOutcome {
-    /// Directories of the runs that failed (or were being trained by another process).
+    /// Directories of the runs that failed.
     pub failures: Vec<String>,
+    /// The runs another live process was training (`DIR (being trained by ...)`): skipped, not
+    /// failed; that process finishes them.
+    pub elsewhere: Vec<String>,
     /// Directories of the runs not started because `start_before` had passed.
     pub not_started: Vec<String>,
 }
@@ -146,6 +149,7 @@ pub fn run_parallel(
     let mut queue = todo.iter();
     let mut running: Vec<(Child, &PlannedRun, usize)> = Vec::new();
     let mut failures = Vec::new();
+    let mut elsewhere = Vec::new();
     let mut not_started = Vec::new();
     let (mut done, mut steps_done) = (0usize, 0usize);
     let start = Instant::now();
@@ -162,7 +166,7 @@ pub fn run_parallel(
             if let Some(holder) = run_lock::live_holder(&p.dir) {
                 done += 1;
                 eprintln!("[{done}/{}] {}: SKIPPED, being trained by {holder}", todo.len(), label(p));
-                failures.push(format!("{} (being trained by {holder})", p.dir.display()));
+                elsewhere.push(format!("{} (being trained by {holder})", p.dir.display()));
                 continue;
             }
             let first = read_progress(&p.dir).map_or(0, |(step, _)| step);
@@ -214,5 +218,5 @@ pub fn run_parallel(
             }
         }
     }
-    Ok(ParallelOutcome { failures, not_started })
+    Ok(ParallelOutcome { failures, not_started, elsewhere })
 }
