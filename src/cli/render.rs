@@ -10,11 +10,11 @@ use anyhow::{Result, bail};
 /// Run `mmrl render`.
 pub(super) fn render_command(a: RenderArgs) -> Result<()> {
     let needed = crate::experiment::memory::render_bytes_at(a.size, a.size);
-    let budget = memory_budget(a.max_memory)?;
+    let (budget, source) = memory_budget(a.max_memory)?;
     if a.env.is_some() && needed > budget {
         use crate::experiment::memory::gib;
         bail!(
-            "--size {}: the render buffers need about {}, more than the {} available (--max-memory)",
+            "--size {}: the render buffers need about {}, more than the {} available ({source})",
             a.size,
             gib(needed),
             gib(budget)

@@ -71,7 +71,11 @@ pub(super) fn run_study(
     );
     let mut failures = Vec::new();
     let mut not_started = Vec::new();
-    let mut elsewhere = Vec::new();
+    let mut elsewhere: Vec<(PathBuf, String)> = Vec::new();
+    let skipped = |p: &PlannedRun, k: usize, holder: &dyn std::fmt::Display| {
+        eprintln!("[run {}/{}] {}: SKIPPED, being trained by {holder}", k + 1, todo.len(), p.dir.display());
+        (p.dir.clone(), holder.to_string())
+    };
     if jobs <= 1 {
         for (k, p) in todo.iter().enumerate() {
             if start_before.is_some_and(|t| Instant::now() >= t) {
@@ -79,8 +83,7 @@ pub(super) fn run_study(
                 break;
             }
             if let Some(holder) = crate::experiment::run_lock::live_holder(&p.dir) {
-                eprintln!("[run {}/{}] {}: SKIPPED, being trained by {holder}", k + 1, todo.len(), p.dir.display());
-                elsewhere.push(format!("{} (being trained by {holder})", p.dir.display()));
+                elsewhere.push(skipped(p, k, &holder));
                 continue;
             }
             let v = study.variant(&p.spec.variant).expect("matrix variants exist");
@@ -106,10 +109,7 @@ pub(super) fn run_study(
                 Err(crate::experiment::train::TrainError::Locked(crate::experiment::run_lock::LockError::Busy {
                     holder,
                     ..
-                })) => {
-                    eprintln!("[run {}/{}] {}: SKIPPED, being trained by {holder}", k + 1, todo.len(), p.dir.display());
-                    elsewhere.push(format!("{} (being trained by {holder})", p.dir.display()));
-                }
+                })) => elsewhere.push(skipped(p, k, &holder)),
                 Err(e) => {
                     eprintln!("error: {}/{}/seed-{}: {e}", p.spec.variant, p.spec.condition, p.spec.seed);
                     failures.push(p.dir.display().to_string());
@@ -143,18 +143,16 @@ pub(super) fn run_study(
     }
     // Runs another runner was training are not failures. Whichever runner ends last finds them
     // all finished (each writes its summaries before it checks) and writes the report.
-    let unfinished: Vec<&String> = elsewhere
+    let unfinished: Vec<String> = elsewhere
         .iter()
-        .filter(|e| {
-            let dir = e.split(" (being trained by").next().unwrap_or(e);
-            !std::path::Path::new(dir).join("summary.json").is_file()
-        })
+        .filter(|(dir, _)| !dir.join("summary.json").is_file())
+        .map(|(dir, holder)| format!("{} (being trained by {holder})", dir.display()))
         .collect();
     if !unfinished.is_empty() {
         eprintln!(
             "{} run(s) being trained by another process, which finishes them and writes the report:\n  {}",
             unfinished.len(),
-            unfinished.iter().map(|s| s.as_str()).collect::<Vec<_>>().join("\n  ")
+            unfinished.join("\n  ")
         );
         return Ok(());
     }

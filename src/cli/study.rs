@@ -16,14 +16,9 @@ pub(super) fn load_runnable(file: &std::path::Path) -> Result<Study> {
     Ok(study)
 }
 
-/// The memory budget: `--max-memory` GiB, else the machine's memory.
-pub(super) fn memory_budget(max_memory: Option<f64>) -> Result<u64> {
-    Ok(memory_budget_from(max_memory)?.0)
-}
-
-/// The budget and where it comes from: `--max-memory`, else the smallest of the machine's
-/// memory, `ulimit -v` and the cgroup's limit.
-fn memory_budget_from(max_memory: Option<f64>) -> Result<(u64, &'static str)> {
+/// The memory budget and where it comes from: `--max-memory` GiB, else the smallest of the
+/// machine's memory, `ulimit -v` and the cgroup's limit.
+pub(super) fn memory_budget(max_memory: Option<f64>) -> Result<(u64, &'static str)> {
     match max_memory {
         Some(g) if g.is_finite() && g > 0.0 => Ok(((g * f64::from(1u32 << 30)) as u64, "--max-memory")),
         Some(g) => bail!("--max-memory must be a positive number of GiB, got {g}"),
@@ -33,7 +28,7 @@ fn memory_budget_from(max_memory: Option<f64>) -> Result<(u64, &'static str)> {
 
 /// Refuse a study whose memory estimate (any variant) exceeds the budget.
 pub(super) fn check_memory(study: &Study, max_memory: Option<f64>) -> Result<()> {
-    let (budget, source) = memory_budget_from(max_memory)?;
+    let (budget, source) = memory_budget(max_memory)?;
     for v in &study.variants {
         crate::experiment::memory::check_against(&v.name, &crate::experiment::memory::estimate(v), budget, source)
             .map_err(|e| anyhow::anyhow!("{}: {e}", study.path.display()))?;

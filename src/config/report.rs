@@ -23,16 +23,6 @@ pub enum ClaimMetric {
     Auc,
 }
 
-impl ClaimMetric {
-    /// The name used in study files and on the command line.
-    pub fn name(&self) -> &'static str {
-        match self {
-            ClaimMetric::Final => "final",
-            ClaimMetric::Auc => "auc",
-        }
-    }
-}
-
 /// `[report]`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

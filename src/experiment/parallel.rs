@@ -10,7 +10,7 @@ use super::run_lock;
 use super::study_runner::PlannedRun;
 use super::train::{format_eta, read_progress};
 use std::io::IsTerminal;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -128,9 +128,9 @@ fn label(p: &PlannedRun) -> String {
 pub struct ParallelOutcome {
     /// Directories of the runs that failed.
     pub failures: Vec<String>,
-    /// The runs another live process was training (`DIR (being trained by ...)`): skipped, not
-    /// failed; that process finishes them.
-    pub elsewhere: Vec<String>,
+    /// The runs another live process was training (directory, who): skipped, not failed; that
+    /// process finishes them.
+    pub elsewhere: Vec<(PathBuf, String)>,
     /// Directories of the runs not started because `start_before` had passed.
     pub not_started: Vec<String>,
 }
@@ -166,7 +166,7 @@ pub fn run_parallel(
             if let Some(holder) = run_lock::live_holder(&p.dir) {
                 done += 1;
                 eprintln!("[{done}/{}] {}: SKIPPED, being trained by {holder}", todo.len(), label(p));
-                elsewhere.push(format!("{} (being trained by {holder})", p.dir.display()));
+                elsewhere.push((p.dir.clone(), holder.to_string()));
                 continue;
             }
             let first = read_progress(&p.dir).map_or(0, |(step, _)| step);

@@ -154,7 +154,13 @@ pub fn without_provenance(text: &str) -> String {
     text.split_inclusive('\n').filter(|l| !l.starts_with(CONFIG_MARKER)).collect()
 }
 
+/// The running binary's SHA-256, hashed once per process (a `--jobs 1` study starts many runs).
 fn binary_sha256() -> String {
+    static HASH: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    HASH.get_or_init(hash_current_exe).clone()
+}
+
+fn hash_current_exe() -> String {
     let Ok(exe) = std::env::current_exe() else { return "unknown".into() };
     let Ok(mut file) = std::fs::File::open(exe) else { return "unknown".into() };
     let mut hasher = sha2::Sha256::new();

@@ -3,6 +3,7 @@
 //! seeds on, the interquartile mean (rliable's IQM).
 
 use super::RunRecord;
+use crate::config::ClaimMetric;
 use crate::stats::bootstrap::pooled_mean;
 use crate::stats::{Bootstrap, Interval, iqm, sample_std};
 use std::collections::BTreeMap;
@@ -27,6 +28,16 @@ pub const AUC_D: usize = 5;
 pub const FINAL_ER: usize = 0;
 /// See [`FINAL_ER`].
 pub const AUC_ER: usize = 4;
+
+/// The two measures comparisons are made on, the claims' first: final and area under the curve
+/// of D where the env reports distance (`distance`), else of the return, in `metric`'s order.
+pub fn claim_order(metric: ClaimMetric, distance: bool) -> [usize; 2] {
+    let (last, area) = if distance { (FINAL_D, AUC_D) } else { (FINAL_ER, AUC_ER) };
+    match metric {
+        ClaimMetric::Final => [last, area],
+        ClaimMetric::Auc => [area, last],
+    }
+}
 
 /// A variant's seeds in one condition, summarised.
 #[derive(Clone, Debug, PartialEq)]

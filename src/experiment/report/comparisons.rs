@@ -45,6 +45,22 @@ fn isas<'a>(runs: &'a [RunRecord], variants: [&str; 2], condition: &str) -> BTre
         .collect()
 }
 
+/// The pairs compared among `variants`: the focus against each other one (none when the focus is
+/// not among them), or every pair in the given order.
+pub fn pairs(variants: &[String], focus: Option<&str>) -> Vec<(String, String)> {
+    match focus {
+        Some(f) if variants.iter().any(|v| v == f) => {
+            variants.iter().filter(|v| v.as_str() != f).map(|v| (f.to_string(), v.clone())).collect()
+        }
+        Some(_) => Vec::new(),
+        None => variants
+            .iter()
+            .enumerate()
+            .flat_map(|(i, x)| variants[i + 1..].iter().map(move |y| (x.clone(), y.clone())))
+            .collect(),
+    }
+}
+
 /// Every pair of one measure's cells (`by_condition`: condition -> variant -> cell), the focus
 /// first where given.
 pub fn compare_all(
@@ -55,20 +71,9 @@ pub fn compare_all(
 ) -> Vec<Pair> {
     let mut out = Vec::new();
     for (condition, cells) in by_condition {
-        let names: Vec<&String> = cells.iter().filter(|(_, c)| c.n() > 0).map(|(v, _)| v).collect();
-        let mut pairs: Vec<(&String, &String)> = Vec::new();
-        match focus {
-            Some(f) => pairs.extend(names.iter().filter(|v| v.as_str() != f).filter_map(|v| {
-                let x = names.iter().find(|n| n.as_str() == f)?;
-                Some((*x, *v))
-            })),
-            None => {
-                for (i, x) in names.iter().enumerate() {
-                    pairs.extend(names[i + 1..].iter().map(|y| (*x, *y)));
-                }
-            }
-        }
-        for (x, y) in pairs {
+        let names: Vec<String> = cells.iter().filter(|(_, c)| c.n() > 0).map(|(v, _)| v.clone()).collect();
+        for (x, y) in pairs(&names, focus) {
+            let (x, y) = (&x, &y);
             let comparison = compare(&cells[x].values, &cells[y].values, bootstrap);
             let decided = matches!(comparison.verdict, Verdict::Ahead | Verdict::Behind);
             let extra_core_hours = comparison.seeds_needed.powered.filter(|_| !decided).map(|n| {

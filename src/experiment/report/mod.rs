@@ -20,10 +20,10 @@ pub mod sequential;
 use super::metrics::mean_std;
 use super::plot::{Series, band, plot};
 use super::train::RunSummary;
-use crate::config::{ClaimMetric, ReportSettings};
+use crate::config::ReportSettings;
 use crate::engine::checkpoint::write_atomically;
 use crate::stats::Bootstrap;
-use cells::{AUC_D, AUC_ER, FINAL_D, FINAL_ER, MEASURES};
+use cells::{FINAL_D, MEASURES};
 use per_run_tables::{per_seed_section, weights_section};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -124,7 +124,7 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                 let e = &s.final_eval;
                 let curve = read_curve(&run.join("eval.csv"), 1);
                 let distance_curve = read_curve(&run.join("eval.csv"), 3);
-                let area = |c: &[(f64, f64)]| mean_std(&c.iter().map(|(_, y)| *y).collect::<Vec<_>>()).0;
+                let area = |c: &[(f64, f64)]| crate::stats::mean(&c.iter().map(|(_, y)| *y).collect::<Vec<_>>());
                 let values = [
                     e.mean_return,
                     mean_std(&e.distances).0,
@@ -311,14 +311,10 @@ pub fn write_report_with(study_dir: &Path, options: &ReportOptions) -> Result<Ve
 /// other one for reference; D where the env reports distance, else the return.
 fn comparisons_sections(table: &cells::Table, runs: &[RunRecord], options: &ReportOptions) -> (String, String) {
     let has = |m: usize| table[m].values().flat_map(|c| c.values()).any(|c| c.n() > 0);
-    let (final_m, auc_m) = if has(FINAL_D) { (FINAL_D, AUC_D) } else { (FINAL_ER, AUC_ER) };
-    let order = match options.settings.metric {
-        ClaimMetric::Final => [(final_m, "the claims' measure"), (auc_m, "for reference")],
-        ClaimMetric::Auc => [(auc_m, "the claims' measure"), (final_m, "for reference")],
-    };
+    let order = cells::claim_order(options.settings.metric, has(FINAL_D));
     let mut md = String::new();
     let mut csv = String::from(comparisons::CSV_HEADER);
-    for (m, role) in order {
+    for (m, role) in order.into_iter().zip(["the claims' measure", "for reference"]) {
         if !has(m) {
             continue;
         }

@@ -5,8 +5,9 @@
 //! was decided.
 
 use super::RunRecord;
-use super::cells::{AUC_D, AUC_ER, FINAL_D, FINAL_ER, MEASURES};
-use crate::config::{ClaimMetric, ReportSettings};
+use super::cells::{FINAL_D, MEASURES, claim_order};
+use super::comparisons::pairs;
+use crate::config::ReportSettings;
 use crate::stats::SequentialPlan;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
@@ -68,26 +69,7 @@ impl SequentialRecord {
 /// The measure the claims use: index into [`MEASURES`] (D where any run has it, else the return).
 pub fn claim_measure(runs: &[RunRecord], settings: &ReportSettings) -> usize {
     let distance = runs.iter().any(|r| !r.values[FINAL_D].is_nan());
-    match (settings.metric, distance) {
-        (ClaimMetric::Final, true) => FINAL_D,
-        (ClaimMetric::Auc, true) => AUC_D,
-        (ClaimMetric::Final, false) => FINAL_ER,
-        (ClaimMetric::Auc, false) => AUC_ER,
-    }
-}
-
-/// The pairs compared: the focus against each other variant, or every pair by name.
-pub fn pairs(variants: &[String], focus: Option<&str>) -> Vec<(String, String)> {
-    match focus {
-        Some(f) => variants.iter().filter(|v| v.as_str() != f).map(|v| (f.to_string(), v.clone())).collect(),
-        None => {
-            let mut out = Vec::new();
-            for (i, x) in variants.iter().enumerate() {
-                out.extend(variants[i + 1..].iter().map(|y| (x.clone(), y.clone())));
-            }
-            out
-        }
-    }
+    claim_order(settings.metric, distance)[0]
 }
 
 /// Take the looks of `plan` that the runs allow, from the first: look k needs `stages[k]` seeds
