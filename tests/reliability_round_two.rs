@@ -112,7 +112,26 @@ fn a_copied_run_directory_is_not_counted_as_a_second_seed() {
     assert!(copy.success());
     let (ok, text) = mmrl(&["report", out.join("pendulum-tiny").to_str().unwrap()]);
     assert!(!ok && text.contains("both hold base / default seed 0") && text.contains("seed-1"), "{text}");
+    assert!(text.contains("the same config: a copy"), "{text}");
     assert!(!out.join("pendulum-tiny/report.md").exists(), "nothing written");
+    // The copy relabelled as seed 1 (summary and config header) counts as a second seed of the
+    // same config; with a config that trains otherwise it is refused, naming both configs.
+    let relabel = |config_edit: &dyn Fn(&str) -> String| {
+        let summary_path = seeds.join("seed-1/summary.json");
+        let mut summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary_path).unwrap()).unwrap();
+        summary["seed"] = serde_json::json!(1);
+        std::fs::write(&summary_path, serde_json::to_string_pretty(&summary).unwrap()).unwrap();
+        let config_path = seeds.join("seed-1/config.toml");
+        let config = std::fs::read_to_string(&config_path).unwrap().replace("/ seed 0 /", "/ seed 1 /");
+        std::fs::write(&config_path, config_edit(&config)).unwrap();
+    };
+    relabel(&|c: &str| c.to_string());
+    let (ok, text) = mmrl(&["report", out.join("pendulum-tiny").to_str().unwrap()]);
+    assert!(ok, "{text}");
+    relabel(&|c: &str| c.replacen("batch_size = 64", "batch_size = 32", 1));
+    let (ok, text) = mmrl(&["report", out.join("pendulum-tiny").to_str().unwrap()]);
+    assert!(!ok && text.contains("base / default: its seeds were trained from different configs"), "{text}");
 }
 
 #[test]
@@ -202,11 +221,28 @@ fn widths_are_bounded_and_the_memory_estimate_counts_parameters() {
         let (ok, text) = check(&replace, &[]);
         assert!(!ok && text.contains(place), "{edit}: {text}");
     }
-    // Legal but wide: the parameters (x 16 bytes: weight, gradient, Adam's moments) are counted
+    // Legal but wide: the parameters (weight, gradient, Adam's moments, target copies) are counted
     // and can be what the budget refuses.
     let wide = |t: &str| t.replace("[encoder]\nkind = \"sac-ae\"\n", "[encoder]\nkind = \"sac-ae\"\nlatent = 16384\n");
     let (ok, text) = check(&wide, &["--max-memory", "2"]);
-    assert!(!ok && text.contains("the biggest item is the parameters with gradients and Adam state"), "{text}");
+    assert!(!ok && text.contains("the biggest item is the parameters ("), "{text}");
+    // The fusion's and the value estimator's layers count too: 16384-wide critics (about 2.2e9
+    // parameters) used to print "about 0.0 GiB".
+    let wide_value = |t: &str| {
+        t.replace("[fusion]\nkind = \"fc-concat\"\n", "[fusion]\nkind = \"fc-concat\"\nlatent = 16384\n")
+            .replace("[value]\nkind = \"have\"\n", "[value]\nkind = \"have\"\nhidden = [16384, 16384]\n")
+    };
+    let (ok, text) = check(&wide_value, &["--max-memory", "1000"]);
+    assert!(ok, "{text}");
+    let gib: f64 = text
+        .split("memory: about ")
+        .nth(1)
+        .and_then(|t| t.split(" GiB").next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no memory line: {text}"));
+    assert!(gib > 30.0, "2.2e9 parameters at 20 bytes each are over 40 GiB, estimated {gib} GiB: {text}");
+    let (ok, text) = check(&wide_value, &["--max-memory", "16"]);
+    assert!(!ok && text.contains("the biggest item is the parameters ("), "{text}");
 }
 
 #[test]

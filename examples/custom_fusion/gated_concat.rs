@@ -53,6 +53,12 @@ impl FusionConfig for GatedConcatConfig {
         let gates = Tensor::<1>::full([inputs.len()], self.initial_logit, &ctx.device).require_grad();
         Ok(Box::new(Net::new(GatedConcat { gates: Param::initialized(ParamId::new(), gates) }, ctx.adam)))
     }
+
+    /// One gate per modality (optional: without it the memory estimate says it left this
+    /// fusion out; `mmrl::plugin::parameters` counts the standard layers).
+    fn parameter_count(&self, inputs: &[EncodedSpec]) -> Option<u64> {
+        Some(inputs.len() as u64)
+    }
 }
 
 inventory::submit! {

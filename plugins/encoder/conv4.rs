@@ -5,9 +5,10 @@
 //!
 //! Shapes: `[B, C * stack, H, W] -> [B, 256, h, w] -> [B, latent]`.
 
-use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output};
+use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output, trunk_parameters};
 use crate::engine::Net;
 use crate::plugin::error::width;
+use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, InvalidConfig, ModalitySpec, PluginInfo, PluginKind, Projection,
 };
@@ -59,6 +60,16 @@ impl EncoderConfig for Conv4Config {
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
         Ok(projection(&self.encoded(modality)?, false, ctx))
+    }
+
+    fn parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {
+        let spec = self.encoded(modality).ok()?;
+        Some(trunk_parameters(&LAYERS, modality).saturating_add(parameters::latent_head(spec.map, spec.latent)))
+    }
+
+    fn projection_parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {
+        let spec = self.encoded(modality).ok()?;
+        Some(parameters::latent_head(spec.map, spec.latent))
     }
 }
 

@@ -4,6 +4,7 @@
 use crate::engine::conv::Conv2dLayer;
 use crate::engine::layers::conv_output_size;
 use crate::engine::{InitRng, Net, conv2d, layer_norm, linear};
+use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, EncoderModule, FrameShape, InvalidConfig, ModalitySpec, Projection, ProjectionModule,
 };
@@ -50,6 +51,16 @@ pub fn stack_output(plugin: &str, layers: &[ConvLayer], modality: &ModalitySpec)
         }
     }
     Ok([layers.last().map_or(modality.observation_shape()[0], |l| l.channels), h, w])
+}
+
+/// The parameters of a conv stack of `layers` over `modality`'s observation (one copy).
+pub fn trunk_parameters(layers: &[ConvLayer], modality: &ModalitySpec) -> u64 {
+    let mut c_in = modality.observation_shape()[0];
+    parameters::total(layers.iter().map(|l| {
+        let n = parameters::conv(c_in, l.channels, l.kernel);
+        c_in = l.channels;
+        n
+    }))
 }
 
 /// Flatten -> Linear -> LayerNorm: a feature map to a latent.

@@ -8,6 +8,7 @@ use super::conv_stack::{LatentHead, projection};
 use crate::engine::Net;
 use crate::engine::layers::linear;
 use crate::plugin::error::width;
+use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, EncoderModule, FrameShape, InvalidConfig, ModalitySpec,
     PluginInfo, PluginKind, Projection,
@@ -109,6 +110,22 @@ impl EncoderConfig for MlpEncoderConfig {
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
         Ok(projection(&self.encoded(modality)?, false, ctx))
+    }
+
+    fn parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {
+        let spec = self.encoded(modality).ok()?;
+        let mut d_in = modality.observation_shape()[0];
+        let trunk = parameters::total(self.hidden.iter().map(|&h| {
+            let n = parameters::linear(d_in, h);
+            d_in = h;
+            n
+        }));
+        Some(trunk.saturating_add(parameters::latent_head(spec.map, spec.latent)))
+    }
+
+    fn projection_parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {
+        let spec = self.encoded(modality).ok()?;
+        Some(parameters::latent_head(spec.map, spec.latent))
     }
 }
 

@@ -4,9 +4,10 @@
 //!
 //! Shapes: `[B, C * stack, H, W] -> [B, 32, (H - 3) / 2 - 5, ..] -> [B, latent]` (84 -> 35).
 
-use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output};
+use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output, trunk_parameters};
 use crate::engine::Net;
 use crate::plugin::error::width;
+use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, InvalidConfig, ModalitySpec, PluginInfo, PluginKind, Projection,
 };
@@ -70,6 +71,16 @@ impl EncoderConfig for SacAeConfig {
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
         Ok(projection(&self.encoded(modality)?, self.tanh, ctx))
+    }
+
+    fn parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {
+        let spec = self.encoded(modality).ok()?;
+        Some(trunk_parameters(&self.layers(), modality).saturating_add(parameters::latent_head(spec.map, spec.latent)))
+    }
+
+    fn projection_parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {
+        let spec = self.encoded(modality).ok()?;
+        Some(parameters::latent_head(spec.map, spec.latent))
     }
 }
 

@@ -48,6 +48,10 @@ impl FusionConfig for ConcatConfig {
         check(inputs)?;
         Ok(Box::new(Net::new(Concat { modalities: inputs.len() }, ctx.adam)))
     }
+
+    fn parameter_count(&self, _inputs: &[EncodedSpec]) -> Option<u64> {
+        Some(0)
+    }
 }
 
 inventory::submit! {

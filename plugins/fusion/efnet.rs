@@ -17,6 +17,7 @@
 use super::fc_concat::common_spatial;
 use super::tokens::{TokenMlp, from_tokens, l2_normalise, to_tokens};
 use crate::engine::{InitRng, Net, layer_norm, linear, stable_softmax};
+use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
@@ -87,6 +88,18 @@ impl Eica {
             mlp: TokenMlp::new(c, expansion, rng, device),
             heads,
         }
+    }
+
+    /// The parameters of one [`Eica::new`]`(c, c_kv, heads, expansion)`.
+    fn parameter_count(c: usize, c_kv: usize, heads: usize, expansion: usize) -> u64 {
+        parameters::total([
+            parameters::layer_norm(c).saturating_mul(2),
+            parameters::layer_norm(c_kv),
+            parameters::linear(c, c).saturating_mul(2),
+            parameters::linear(c_kv, c).saturating_mul(2),
+            heads as u64,
+            TokenMlp::parameter_count(c, expansion),
+        ])
     }
 
     /// `query [B, C, h, w]`, `kv [B, C_kv, h, w]` -> `[B, C, h, w]`.
@@ -195,6 +208,13 @@ impl FusionConfig for EfnetConfig {
             .collect();
         let head = LatentHead::new(inputs[query].map, self.latent, false, &mut ctx.rng.fork("head"), device);
         Ok(Box::new(Net::new(Efnet { blocks, head, query, key_value }, ctx.adam)))
+    }
+
+    fn parameter_count(&self, inputs: &[EncodedSpec]) -> Option<u64> {
+        let (query, key_value) = self.check(inputs).ok()?;
+        let c = inputs[query].map[0];
+        let blocks = key_value.iter().map(|&j| Eica::parameter_count(c, inputs[j].map[0], self.heads, self.expansion));
+        Some(parameters::total(blocks).saturating_add(parameters::latent_head(inputs[query].map, self.latent)))
     }
 }
 

@@ -5,6 +5,7 @@
 
 use crate::engine::Net;
 use crate::plugin::error::width;
+use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
@@ -73,6 +74,12 @@ impl FusionConfig for FcConcatConfig {
         let channels = inputs.iter().map(|s| s.map[0]).sum();
         let head = LatentHead::new([channels, h, w], self.latent, false, &mut ctx.rng.fork("fc"), &ctx.device);
         Ok(Box::new(Net::new(FcConcat { head }, ctx.adam)))
+    }
+
+    fn parameter_count(&self, inputs: &[EncodedSpec]) -> Option<u64> {
+        let [h, w] = common_spatial("fc-concat", inputs).ok()?;
+        let channels = inputs.iter().map(|s| s.map[0]).sum();
+        Some(parameters::latent_head([channels, h, w], self.latent))
     }
 }
 

@@ -3,6 +3,7 @@
 
 use crate::engine::gelu::gelu;
 use crate::engine::{InitRng, layer_norm, linear, stable_softmax};
+use crate::plugin::parameters;
 use burn::module::Module;
 use burn::nn::{LayerNorm, Linear};
 use burn::tensor::{Device, Tensor};
@@ -36,6 +37,12 @@ impl TokenMlp {
     /// `[B, N, C] -> [B, N, C]`.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         self.down.forward(gelu(self.up.forward(x)))
+    }
+
+    /// The parameters of one [`TokenMlp::new`]`(dim, expansion)`.
+    pub fn parameter_count(dim: usize, expansion: usize) -> u64 {
+        let wide = dim.saturating_mul(expansion);
+        parameters::linear(dim, wide).saturating_add(parameters::linear(wide, dim))
     }
 }
 
@@ -94,6 +101,16 @@ impl TransformerBlock {
             norm2: layer_norm(dim, device),
             mlp: TokenMlp::new(dim, expansion, rng, device),
         }
+    }
+
+    /// The parameters of one [`TransformerBlock::new`]`(dim, _, expansion)`: two LayerNorms, the
+    /// four attention projections and the token MLP.
+    pub fn parameter_count(dim: usize, expansion: usize) -> u64 {
+        parameters::total([
+            parameters::layer_norm(dim).saturating_mul(2),
+            parameters::linear(dim, dim).saturating_mul(4),
+            TokenMlp::parameter_count(dim, expansion),
+        ])
     }
 
     /// `[B, N, C] -> [B, N, C]`.

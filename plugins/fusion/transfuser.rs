@@ -13,6 +13,7 @@
 use super::tokens::{TransformerBlock, from_tokens, to_tokens};
 use crate::engine::Net;
 use crate::engine::layer_norm;
+use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
@@ -158,6 +159,17 @@ impl FusionConfig for TransfuserConfig {
             .collect();
         let module = Transfuser { position, blocks, norm: layer_norm(c, device), heads, grid: self.grid };
         Ok(Box::new(Net::new(module, ctx.adam)))
+    }
+
+    fn parameter_count(&self, inputs: &[EncodedSpec]) -> Option<u64> {
+        let c = self.check(inputs).ok()?;
+        let tokens = (inputs.len() as u64).saturating_mul((self.grid as u64).saturating_pow(2));
+        Some(parameters::total([
+            tokens.saturating_mul(c as u64),
+            TransformerBlock::parameter_count(c, self.expansion).saturating_mul(self.layers as u64),
+            parameters::layer_norm(c),
+            parameters::total(inputs.iter().map(|s| parameters::latent_head(s.map, self.latent))),
+        ]))
     }
 }
 

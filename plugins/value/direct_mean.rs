@@ -9,6 +9,7 @@ use super::lve::{LocalEstimator, validate_local};
 use super::mixer_config::MixerConfig;
 use super::twin_q::TwinQ;
 use crate::engine::Net;
+use crate::plugin::parameters;
 use crate::plugin::{
     BranchTargets, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
     ValueModule, ValueOutput, ValueSpec, branch_target,
@@ -99,6 +100,14 @@ impl ValueConfig for DirectMeanConfig {
 
     fn build(&self, spec: &ValueSpec, ctx: &BuildContext) -> Result<Box<dyn ValueEstimator>, InvalidConfig> {
         Ok(Box::new(Net::new(self.module(spec, ctx)?, ctx.adam)))
+    }
+
+    fn parameter_count(&self, spec: &ValueSpec) -> Option<u64> {
+        Some(parameters::total([
+            TwinQ::parameter_count(spec.global, spec.action, &self.hidden),
+            LocalEstimator::parameter_count(spec, &self.hidden, &self.mixer)?,
+            u64::from(self.learned_weight),
+        ]))
     }
 }
 

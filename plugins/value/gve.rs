@@ -77,6 +77,10 @@ impl ValueConfig for GveConfig {
         let critic = TwinQ::new(spec.global, spec.action, &self.hidden, &mut ctx.rng.fork("critic"), &ctx.device);
         Ok(Box::new(Net::new(Gve { critic }, ctx.adam)))
     }
+
+    fn parameter_count(&self, spec: &ValueSpec) -> Option<u64> {
+        Some(TwinQ::parameter_count(spec.global, spec.action, &self.hidden))
+    }
     fn reads_locals(&self) -> bool {
         false
     }

@@ -12,6 +12,7 @@ use super::lve::{LocalEstimator, validate_local};
 use super::mixer_config::MixerConfig;
 use super::twin_q::TwinQ;
 use crate::engine::Net;
+use crate::plugin::parameters;
 use crate::plugin::{
     BranchTargets, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
     ValueModule, ValueOutput, ValueSpec, branch_target,
@@ -112,6 +113,14 @@ impl ValueConfig for HaveConfig {
 
     fn build(&self, spec: &ValueSpec, ctx: &BuildContext) -> Result<Box<dyn ValueEstimator>, InvalidConfig> {
         Ok(Box::new(Net::new(self.module(spec, ctx)?, ctx.adam)))
+    }
+
+    fn parameter_count(&self, spec: &ValueSpec) -> Option<u64> {
+        Some(parameters::total([
+            TwinQ::parameter_count(spec.global, spec.action, &self.hidden),
+            LocalEstimator::parameter_count(spec, &self.hidden, &self.mixer)?,
+            HyperMixer::parameter_count(spec.global, 2, &self.hyper),
+        ]))
     }
 }
 

@@ -7,6 +7,7 @@
 
 use super::mixer_config::MixerConfig;
 use crate::engine::{InitRng, Mlp, MlpConfig, linear_with};
+use crate::plugin::parameters;
 use burn::module::Module;
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor, activation::elu};
@@ -50,6 +51,17 @@ impl HyperMixer {
             embed,
             monotonic,
         }
+    }
+
+    /// The parameters of one [`HyperMixer::new`]`(global, inputs, sizes, _)`.
+    pub fn parameter_count(global: usize, inputs: usize, sizes: &MixerConfig) -> u64 {
+        let (embed, hidden) = (sizes.embed, sizes.hidden);
+        parameters::total([
+            parameters::mlp(global, &[hidden], inputs.saturating_mul(embed)),
+            parameters::linear(global, embed),
+            parameters::mlp(global, &[hidden], embed),
+            parameters::mlp(global, &[embed], 1),
+        ])
     }
 
     /// `global [B, G]`, `values [B, inputs]` -> `[B, 1]`.

@@ -61,6 +61,17 @@ impl LocalEstimator {
         }
     }
 
+    /// The parameters of one [`LocalEstimator::new`]`(spec, hidden, mixer)`.
+    pub fn parameter_count(spec: &ValueSpec, hidden: &[usize], mixer: &MixerConfig) -> Option<u64> {
+        let widths: Vec<usize> = spec.locals.iter().map(|(_, w)| *w).collect();
+        let first = *widths.first()?;
+        Some(LocalHeads::parameter_count(&widths, spec.action, hidden).saturating_add(AttentionMixer::parameter_count(
+            spec.global,
+            first,
+            mixer.attention(),
+        )))
+    }
+
     /// The local half on `input`.
     pub fn values(&self, input: &ValueInput) -> LocalValues {
         let locals = self.heads.forward(&input.locals, &input.action);
@@ -143,6 +154,10 @@ impl ValueConfig for LveConfig {
     fn build(&self, spec: &ValueSpec, ctx: &BuildContext) -> Result<Box<dyn ValueEstimator>, InvalidConfig> {
         self.validate(spec)?;
         Ok(Box::new(Net::new(LocalEstimator::new(spec, &self.hidden, &self.mixer, ctx), ctx.adam)))
+    }
+
+    fn parameter_count(&self, spec: &ValueSpec) -> Option<u64> {
+        LocalEstimator::parameter_count(spec, &self.hidden, &self.mixer)
     }
 }
 

@@ -5,6 +5,7 @@
 //! state bias c(f^g): G -> 32 -> ReLU -> 1. Q_LVE = sum_i w_i Q_i + c(f^g).
 
 use crate::engine::{InitRng, LinearInit, Mlp, MlpConfig, linear_with, stable_softmax};
+use crate::plugin::parameters;
 use burn::module::Module;
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor};
@@ -51,6 +52,15 @@ impl AttentionMixer {
                 .init(&mut rng.fork("bias"), device),
             embed: sizes.embed,
         }
+    }
+
+    /// The parameters of one [`AttentionMixer::new`]`(global, latent, sizes)`.
+    pub fn parameter_count(global: usize, latent: usize, sizes: MixerSizes) -> u64 {
+        parameters::total([
+            parameters::mlp(global, &[sizes.query_hidden], sizes.embed),
+            parameters::linear(latent, sizes.embed),
+            parameters::mlp(global, &[sizes.bias_hidden], 1),
+        ])
     }
 
     /// `global [B, G]`, `latents[i] [B, L]` -> weights `[B, d]`, each row on the simplex.

@@ -2,6 +2,7 @@
 //! Linear(256 -> 1)` (the paper's head), a pair per critic; and one pair per modality.
 
 use crate::engine::{InitRng, Mlp, MlpConfig};
+use crate::plugin::parameters;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 
@@ -20,6 +21,11 @@ impl TwinQ {
     pub fn new(features: usize, action: usize, hidden: &[usize], rng: &mut InitRng, device: &Device) -> Self {
         let cfg = MlpConfig::new(features + action, hidden, 1);
         Self { q1: cfg.init(&mut rng.fork("q1"), device), q2: cfg.init(&mut rng.fork("q2"), device) }
+    }
+
+    /// The parameters of one [`TwinQ::new`]`(features, action, hidden)`: two MLPs.
+    pub fn parameter_count(features: usize, action: usize, hidden: &[usize]) -> u64 {
+        parameters::mlp(features.saturating_add(action), hidden, 1).saturating_mul(2)
     }
 
     /// `features [B, F]`, `action [B, |A|]` -> `(q1 [B, 1], q2 [B, 1])`.
@@ -44,6 +50,11 @@ impl LocalHeads {
             .map(|(i, &l)| TwinQ::new(l, action, hidden, &mut rng.fork(&format!("local{i}")), device))
             .collect();
         Self { heads }
+    }
+
+    /// The parameters of one [`LocalHeads::new`]`(latents, action, hidden)`.
+    pub fn parameter_count(latents: &[usize], action: usize, hidden: &[usize]) -> u64 {
+        parameters::total(latents.iter().map(|&l| TwinQ::parameter_count(l, action, hidden)))
     }
 
     /// `latents[i] [B, L_i]`, `action [B, |A|]` -> one twin per modality.

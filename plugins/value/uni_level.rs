@@ -14,6 +14,7 @@ use super::lve_mixer::{AttentionMixer, named_columns};
 use super::mixer_config::{MixerConfig, shared_latent_width};
 use super::twin_q::{LocalHeads, TwinQ};
 use crate::engine::{Mlp, MlpConfig, Net, linear_with, stable_softmax};
+use crate::plugin::parameters;
 use crate::plugin::{
     BranchTargets, BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator,
     ValueInput, ValueModule, ValueOutput, ValueSpec, branch_target,
@@ -125,6 +126,20 @@ impl ValueConfig for UniLevelConfig {
 
     fn build(&self, spec: &ValueSpec, ctx: &BuildContext) -> Result<Box<dyn ValueEstimator>, InvalidConfig> {
         Ok(Box::new(Net::new(self.module(spec, ctx)?, ctx.adam)))
+    }
+
+    fn parameter_count(&self, spec: &ValueSpec) -> Option<u64> {
+        let latent = shared_latent_width(spec).ok()?;
+        let widths: Vec<usize> = spec.locals.iter().map(|(_, w)| *w).collect();
+        let (e, h) = (self.mixer.embed, self.mixer.hidden);
+        Some(parameters::total([
+            TwinQ::parameter_count(spec.global, spec.action, &self.hidden),
+            LocalHeads::parameter_count(&widths, spec.action, &self.hidden),
+            parameters::mlp(spec.global, &[h], e),
+            parameters::linear(spec.global, e),
+            parameters::linear(latent, e),
+            parameters::mlp(spec.global, &[e], 1),
+        ]))
     }
 }
 

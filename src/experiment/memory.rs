@@ -4,12 +4,13 @@
 //! simple (a rough guess that catches impossible sizes, not a measurement): replay at capacity
 //! (frames stored once per transition; event voxels at 5 % non-zero), the update batch, encoder
 //! activations (per sample 8 x its input plus 16 x the trunk's output map, for the online pass on
-//! s and the two passes on s'), the cameras' render buffers (256 bytes per pixel), and the
-//! parameters mmrl's core builds with their gradients and Adam state ([`core_parameters`]'s
-//! list; plugin layers other than the encoders' latent heads are not counted).
+//! s and the two passes on s'), the cameras' render buffers (256 bytes per pixel), and every
+//! parameter the run builds with its gradient, Adam state and target copy ([`parameter_count`]:
+//! the plugins count their own layers through `parameter_count` on their config traits; a
+//! plugin that gives no count is named in the estimate as left out).
 
-use crate::config::ResolvedVariant;
-use crate::plugin::{FrameStorage, ModalitySpec};
+use crate::config::{ResolvedVariant, UpdateSchedule};
+use crate::plugin::{FrameStorage, ModalitySpec, parameters};
 
 /// One item of the estimate.
 #[derive(Clone, Debug, PartialEq)]
@@ -50,33 +51,112 @@ pub fn render_bytes(modalities: &[ModalitySpec]) -> u64 {
         .unwrap_or(0)
 }
 
-/// Parameters of the parts mmrl's core builds, whatever the plugins: each encoder's latent head
-/// (map -> latent, the largest layer of a pixel encoder) three times (the critic's, its target's
-/// and the actor's), the aux models (`Linear -> LayerNorm -> Linear`) and the actor trunk. The
-/// conv trunks, fusion layers and value heads are not counted. Each parameter costs 16 bytes: the
-/// f32 weight, its gradient and Adam's two moments.
-fn core_parameters(v: &ResolvedVariant) -> f64 {
+/// Every parameter a run builds, counted from its configs before anything is allocated.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ParameterCount {
+    /// Parameters that train: each has its weight, a gradient and Adam's two moments.
+    pub trained: u64,
+    /// Of those, the ones a second Adam also steps (the critic's encoders and fusion under the
+    /// `paper` schedule, whose encoder optimiser keeps its own two moments).
+    pub second_optimizer: u64,
+    /// Parameters of the target copies (critic encoders, fusion, value): weights only.
+    pub targets: u64,
+    /// Parts whose plugin gives no count (`EncoderConfig::parameter_count` and its kin return
+    /// `None`); they are left out of the totals.
+    pub uncounted: Vec<String>,
+}
+
+impl ParameterCount {
+    /// The bytes they take: 4 per weight, 4 per gradient, 8 per Adam state (two f32 moments).
+    pub fn bytes(&self) -> u64 {
+        let weights = self.trained.saturating_add(self.targets);
+        parameters::total([
+            weights.saturating_mul(4),
+            self.trained.saturating_mul(4 + 8),
+            self.second_optimizer.saturating_mul(8),
+        ])
+    }
+
+    /// The weights alone (what `Agent::named_params` holds, every copy).
+    pub fn weights(&self) -> u64 {
+        self.trained.saturating_add(self.targets)
+    }
+}
+
+/// The parameters of every network of `v`: per modality the encoder (trunk and the critic's
+/// head), the actor's own projection heads where the fusion reads latents, the critic's and the
+/// actor's fusion, the value estimator, the policy trunk, the temperature, the aux models
+/// (`Linear -> LayerNorm -> Linear`), and the target copies of encoders, fusion and value.
+pub fn parameter_count(v: &ResolvedVariant) -> ParameterCount {
     let sac = &v.config.sac;
-    let a = v.env.action.dim() as f64;
-    let g = v.global_dim as f64;
-    let heads: f64 = v.encoded.iter().map(|e| (e.map.iter().product::<usize>() as f64 + 1.0) * e.latent as f64).sum();
-    let h = sac.aux.hidden as f64;
-    let aux_model = |input: f64, output: f64| (input + 1.0) * h + 2.0 * h + (h + 1.0) * output;
-    let mut aux = 0.0;
+    let a = v.env.action.dim();
+    let g = v.global_dim;
+    let mut uncounted = Vec::new();
+    let mut known = |what: String, n: Option<u64>| {
+        n.unwrap_or_else(|| {
+            uncounted.push(what);
+            0
+        })
+    };
+    let mut encoders = 0u64;
+    let mut actor_heads = 0u64;
+    for (e, m) in v.encoders.iter().zip(&v.env.modalities) {
+        let kind = e.typetag_name();
+        encoders = encoders.saturating_add(known(format!("encoder `{kind}` of `{}`", m.name), e.parameter_count(m)));
+        if v.config.fusion.reads_latents() {
+            let head = e.projection_parameter_count(m);
+            actor_heads = actor_heads.saturating_add(known(format!("actor head `{kind}` of `{}`", m.name), head));
+        }
+    }
+    let fusion =
+        known(format!("fusion `{}`", v.config.fusion.typetag_name()), v.config.fusion.parameter_count(&v.encoded));
+    let value = known(format!("value `{}`", v.config.value.typetag_name()), v.config.value.parameter_count(&v.value));
+    let h = sac.aux.hidden;
+    let aux_model = |input: usize, output: usize| {
+        parameters::total([parameters::linear(input, h), parameters::layer_norm(h), parameters::linear(h, output)])
+    };
+    let mut aux = 0u64;
     if v.runs_local_transitions() {
-        aux += v.encoded.iter().map(|e| aux_model(e.latent as f64 + a, e.latent as f64)).sum::<f64>();
+        aux = parameters::total(v.encoded.iter().map(|e| aux_model(e.latent.saturating_add(a), e.latent)));
     }
     if sac.aux.transition_global {
-        aux += aux_model(g + a, g);
+        aux = aux.saturating_add(aux_model(g.saturating_add(a), g));
     }
     if sac.aux.reward {
-        aux += aux_model(g + a, 1.0);
+        aux = aux.saturating_add(aux_model(g.saturating_add(a), 1));
     }
-    let mut widths = vec![g];
-    widths.extend(sac.actor_hidden.iter().map(|&w| w as f64));
-    widths.push(2.0 * a);
-    let actor: f64 = widths.windows(2).map(|w| (w[0] + 1.0) * w[1]).sum();
-    3.0 * heads + aux + actor
+    let policy = parameters::mlp(g, &sac.actor_hidden, 2 * a);
+    let temperature = 1;
+    let critic = parameters::total([encoders, fusion, value]);
+    ParameterCount {
+        trained: parameters::total([critic, actor_heads, fusion, aux, policy, temperature]),
+        second_optimizer: if sac.schedule == UpdateSchedule::Paper { encoders.saturating_add(fusion) } else { 0 },
+        targets: critic,
+        uncounted,
+    }
+}
+
+/// The estimate's name for the parameters: how many, and what it could not count.
+fn parameters_item_name(c: &ParameterCount) -> String {
+    let mut name = format!(
+        "parameters ({} trained with gradients and Adam state, {} in target copies)",
+        human_count(c.trained),
+        human_count(c.targets)
+    );
+    if !c.uncounted.is_empty() {
+        name.push_str(&format!("; not counted (the plugin gives no count): {}", c.uncounted.join(", ")));
+    }
+    name
+}
+
+/// `n` with a k / M / G suffix.
+fn human_count(n: u64) -> String {
+    match n {
+        0..1_000 => n.to_string(),
+        1_000..1_000_000 => format!("{:.1}k", n as f64 / 1e3),
+        1_000_000..1_000_000_000 => format!("{:.1}M", n as f64 / 1e6),
+        _ => format!("{:.1}G", n as f64 / 1e9),
+    }
 }
 
 /// The estimate for one variant, biggest item first.
@@ -89,6 +169,7 @@ pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
     let obs: f64 = mods.iter().map(|m| m.observation_shape().iter().product::<usize>() as f64).sum();
     let maps: f64 = v.encoded.iter().map(|e| e.map.iter().product::<usize>() as f64).sum();
     let activations = 3.0 * batch * (8.0 * obs + 16.0 * maps) * 4.0;
+    let counted = parameter_count(v);
     let mut items = vec![
         MemoryItem {
             name: format!("replay buffer ({} transitions)", sac.replay_capacity),
@@ -100,10 +181,7 @@ pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
         },
         MemoryItem { name: format!("encoder activations (batch {})", sac.batch_size), bytes: activations as u64 },
         MemoryItem { name: "render buffers (two envs: training and evaluation)".into(), bytes: 2 * render_bytes(mods) },
-        MemoryItem {
-            name: "parameters with gradients and Adam state (encoder latent heads, aux models, actor trunk)".into(),
-            bytes: (16.0 * core_parameters(v)) as u64,
-        },
+        MemoryItem { name: parameters_item_name(&counted), bytes: counted.bytes() },
     ];
     items.sort_by_key(|i| std::cmp::Reverse(i.bytes));
     items

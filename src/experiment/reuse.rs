@@ -47,6 +47,17 @@ fn training_identity(text: &str) -> Option<(String, toml::Value)> {
     Some((after_name.to_string(), value))
 }
 
+/// A digest (16 hex digits of SHA-256) of what a resolved run config trains apart from its seed:
+/// the training identity with the seed taken out of its header. Two seeds of one cell with
+/// different digests were not trained alike. `None` when `text` is not a resolved run config.
+pub fn config_digest(text: &str) -> Option<String> {
+    use sha2::Digest;
+    let (header, value) = training_identity(text)?;
+    let header: Vec<&str> = header.split(" / ").filter(|part| !part.starts_with("seed ")).collect();
+    let canonical = format!("{}\n{}", header.join(" / "), toml::to_string(&value).ok()?);
+    Some(sha2::Sha256::digest(canonical.as_bytes()).iter().take(8).map(|b| format!("{b:02x}")).collect())
+}
+
 /// Whether runs with resolved configs `a` and `b` train the same numbers (see the module docs).
 pub fn same_training(a: &str, b: &str) -> bool {
     match (training_identity(a), training_identity(b)) {
@@ -157,6 +168,19 @@ mod tests {
         let a = config("HAVE", "mini-main", "\"ClearNoon\", \"ClearNight\"", 0.001);
         let b = config("HAVE-paper", "mini-schedule", "\"ClearNoon\"", 0.001);
         assert!(same_training(&a, &b));
+    }
+
+    #[test]
+    fn the_config_digest_ignores_the_seed_and_the_names_but_not_the_training() {
+        let a = config("HAVE", "main", "\"ClearNoon\"", 1e-3);
+        assert!(a.contains("/ seed 1 /"), "{a}");
+        let digest = config_digest(&a).unwrap();
+        assert_eq!(digest.len(), 16);
+        assert_eq!(config_digest(&a.replace("/ seed 1 /", "/ seed 4 /")).as_deref(), Some(digest.as_str()));
+        let renamed = config("H", "refusion", "\"ClearNight\"", 1e-3);
+        assert_eq!(config_digest(&renamed).as_deref(), Some(digest.as_str()));
+        assert_ne!(config_digest(&config("HAVE", "main", "\"ClearNoon\"", 2e-3)).unwrap(), digest);
+        assert_eq!(config_digest("not a run config"), None);
     }
 
     #[test]

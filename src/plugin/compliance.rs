@@ -54,13 +54,26 @@ fn expect_all_grads(net: &dyn Trainable, grads: &Gradients) -> Result<(), String
     if missing.is_empty() { Ok(()) } else { Err(format!("parameters without gradient: {missing:?}")) }
 }
 
+/// A count a plugin gives (`parameter_count`) must be what it builds: the memory estimate relies
+/// on it. `None` (no count) passes; the estimate then names the plugin as left out.
+fn count_matches(what: &str, counted: Option<u64>, built: &[&dyn Trainable]) -> Result<(), String> {
+    let Some(counted) = counted else { return Ok(()) };
+    let built: u64 = built.iter().flat_map(|n| n.named_params("")).map(|p| p.values.len() as u64).sum();
+    if counted == built {
+        Ok(())
+    } else {
+        Err(format!("{what}: parameter_count says {counted} parameters, the built network has {built}"))
+    }
+}
+
 fn random(dims: [usize; 2], device: &Device) -> Tensor<2> {
     Tensor::random(dims, Distribution::Normal(0.0, 1.0), device)
 }
 
 /// Check one plugin: its example parses into its kind's config with a matching typetag name,
 /// validates, builds, and (for tensor plugins) runs forward and backward with the documented
-/// shapes, finite outputs and a gradient for every parameter.
+/// shapes, finite outputs and a gradient for every parameter; a `parameter_count` it gives equals
+/// what it builds.
 pub fn check(info: &PluginInfo) -> Result<(), String> {
     let ctx = BuildContext::cpu(0);
     let device = ctx.device.clone();
@@ -138,6 +151,12 @@ pub fn check(info: &PluginInfo) -> Result<(), String> {
                 used += 1;
                 let enc = cfg.build(&m, &ctx).map_err(|e| e.to_string())?;
                 let head = cfg.build_projection(&m, &ctx).map_err(|e| e.to_string())?;
+                count_matches(&format!("`{}` encoder", m.name), cfg.parameter_count(&m), &[enc.as_ref()])?;
+                count_matches(
+                    &format!("`{}` projection", m.name),
+                    cfg.projection_parameter_count(&m),
+                    &[head.as_ref()],
+                )?;
                 let [c, h, w] = m.observation_shape();
                 let obs = Tensor::<4>::random([batch, c, h, w], Distribution::Uniform(0.0, 1.0), &device);
                 let map = enc.features(obs);
@@ -167,6 +186,7 @@ pub fn check(info: &PluginInfo) -> Result<(), String> {
                 let specs = test_encoded(count);
                 let dim = cfg.output_dim(&specs).map_err(|e| format!("{count} modalities: {e}"))?;
                 let fusion = cfg.build(&specs, &ctx).map_err(|e| e.to_string())?;
+                count_matches(&format!("{count} modalities"), cfg.parameter_count(&specs), &[fusion.as_ref()])?;
                 let maps: Vec<Tensor<4>> = specs
                     .iter()
                     .map(|s| {
@@ -195,6 +215,7 @@ pub fn check(info: &PluginInfo) -> Result<(), String> {
                 };
                 cfg.validate(&spec).map_err(|e| format!("{count} modalities: {e}"))?;
                 let value = cfg.build(&spec, &ctx).map_err(|e| e.to_string())?;
+                count_matches(&format!("{count} modalities"), cfg.parameter_count(&spec), &[value.as_ref()])?;
                 let input = ValueInput {
                     global: random([batch, spec.global], &device),
                     locals: (0..count).map(|_| random([batch, 50], &device)).collect(),
@@ -221,5 +242,23 @@ fn name_matches(info: &PluginInfo, typetag: &str) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!("registered as `{}` but its typetag name is `{typetag}`", info.name))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::{MlpConfig, Net};
+
+    #[test]
+    fn a_parameter_count_that_differs_from_the_build_fails() {
+        let ctx = BuildContext::cpu(0);
+        let net = Net::new(MlpConfig::new(3, &[4], 1).init(&mut ctx.rng.fork("m"), &ctx.device), ctx.adam);
+        let n = super::super::parameters::mlp(3, &[4], 1);
+        assert_eq!(n, 21);
+        assert!(count_matches("m", Some(n), &[&net]).is_ok());
+        assert!(count_matches("m", None, &[&net]).is_ok(), "no count: left to the estimate to name");
+        let err = count_matches("m", Some(n + 1), &[&net]).unwrap_err();
+        assert!(err.contains("says 22 parameters, the built network has 21"), "{err}");
     }
 }

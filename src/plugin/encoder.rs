@@ -23,6 +23,16 @@ pub trait EncoderConfig: Debug + Send + Sync {
         modality: &ModalitySpec,
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig>;
+    /// The parameters of one encoder `build` makes for `modality` (trunk and head, one copy; see
+    /// [`super::parameters`]), for the memory estimate. `None` (the default): not known, and the
+    /// estimate says it left this encoder out.
+    fn parameter_count(&self, _modality: &ModalitySpec) -> Option<u64> {
+        None
+    }
+    /// The parameters of one head `build_projection` makes; `None` (the default): not known.
+    fn projection_parameter_count(&self, _modality: &ModalitySpec) -> Option<u64> {
+        None
+    }
 }
 
 /// An encoder at run time.

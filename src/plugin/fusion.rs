@@ -18,6 +18,12 @@ pub trait FusionConfig: Debug + Send + Sync {
     fn reads_latents(&self) -> bool {
         true
     }
+    /// The parameters of one fusion `build` makes for `inputs` (one copy; see
+    /// [`super::parameters`]), for the memory estimate. `None` (the default): not known, and the
+    /// estimate says it left the fusion out.
+    fn parameter_count(&self, _inputs: &[EncodedSpec]) -> Option<u64> {
+        None
+    }
 }
 
 /// A fusion at run time.

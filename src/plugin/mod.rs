@@ -16,6 +16,7 @@ pub mod env;
 pub mod error;
 pub mod fusion;
 pub mod modality;
+pub mod parameters;
 pub mod registry;
 pub mod spec;
 pub mod value;

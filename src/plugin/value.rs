@@ -21,6 +21,12 @@ pub trait ValueConfig: Debug + Send + Sync {
     fn reads_locals(&self) -> bool {
         true
     }
+    /// The parameters of one estimator `build` makes for `spec` (one copy; see
+    /// [`super::parameters`]), for the memory estimate. `None` (the default): not known, and the
+    /// estimate says it left the value estimator out.
+    fn parameter_count(&self, _spec: &ValueSpec) -> Option<u64> {
+        None
+    }
 }
 
 /// The inputs of one evaluation.

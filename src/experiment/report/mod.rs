@@ -67,6 +67,9 @@ pub struct RunRecord {
     pub isa: Option<String>,
     /// The CPU model.
     pub cpu: Option<String>,
+    /// What the run trained apart from its seed ([`super::reuse::config_digest`] of its
+    /// `config.toml`); `None` where that file is missing or not a run config.
+    pub config: Option<String>,
     /// (step, mean eval return) of every evaluation.
     pub curve: Vec<(f64, f64)>,
     /// (step, mean eval distance) of every evaluation (empty where the env reports none).
@@ -152,6 +155,9 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                     commit: p.map(|p| p.commit_label()),
                     isa: p.map(|p| p.isa.key()),
                     cpu: p.map(|p| p.cpu_model.clone()),
+                    config: std::fs::read_to_string(run.join("config.toml"))
+                        .ok()
+                        .and_then(|t| super::reuse::config_digest(&t)),
                     curve,
                     distance_curve,
                     weights: read_named(&run.join("metrics.csv"), "fusion/weight_"),
@@ -165,19 +171,48 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
 
 /// Refuse two run directories that hold the same run (variant, condition and the seed recorded
 /// in `summary.json`), e.g. a copied `seed-1` holding seed 0's run: counting it twice would make
-/// n = 2 of one run. The message names both directories.
+/// n = 2 of one run. The message names both directories, and whether their configs agree (a copy)
+/// or not (two different runs claiming one seed).
 pub fn check_duplicates(runs: &[RunRecord]) -> Result<(), String> {
-    let mut seen: BTreeMap<(&str, &str, u64), &Path> = BTreeMap::new();
+    let mut seen: BTreeMap<(&str, &str, u64), &RunRecord> = BTreeMap::new();
     for r in runs {
-        if let Some(first) = seen.insert((&r.variant, &r.condition, r.seed), &r.dir) {
+        if let Some(first) = seen.insert((&r.variant, &r.condition, r.seed), r) {
+            let what = match (&first.config, &r.config) {
+                (Some(a), Some(b)) if a == b => "the same config: a copy",
+                (Some(_), Some(_)) => "different configs: two runs claim one seed",
+                _ => "a config.toml missing",
+            };
             return Err(format!(
-                "{} and {} both hold {} / {} seed {} (by their summary.json): a run is counted once; \
-                 remove the copy",
-                first.display(),
+                "{} and {} both hold {} / {} seed {} (by their summary.json; {what}): a run is counted \
+                 once; remove the copy",
+                first.dir.display(),
                 r.dir.display(),
                 r.variant,
                 r.condition,
                 r.seed
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Refuse a cell whose seeds were trained from different configs (a study file edited between
+/// its runs): they are not samples of one arm. The message names the seeds of each config.
+pub fn check_configs(runs: &[RunRecord]) -> Result<(), String> {
+    let mut cells: BTreeMap<(&str, &str), BTreeMap<&str, Vec<u64>>> = BTreeMap::new();
+    for r in runs {
+        if let Some(digest) = &r.config {
+            cells.entry((&r.variant, &r.condition)).or_default().entry(digest).or_default().push(r.seed);
+        }
+    }
+    for ((variant, condition), by_config) in cells {
+        if by_config.len() > 1 {
+            let found: Vec<String> =
+                by_config.iter().map(|(digest, seeds)| format!("config {digest}: seeds {seeds:?}")).collect();
+            return Err(format!(
+                "{variant} / {condition}: its seeds were trained from different configs ({}); compare \
+                 their config.toml files, and report them from separate output directories",
+                found.join("; ")
             ));
         }
     }
@@ -268,6 +303,7 @@ pub fn write_report_with(study_dir: &Path, options: &ReportOptions) -> Result<Ve
     }
     check_budgets(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
     check_duplicates(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
+    check_configs(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
     if let Some(focus) = &options.settings.focus
         && !runs.iter().any(|r| &r.variant == focus)
     {
