@@ -1,13 +1,13 @@
 //! Property tests of the fusion invariants (random batch 1..8, modality count 1..4, random
 //! widths and values). Each test names its invariant; together with the compliance suite they
-//! are what a new fusion or value plugin should satisfy (README, "Writing a plugin").
+//! are what a new fusion or value plugin should satisfy (docs/guides/plugins.md).
 
 use burn::tensor::{Tensor, TensorData};
 use mmrl::plugin::registry::{PluginKind, plugins_of};
 use mmrl::plugin::{BuildContext, EncodedSpec, FusionConfig, ValueConfig, ValueEstimator, ValueInput, ValueSpec};
 use mmrl::plugins::value::direct_mean::DirectMeanConfig;
 use mmrl::plugins::value::have::HaveConfig;
-use mmrl::plugins::value::lve::LocalEstimator;
+use mmrl::plugins::value::local_estimator::LocalEstimator;
 use mmrl::plugins::value::mixer_config::MixerConfig;
 use mmrl::plugins::value::uni_level::UniLevelConfig;
 use proptest::prelude::*;

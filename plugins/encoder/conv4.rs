@@ -5,12 +5,13 @@
 //!
 //! Shapes: `[B, C * stack, H, W] -> [B, 256, h, w] -> [B, latent]`.
 
-use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output, trunk_parameters};
+use super::conv_stack::{ConvEncoder, ConvLayer, stack_output, trunk_parameters};
 use crate::engine::Net;
 use crate::plugin::error::width;
 use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, InvalidConfig, ModalitySpec, PluginInfo, PluginKind, Projection,
+    projection_head,
 };
 use serde::{Deserialize, Serialize};
 
@@ -59,7 +60,7 @@ impl EncoderConfig for Conv4Config {
         modality: &ModalitySpec,
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
-        Ok(projection(&self.encoded(modality)?, false, ctx))
+        Ok(projection_head(&self.encoded(modality)?, false, ctx))
     }
 
     fn parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {

@@ -1,16 +1,13 @@
-//! The pieces the convolutional encoders share: an unpadded conv stack with ReLU after every
-//! layer, and the projection head (flatten -> FC -> LayerNorm).
+//! The piece the convolutional encoders share: an unpadded conv stack with ReLU after every
+//! layer, ending in the API's [`LatentHead`] (flatten -> FC -> LayerNorm).
 
 use crate::engine::conv::Conv2dLayer;
+use crate::engine::conv2d;
 use crate::engine::layers::conv_output_size;
-use crate::engine::{InitRng, Net, conv2d, layer_norm, linear};
 use crate::plugin::parameters;
-use crate::plugin::{
-    BuildContext, EncodedSpec, EncoderModule, FrameShape, InvalidConfig, ModalitySpec, Projection, ProjectionModule,
-};
+use crate::plugin::{BuildContext, EncodedSpec, EncoderModule, FrameShape, InvalidConfig, LatentHead, ModalitySpec};
 use burn::module::Module;
-use burn::nn::{LayerNorm, Linear};
-use burn::tensor::{Device, Tensor, activation::relu};
+use burn::tensor::{Tensor, activation::relu};
 
 /// One conv layer of a stack: output channels, kernel side, stride.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -63,35 +60,6 @@ pub fn trunk_parameters(layers: &[ConvLayer], modality: &ModalitySpec) -> u64 {
     }))
 }
 
-/// Flatten -> Linear -> LayerNorm: a feature map to a latent.
-#[derive(Module, Debug)]
-pub struct LatentHead {
-    fc: Linear,
-    norm: LayerNorm,
-    /// Whether a tanh follows the LayerNorm (SAC-AE / DBC's pixel encoder).
-    #[module(skip)]
-    tanh: bool,
-}
-
-impl LatentHead {
-    /// A head for maps of `map` size to `latent` values, with a final tanh if `tanh`.
-    pub fn new(map: [usize; 3], latent: usize, tanh: bool, rng: &mut InitRng, device: &Device) -> Self {
-        Self { fc: linear(map.iter().product(), latent, rng, device), norm: layer_norm(latent, device), tanh }
-    }
-
-    /// `[B, C, h, w]` -> `[B, latent]` (in (-1, 1) with the tanh).
-    pub fn forward(&self, map: Tensor<4>) -> Tensor<2> {
-        let z = self.norm.forward(self.fc.forward(map.flatten(1, 3)));
-        if self.tanh { burn::tensor::activation::tanh(z) } else { z }
-    }
-}
-
-impl ProjectionModule for LatentHead {
-    fn project(&self, map: Tensor<4>) -> Tensor<2> {
-        self.forward(map)
-    }
-}
-
 /// A conv stack plus its critic head.
 #[derive(Module, Debug)]
 pub struct ConvEncoder {
@@ -136,10 +104,4 @@ impl EncoderModule for ConvEncoder {
     fn project(&self, map: Tensor<4>) -> Tensor<2> {
         self.head.forward(map)
     }
-}
-
-/// A separate head of the same shape (the actor's), built from its own seed fork.
-pub fn projection(spec: &EncodedSpec, tanh: bool, ctx: &BuildContext) -> Box<dyn Projection> {
-    let head = LatentHead::new(spec.map, spec.latent, tanh, &mut ctx.rng.fork("projection"), &ctx.device);
-    Box::new(Net::new(head, ctx.adam))
 }

@@ -4,14 +4,13 @@
 //!
 //! Shapes: `[B, D * stack, 1, 1] -> [B, hidden_last, 1, 1] -> [B, latent]`.
 
-use super::conv_stack::{LatentHead, projection};
 use crate::engine::Net;
 use crate::engine::layers::linear;
 use crate::plugin::error::width;
 use crate::plugin::parameters;
 use crate::plugin::{
-    BuildContext, EncodedSpec, Encoder, EncoderConfig, EncoderModule, FrameShape, InvalidConfig, ModalitySpec,
-    PluginInfo, PluginKind, Projection,
+    BuildContext, EncodedSpec, Encoder, EncoderConfig, EncoderModule, FrameShape, InvalidConfig, LatentHead,
+    ModalitySpec, PluginInfo, PluginKind, Projection, projection_head,
 };
 use burn::module::Module;
 use burn::nn::Linear;
@@ -109,7 +108,7 @@ impl EncoderConfig for MlpEncoderConfig {
         modality: &ModalitySpec,
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
-        Ok(projection(&self.encoded(modality)?, false, ctx))
+        Ok(projection_head(&self.encoded(modality)?, false, ctx))
     }
 
     fn parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {

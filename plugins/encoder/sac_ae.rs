@@ -4,12 +4,13 @@
 //!
 //! Shapes: `[B, C * stack, H, W] -> [B, 32, (H - 3) / 2 - 5, ..] -> [B, latent]` (84 -> 35).
 
-use super::conv_stack::{ConvEncoder, ConvLayer, projection, stack_output, trunk_parameters};
+use super::conv_stack::{ConvEncoder, ConvLayer, stack_output, trunk_parameters};
 use crate::engine::Net;
 use crate::plugin::error::width;
 use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Encoder, EncoderConfig, InvalidConfig, ModalitySpec, PluginInfo, PluginKind, Projection,
+    projection_head,
 };
 use serde::{Deserialize, Serialize};
 
@@ -70,7 +71,7 @@ impl EncoderConfig for SacAeConfig {
         modality: &ModalitySpec,
         ctx: &BuildContext,
     ) -> Result<Box<dyn Projection>, InvalidConfig> {
-        Ok(projection(&self.encoded(modality)?, self.tanh, ctx))
+        Ok(projection_head(&self.encoded(modality)?, self.tanh, ctx))
     }
 
     fn parameter_count(&self, modality: &ModalitySpec) -> Option<u64> {
@@ -117,7 +118,7 @@ mod tests {
         let latent = |tanh: bool| {
             let cfg = SacAeConfig { filters: 4, latent: 8, tanh };
             let spec = cfg.encoded(&m).unwrap();
-            let head = super::super::conv_stack::LatentHead::new(spec.map, 8, tanh, &mut InitRng::new(1), &cpu());
+            let head = crate::plugin::LatentHead::new(spec.map, 8, tanh, &mut InitRng::new(1), &cpu());
             let shape = [2, spec.map[0], spec.map[1], spec.map[2]];
             let values: Vec<f32> =
                 (0..shape.iter().product::<usize>()).map(|i| ((i * 37 % 101) as f32 - 50.0) / 10.0).collect();

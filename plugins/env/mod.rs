@@ -2,6 +2,7 @@
 //! bandit reward; for smoke tests and update-step benchmarks).
 
 pub mod dmc;
-pub mod highway;
+/// The driving simulator (the `mmrl-highway` crate, which builds on the env API alone).
+pub use mmrl_highway as highway;
 pub mod pendulum;
 pub mod synthetic;

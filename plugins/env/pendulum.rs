@@ -107,7 +107,7 @@ impl EnvConfig for PendulumConfig {
             return Err(InvalidConfig::new("", "needs a `state` modality"));
         }
         for m in modalities {
-            crate::plugins::modality::state::refuse_vehicles(m, "pendulum")?;
+            crate::plugin::sensors::refuse_vehicles(m, "pendulum")?;
             match m.frame {
                 FrameShape::Vector { dim: 0 | 3 } if m.kind == "state" => {}
                 _ => {

@@ -104,7 +104,7 @@ impl EnvConfig for SyntheticConfig {
             return Err(InvalidConfig::new("", "needs at least one modality"));
         }
         for m in modalities {
-            crate::plugins::modality::state::refuse_vehicles(m, "synthetic")?;
+            crate::plugin::sensors::refuse_vehicles(m, "synthetic")?;
         }
         Ok(())
     }

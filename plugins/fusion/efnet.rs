@@ -14,14 +14,14 @@
 //!
 //! Shapes: maps `[B, C_i, h, w]` (one h, w) -> f^g `[B, latent]`.
 
-use super::fc_concat::common_spatial;
+use super::spatial::common_spatial;
 use super::tokens::{TokenMlp, from_tokens, l2_normalise, to_tokens};
 use crate::engine::{InitRng, Net, layer_norm, linear, stable_softmax};
+use crate::plugin::LatentHead;
 use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
-use crate::plugins::encoder::conv_stack::LatentHead;
 use burn::module::{Module, Param, ParamId};
 use burn::nn::{LayerNorm, Linear};
 use burn::tensor::{Device, Tensor};

@@ -3,13 +3,14 @@
 //!
 //! Shapes: maps `[B, C_i, h, w]` (same h, w) -> `[B, sum C_i, h, w]` -> `[B, latent]`.
 
+use super::spatial::common_spatial;
 use crate::engine::Net;
+use crate::plugin::LatentHead;
 use crate::plugin::error::width;
 use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
-use crate::plugins::encoder::conv_stack::LatentHead;
 use burn::module::Module;
 use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};
@@ -37,23 +38,6 @@ impl FusionModule for FcConcat {
     fn fuse(&self, maps: &[Tensor<4>], _latents: &[Tensor<2>]) -> Tensor<2> {
         self.head.forward(Tensor::cat(maps.to_vec(), 1))
     }
-}
-
-/// All maps must share one spatial size; returns it.
-pub fn common_spatial(plugin: &str, inputs: &[EncodedSpec]) -> Result<[usize; 2], InvalidConfig> {
-    let Some(first) = inputs.first() else { return Err(InvalidConfig::new("", "needs at least one modality")) };
-    let hw = [first.map[1], first.map[2]];
-    if let Some(other) = inputs.iter().find(|s| [s.map[1], s.map[2]] != hw) {
-        return Err(InvalidConfig::new(
-            "",
-            format!(
-                "`{plugin}` needs feature maps of one spatial size; `{}` is {}x{} but `{}` is {}x{} \
-                 (use the same resolution and encoder for every modality)",
-                first.name, hw[0], hw[1], other.name, other.map[1], other.map[2]
-            ),
-        ));
-    }
-    Ok(hw)
 }
 
 #[typetag::serde(name = "fc-concat")]

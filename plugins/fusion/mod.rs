@@ -4,5 +4,6 @@
 pub mod concat;
 pub mod efnet;
 pub mod fc_concat;
+pub mod spatial;
 pub mod tokens;
 pub mod transfuser;

@@ -13,11 +13,11 @@
 use super::tokens::{TransformerBlock, from_tokens, to_tokens};
 use crate::engine::Net;
 use crate::engine::layer_norm;
+use crate::plugin::LatentHead;
 use crate::plugin::parameters;
 use crate::plugin::{
     BuildContext, EncodedSpec, Fusion, FusionConfig, FusionModule, InvalidConfig, PluginInfo, PluginKind,
 };
-use crate::plugins::encoder::conv_stack::LatentHead;
 use burn::module::{Module, Param, ParamId};
 use burn::nn::LayerNorm;
 use burn::tensor::module::adaptive_avg_pool2d;

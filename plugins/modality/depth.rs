@@ -10,12 +10,10 @@
 //! Shapes: `[B, stack, H, W]` in metres -> `[B, stack, H, W]` in [0, 1].
 
 use super::image;
+use crate::plugin::sensors::LOG_DEPTH_SCALE;
 use crate::plugin::{FrameStorage, InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
 use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};
-
-/// CARLA's logarithmic depth constant: `ln(1000 / 3.33...)`.
-pub const LOG_DEPTH_SCALE: f32 = 5.70378;
 
 /// How metres become network input.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -25,11 +23,6 @@ pub enum DepthEncoding {
     Log,
     /// Metres / `max_range`, clipped to [0, 1].
     Linear,
-}
-
-/// CARLA's logarithmic depth of `metres`, in [0, 1].
-pub fn log_depth(metres: f32) -> f32 {
-    (1.0 + (metres.max(1e-6) / 1000.0).ln() / LOG_DEPTH_SCALE).clamp(0.0, 1.0)
 }
 
 /// Config of the `depth` modality.
@@ -126,6 +119,7 @@ inventory::submit! {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plugin::sensors::log_depth;
     use burn::tensor::TensorData;
 
     #[test]

@@ -8,6 +8,7 @@
 
 use super::image;
 use crate::plugin::error::at_most;
+use crate::plugin::sensors::TimeNormalisation;
 use crate::plugin::{FrameStorage, InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
 use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};
@@ -40,35 +41,6 @@ pub struct EventsConfig {
     /// step it fired).
     #[serde(default)]
     pub time_normalisation: TimeNormalisation,
-}
-
-/// The time axis of the voxel grid.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TimeNormalisation {
-    /// Timestamps normalised over the events' own span (E2VID; dT = 0 counts as 1).
-    #[default]
-    Span,
-    /// Timestamps normalised over the step's window [t0, t1].
-    Window,
-}
-
-impl TimeNormalisation {
-    /// The option value carried in the spec.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Span => "span",
-            Self::Window => "window",
-        }
-    }
-
-    /// From a spec option (`None`: the default).
-    pub fn from_option(value: Option<&str>) -> Self {
-        match value {
-            Some("window") => Self::Window,
-            _ => Self::Span,
-        }
-    }
 }
 
 /// How one step's events become a frame.

@@ -1,10 +1,8 @@
 //! What the image modalities share: the size settings and their checks.
 
 use crate::plugin::error::at_most;
+use crate::plugin::sensors::MIN_SIDE;
 use crate::plugin::{FrameShape, FrameStorage, InvalidConfig, ModalitySpec};
-
-/// The smallest image side the sensors render (the driving cameras' documented floor).
-pub const MIN_SIDE: usize = 8;
 
 /// Check an image modality's sizes.
 pub fn validate(height: usize, width: usize, stack: usize) -> Result<(), InvalidConfig> {

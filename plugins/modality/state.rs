@@ -50,19 +50,6 @@ fn default_stack() -> usize {
     1
 }
 
-/// For envs without other vehicles: refuse a `state` modality that asks for them.
-pub fn refuse_vehicles(m: &ModalitySpec, env: &str) -> Result<(), InvalidConfig> {
-    for key in ["vehicles", "lanes", "ego_lanes"] {
-        if m.kind == "state" && m.options.contains_key(key) {
-            return Err(InvalidConfig::new(
-                format!("modality `{}`.{key}", m.name),
-                format!("`{env}` has no other vehicles; `{key}` applies to the `highway` env only"),
-            ));
-        }
-    }
-    Ok(())
-}
-
 /// The runtime `state` modality.
 pub struct State(ModalitySpec);
 

@@ -4,10 +4,9 @@
 //!
 //! Shapes: as `have`; weights: `global` (w, `[B, 1]`) and `w^{M_i}` per modality.
 
-use super::gve::default_hidden;
-use super::lve::{LocalEstimator, validate_local};
+use super::local_estimator::{LocalEstimator, validate_local};
 use super::mixer_config::MixerConfig;
-use super::twin_q::TwinQ;
+use super::twin_q::{TwinQ, default_hidden};
 use crate::engine::Net;
 use crate::plugin::parameters;
 use crate::plugin::{

@@ -3,9 +3,9 @@
 //! Q_i = MLP_i([f^g, a]) with hidden 256-256, i = 1, 2. Shapes: f^g `[B, G]`, a `[B, |A|]`
 //! -> q1, q2 `[B, 1]`; one branch named `global`, no weights.
 
-use super::twin_q::TwinQ;
+use super::twin_q::{TwinQ, check_hidden, default_hidden};
 use crate::engine::Net;
-use crate::plugin::error::{positive, width};
+use crate::plugin::error::positive;
 use crate::plugin::{
     BranchTargets, BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator,
     ValueInput, ValueModule, ValueOutput, ValueSpec, branch_target,
@@ -23,23 +23,10 @@ pub struct GveConfig {
     pub hidden: Vec<usize>,
 }
 
-/// The paper's Q-head hidden widths.
-pub fn default_hidden() -> Vec<usize> {
-    vec![256, 256]
-}
-
 impl Default for GveConfig {
     fn default() -> Self {
         Self { hidden: default_hidden() }
     }
-}
-
-/// Check a list of hidden widths named `field`.
-pub fn check_hidden(field: &str, hidden: &[usize]) -> Result<(), InvalidConfig> {
-    for (i, &h) in hidden.iter().enumerate() {
-        width(&format!("{field}[{i}]"), h)?;
-    }
-    Ok(())
 }
 
 /// The `gve` module: one twin critic on the global latent.

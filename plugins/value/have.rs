@@ -6,11 +6,10 @@
 //! Shapes: f^g `[B, G]`, f^{M_i} `[B, L]`, a `[B, |A|]` -> q1, q2 `[B, 1]`; branches `global`,
 //! `lve` and one per modality; weights: `w^{M_i}` per modality.
 
-use super::gve::{check_hidden, default_hidden};
 use super::hyper_mixer::HyperMixer;
-use super::lve::{LocalEstimator, validate_local};
+use super::local_estimator::{LocalEstimator, validate_local};
 use super::mixer_config::MixerConfig;
-use super::twin_q::TwinQ;
+use super::twin_q::{TwinQ, check_hidden, default_hidden};
 use crate::engine::Net;
 use crate::plugin::parameters;
 use crate::plugin::{

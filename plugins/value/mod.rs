@@ -5,6 +5,7 @@ pub mod direct_mean;
 pub mod gve;
 pub mod have;
 pub mod hyper_mixer;
+pub mod local_estimator;
 pub mod lve;
 pub mod lve_mixer;
 pub mod mixer_config;

@@ -2,9 +2,23 @@
 //! Linear(256 -> 1)` (the paper's head), a pair per critic; and one pair per modality.
 
 use crate::engine::{InitRng, Mlp, MlpConfig};
-use crate::plugin::parameters;
+use crate::plugin::error::width;
+use crate::plugin::{InvalidConfig, parameters};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
+
+/// The paper's Q-head hidden widths.
+pub fn default_hidden() -> Vec<usize> {
+    vec![256, 256]
+}
+
+/// Check a list of hidden widths named `field`.
+pub fn check_hidden(field: &str, hidden: &[usize]) -> Result<(), InvalidConfig> {
+    for (i, &h) in hidden.iter().enumerate() {
+        width(&format!("{field}[{i}]"), h)?;
+    }
+    Ok(())
+}
 
 /// One twin pair's values: `(q1 [B, 1], q2 [B, 1])`.
 pub type Twin = (Tensor<2>, Tensor<2>);

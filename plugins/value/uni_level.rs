@@ -9,10 +9,9 @@
 //! Shapes: f^g `[B, G]`, f^{M_i} `[B, L]`, a `[B, |A|]` -> q1, q2 `[B, 1]`; weights `global` and
 //! one per modality, `[B, 1]` each, summing to 1.
 
-use super::gve::{check_hidden, default_hidden};
 use super::lve_mixer::{AttentionMixer, named_columns};
 use super::mixer_config::{MixerConfig, shared_latent_width};
-use super::twin_q::{LocalHeads, TwinQ};
+use super::twin_q::{LocalHeads, TwinQ, check_hidden, default_hidden};
 use crate::engine::{Mlp, MlpConfig, Net, linear_with, stable_softmax};
 use crate::plugin::parameters;
 use crate::plugin::{

@@ -11,6 +11,7 @@
 //!
 //! Errors name the file and the TOML path (`variant[1] "LVE": value.hidden[0]: ...`).
 
+pub mod defaults;
 pub mod error;
 pub mod grid;
 pub mod names;

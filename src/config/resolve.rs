@@ -1,13 +1,12 @@
 //! Validation: a parsed study file -> variants checked against the env's specs -> the matrix.
 
+use super::defaults;
 use super::error::ConfigError;
 use super::grid::expand_grid;
 use super::names::check_safe_name;
 use super::schema::{StudyFile, StudySettings};
 use super::variant::{VariantOverride, apply, check_variants};
 use crate::plugin::{EncodedSpec, EncoderConfig, EnvSpec, FrameShape, InvalidConfig, ValueSpec};
-use crate::plugins::encoder::conv4::Conv4Config;
-use crate::plugins::encoder::mlp::MlpEncoderConfig;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
@@ -308,8 +307,10 @@ fn resolve_variant(name: &str, config: StudyFile) -> Result<ResolvedVariant, Inv
             (Some(e), _) => (clone_config(e), format!("encoders.{}", m.name)),
             (None, Some(e)) => (clone_config(e), "encoder".into()),
             (None, None) => match m.frame {
-                FrameShape::Image { .. } => (Box::new(Conv4Config::default()), format!("encoders.{}", m.name)),
-                FrameShape::Vector { .. } => (Box::new(MlpEncoderConfig::default()), format!("encoders.{}", m.name)),
+                FrameShape::Image { .. } => (defaults::plugin(defaults::IMAGE_ENCODER), format!("encoders.{}", m.name)),
+                FrameShape::Vector { .. } => {
+                    (defaults::plugin(defaults::VECTOR_ENCODER), format!("encoders.{}", m.name))
+                }
             },
         };
         encoded.push(enc.encoded(m).map_err(|e| e.within(&place))?);

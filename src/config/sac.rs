@@ -58,7 +58,7 @@ pub struct AuxConfig {
     pub hidden: usize,
     /// How the aux models' linear layers are initialised: `orthogonal` (mmrl's default, as every
     /// other layer) or `pytorch` (`nn.Linear`'s default, as the released code leaves them;
-    /// docs/fidelity.md). Written into a run's config only when not the default.
+    /// docs/guides/fidelity.md). Written into a run's config only when not the default.
     #[serde(skip_serializing_if = "is_orthogonal")]
     pub init: LinearInit,
 }
@@ -95,7 +95,7 @@ pub struct SacConfig {
     pub updates_per_step: usize,
     /// The released code's start burst (SAC-AE's habit): the first learning step runs
     /// `init_steps` updates at once instead of `updates_per_step` (default off: one update per
-    /// step from the start; docs/fidelity.md). Written into a run's config only when on.
+    /// step from the start; docs/guides/fidelity.md). Written into a run's config only when on.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub start_burst: bool,
     /// Critic learning rate (1e-3).

@@ -2,8 +2,6 @@
 
 use super::sac::SacConfig;
 use crate::plugin::{EncoderConfig, EnvConfig, FusionConfig, ModalityConfig, ValueConfig};
-use crate::plugins::fusion::concat::ConcatConfig;
-use crate::plugins::value::gve::GveConfig;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -118,9 +116,9 @@ pub struct StudyFile {
 }
 
 fn default_fusion() -> Box<dyn FusionConfig> {
-    Box::new(ConcatConfig {})
+    super::defaults::plugin(super::defaults::FUSION)
 }
 
 fn default_value() -> Box<dyn ValueConfig> {
-    Box::new(GveConfig::default())
+    super::defaults::plugin(super::defaults::VALUE)
 }

@@ -6,8 +6,8 @@
 //! uniform random actions seeded by `--seed`. Depth is grey by the modality's own encoding
 //! (CARLA's log, or linear to `max_range`).
 
+use crate::plugin::sensors::log_depth;
 use crate::plugin::{EnvConfig, FrameShape, FrameStorage, InvalidConfig, ModalitySpec, Observation};
-use crate::plugins::modality::depth::log_depth;
 use plotters::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -12,20 +12,21 @@
 pub mod compliance;
 pub mod context;
 pub mod encoder;
-pub mod env;
-pub mod error;
 pub mod fusion;
+pub mod latent_head;
 pub mod modality;
 pub mod parameters;
-pub mod registry;
-pub mod spec;
 pub mod value;
+
+// The env API (its own crate, `mmrl-env`, so simulators build without the learning stack).
+pub use mmrl_env::{env, error, registry, sensors, spec};
 
 pub use context::BuildContext;
 pub use encoder::{Encoder, EncoderConfig, EncoderModule, Projection, ProjectionModule};
 pub use env::{Env, EnvConfig, Observation, Transition};
 pub use error::InvalidConfig;
 pub use fusion::{Fusion, FusionConfig, FusionModule};
+pub use latent_head::{LatentHead, projection_head};
 pub use modality::{Modality, ModalityConfig};
 pub use registry::{PluginInfo, PluginKind, plugins, plugins_of};
 pub use spec::{ActionSpec, EncodedSpec, EnvSpec, FrameShape, FrameStorage, ModalitySpec, ValueSpec};

@@ -39,7 +39,7 @@ pub const DEPTH_PREVIEW_RANGE: f32 = 10.0;
 
 /// Why a build without the `mujoco` feature cannot build the env.
 pub const NOT_BUILT: &str = "the `dmc` env needs mmrl built with `--features mujoco` after \
-     scripts/setup-mujoco.sh (see the README's DeepMind Control section)";
+     scripts/setup-mujoco.sh (see docs/guides/dmc.md)";
 
 /// Smallest camera side the ray caster renders.
 pub const MIN_CAMERA_SIDE: usize = 8;
@@ -180,7 +180,7 @@ impl EnvConfig for DmcConfig {
                     }
                 }
                 ("state", FrameShape::Vector { dim }) => {
-                    crate::plugins::modality::state::refuse_vehicles(m, "dmc")?;
+                    crate::plugin::sensors::refuse_vehicles(m, "dmc")?;
                     if *dim != 0 && *dim != self.state_dim() {
                         return Err(InvalidConfig::new(
                             at,

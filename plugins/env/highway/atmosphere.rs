@@ -164,7 +164,7 @@ impl Atmosphere {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plugins::env::highway::weather::preset;
+    use crate::weather::preset;
 
     #[test]
     fn night_is_darker_than_noon_and_clouds_dim_the_sun() {

@@ -13,8 +13,8 @@
 use super::bloom::Bloom;
 use super::fast_math::{fast_log2, round_positive, wide_kernel};
 use super::render::Renderer;
-use crate::plugin::InvalidConfig;
-use crate::plugin::error::in_ranges;
+use mmrl_env::InvalidConfig;
+use mmrl_env::error::in_ranges;
 use serde::{Deserialize, Serialize};
 
 /// Camera settings (`[env.camera]`); defaults from Table A2 and the authors' code.
@@ -41,7 +41,7 @@ pub struct CameraConfig {
     /// pixels count in its first bin. -12: mmrl's choice, spanning every radiance the renderer
     /// makes. CARLA 0.9.13 sets `HistogramLogMin = 1` (SceneCaptureSensor.cpp), but on Unreal's
     /// scene scale, not on physical luminance: here it would put every daylit pixel in the top
-    /// bin and overexpose noon by about 3 EV (README, Fidelity). `1.0` selects it.
+    /// bin and overexpose noon by about 3 EV (docs/guides/fidelity.md). `1.0` selects it.
     pub histogram_log_min: f32,
     /// High end of the metering histogram (EV100): brighter pixels count in its last bin. 24:
     /// mmrl's choice; CARLA 0.9.13's `HistogramLogMax` is 12 (`12.0` selects it).

@@ -17,9 +17,9 @@
 //! shot noise (random-polarity events, more in the dark).
 
 use super::fast_math::{PixelRng, fast_ln, wide_kernel};
-use crate::plugin::InvalidConfig;
-use crate::plugin::error::in_ranges;
-use crate::plugins::modality::events::TimeNormalisation;
+use mmrl_env::InvalidConfig;
+use mmrl_env::error::in_ranges;
+use mmrl_env::sensors::TimeNormalisation;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};

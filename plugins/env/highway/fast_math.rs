@@ -32,7 +32,7 @@ macro_rules! wide_kernel {
                 body($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
-            if $crate::plugins::env::highway::fast_math::has_avx2() {
+            if $crate::fast_math::has_avx2() {
                 // SAFETY: the CPU has the features `avx2` was compiled for.
                 return unsafe { avx2($($arg),*) };
             }

@@ -677,9 +677,9 @@ fn car_surface(car: &SceneCar, index: u16, face: u8, pos: [f32; 3]) -> GPixel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plugins::env::highway::collision::Obb;
-    use crate::plugins::env::highway::road::{Road, RoadConfig};
-    use crate::plugins::env::highway::weather::preset;
+    use crate::collision::Obb;
+    use crate::road::{Road, RoadConfig};
+    use crate::weather::preset;
 
     fn scene<'a>(road: &'a Road, cars: &'a [SceneCar]) -> Scene<'a> {
         let camera = CameraPose { x: 100.0, y: road.lane_centre(1), z: 1.5, yaw: 0.0 };

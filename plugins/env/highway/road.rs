@@ -9,7 +9,7 @@
 //! `d^2 * curvature / 2` otherwise (under 2 cm for the default profile).
 
 use super::fast_math::wide_kernel;
-use crate::plugin::InvalidConfig;
+use mmrl_env::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
 /// Table spacing (m) of the centreline, by arc length and by x.

@@ -511,7 +511,7 @@ impl Traffic {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plugins::env::highway::road::RoadConfig;
+    use crate::road::RoadConfig;
     use rand::SeedableRng;
 
     /// The nearest obstacle ahead / behind by a scan over every obstacle: the lane index's oracle.

@@ -12,7 +12,7 @@
 //!   first seconds).
 
 use super::render::CAR_DRAW_DISTANCE;
-use crate::plugin::InvalidConfig;
+use mmrl_env::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
 /// Which traffic model a preset selects.

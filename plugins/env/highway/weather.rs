@@ -6,8 +6,8 @@
 //! DazzlingSunlight (azimuth 270, altitude 10) has the ego driving into a low sun; 180 is to the
 //! left (+y), 0 / 360 to the right.
 
-use crate::plugin::InvalidConfig;
-use crate::plugin::error::in_ranges;
+use mmrl_env::InvalidConfig;
+use mmrl_env::error::in_ranges;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

@@ -5,7 +5,7 @@
 //! im2col + gemm ([`kernels`]) otherwise, one autodiff node per layer ([`autodiff`]). burn flex's
 //! own conv2d computes the weight gradient as a convolution whose kernel is the whole output map
 //! and the input gradient as a transposed convolution; on conv4's layers at 128 px these ran at
-//! 10-30 GFLOP/s here, the gemm route at several times that (docs/speed.md). On any other
+//! 10-30 GFLOP/s here, the gemm route at several times that (docs/guides/speed.md). On any other
 //! backend (wgpu, CUDA) or dtype, and under [`crate::engine::kernel_choice::with_burn_ops`], the
 //! layer calls burn's `conv2d`, so results there are burn's.
 

@@ -2,7 +2,7 @@
 //! mean +- sample std (n - 1), the 95 % stratified-bootstrap interval of the mean and, from four
 //! seeds on, the interquartile mean (rliable's IQM).
 
-use super::RunRecord;
+use super::runs::RunRecord;
 use crate::config::ClaimMetric;
 use crate::stats::bootstrap::pooled_mean;
 use crate::stats::{Bootstrap, Interval, iqm, sample_std};

@@ -4,8 +4,8 @@
 //! (`stats::comparison`), and for a pair not yet told apart the seeds per arm it asks for and
 //! what they would cost in core-hours (from the runs' recorded wall time and threads).
 
-use super::RunRecord;
 use super::cells::Cell;
+use super::runs::RunRecord;
 use crate::stats::{Bootstrap, Comparison, Verdict, compare, smallest_permutation_p};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;

@@ -1,7 +1,7 @@
 //! The report's per-run tables, where a mean over seeds would hide single runs: each run's
 //! evaluation curve as numbers, and each run's modality weights at the end of training.
 
-use super::RunRecord;
+use super::runs::RunRecord;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 

@@ -2,7 +2,7 @@
 //! refusal to average runs of different instruction-set levels in one cell (their numerics
 //! differ from the first update) unless the caller allows it.
 
-use super::RunRecord;
+use super::runs::RunRecord;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 

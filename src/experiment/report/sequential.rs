@@ -4,9 +4,9 @@
 //! the study directory, and `mmrl report` adds a section from it saying at which look each pair
 //! was decided.
 
-use super::RunRecord;
 use super::cells::{FINAL_D, MEASURES, claim_order};
 use super::comparisons::pairs;
+use super::runs::RunRecord;
 use crate::config::ReportSettings;
 use crate::stats::SequentialPlan;
 use serde::{Deserialize, Serialize};

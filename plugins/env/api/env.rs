@@ -1,6 +1,6 @@
 //! Env: reset(seed) -> observation; step(action) -> observation, reward, terminated, truncated, info.
 
-use super::{EnvSpec, InvalidConfig, ModalitySpec};
+use crate::{EnvSpec, InvalidConfig, ModalitySpec};
 use std::collections::BTreeMap;
 use std::fmt::Debug;
 

@@ -38,17 +38,17 @@ pub mod traffic_config;
 pub mod vehicle;
 pub mod weather;
 
-use crate::plugin::error::positive;
-use crate::plugin::{
-    ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, PluginInfo, PluginKind,
-    Transition,
-};
-use crate::plugins::modality::events::TimeNormalisation;
-use crate::plugins::modality::image::MIN_SIDE;
 use atmosphere::Atmosphere;
 use camera::{CameraConfig, RgbCamera};
 use collision::impulse;
 use dvs::{Dvs, DvsConfig, DvsSource, Event};
+use mmrl_env::error::positive;
+use mmrl_env::sensors::MIN_SIDE;
+use mmrl_env::sensors::TimeNormalisation;
+use mmrl_env::{
+    ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, PluginInfo, PluginKind,
+    Transition,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use render::Renderer;

@@ -1,0 +1,24 @@
+//! mmrl's env API: what a simulator plugin needs and nothing of the learning stack (no burn).
+//!
+//! The [`Env`] and [`EnvConfig`] traits, the observations and transitions an env returns, the
+//! specs that describe its modalities and actions, the [`InvalidConfig`] error with the bounds
+//! every plugin's `validate` uses, the plugin registry ([`PluginInfo`], submitted with
+//! `inventory::submit!`), and the sensor conventions the modalities and simulators share.
+//! `mmrl` re-exports all of it as `mmrl::plugin`, so a plugin names the same items either way;
+//! a simulator crate (`mmrl-highway`, `mmrl-dmc`) depends on this crate alone and builds and
+//! tests without burn.
+
+pub mod env;
+pub mod error;
+pub mod registry;
+pub mod sensors;
+pub mod spec;
+
+pub use env::{Env, EnvConfig, Observation, Transition};
+pub use error::InvalidConfig;
+pub use registry::{PluginInfo, PluginKind, plugins, plugins_of};
+pub use spec::{ActionSpec, EncodedSpec, EnvSpec, FrameShape, FrameStorage, ModalitySpec, ValueSpec};
+
+// `inventory::submit!` and `#[typetag::serde]` in a plugin crate expand to paths of these crates.
+pub use inventory;
+pub use typetag;
