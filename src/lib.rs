@@ -15,6 +15,8 @@
 //!   improvement, seeds needed), pure functions.
 //! - [`plugins`]: the built-in plugins (source in `plugins/`), registered through `inventory`.
 
+#![warn(missing_docs)]
+
 pub mod cli;
 pub mod config;
 pub mod engine;

@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
+/// `mmrl`'s arguments: one subcommand.
 #[derive(Parser)]
 #[command(name = "mmrl", version, about = "Multi-modal visual RL: HAVE and its baselines as plugins")]
 pub struct Cli {
@@ -28,6 +29,7 @@ pub struct Placement {
     pub max_memory: Option<f64>,
 }
 
+/// The subcommands.
 #[derive(Subcommand)]
 pub enum Command {
     /// List every registered plugin, grouped by kind.
@@ -104,6 +106,7 @@ pub enum Command {
         /// With `--until-decided`: how alpha (0.05) is spent across the looks.
         #[arg(long, default_value = "pocock", value_parser = ["pocock", "obrien-fleming"])]
         spending: String,
+        /// Where the runs go and how they run.
         #[command(flatten)]
         placement: Placement,
     },
@@ -186,7 +189,7 @@ pub enum Command {
         /// Shared output root of the runs (default: the study's `output`).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Where to write the script (default: <out>/<study>/slurm/array.sbatch).
+        /// Where to write the script (default: OUT/STUDY/slurm/array.sbatch).
         #[arg(long)]
         script: Option<PathBuf>,
     },
@@ -208,6 +211,7 @@ pub struct TrainArgs {
     /// Seed (default: the study's first seed).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Where the run goes and how it runs.
     #[command(flatten)]
     pub placement: Placement,
     /// Continue from the run directory's checkpoint (a finished run is not rerun); without a
@@ -221,7 +225,7 @@ pub struct TrainArgs {
     /// output (with an explicit --out it is always allowed).
     #[arg(long)]
     pub any_seed: bool,
-    /// Keep <run dir>/progress.txt current (what `mmrl run --jobs` reads for its display).
+    /// Keep RUN_DIR/progress.txt current (what `mmrl run --jobs` reads for its display).
     #[arg(long, hide = true)]
     pub progress_file: bool,
 }
@@ -256,7 +260,7 @@ pub struct RenderArgs {
     /// Write every step's PNGs, not only the last step's.
     #[arg(long)]
     pub every_step: bool,
-    /// Also write <out>/<condition>/episode.gif: the cameras side by side, every step, 20 Hz.
+    /// Also write OUT/CONDITION/episode.gif: the cameras side by side, every step, 20 Hz.
     #[arg(long)]
     pub gif: bool,
     /// Memory budget in GiB for the render buffers (default: the machine's memory).

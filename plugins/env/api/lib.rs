@@ -8,6 +8,8 @@
 //! a simulator crate (`mmrl-highway`, `mmrl-dmc`) depends on this crate alone and builds and
 //! tests without burn.
 
+#![warn(missing_docs)]
+
 pub mod env;
 pub mod error;
 pub mod registry;

@@ -354,7 +354,7 @@ impl Traffic {
     /// ahead, between `window.hidden_beyond` and the window's front; one that got ahead
     /// re-spawns behind the ego, out of the cameras' view. A re-spawned car is a new car (new
     /// id, body, paint, desired speed). Placement tries, in three phases of
-    /// [`TRIES_PER_PHASE`] random slots: the far band at its desired speed with a strict gap;
+    /// `TRIES_PER_PHASE` random slots: the far band at its desired speed with a strict gap;
     /// the whole hidden side, likewise; the whole hidden side at the speed of the nearest car in
     /// its lane, 10 m clear of it. Returns how many re-spawned; a car that finds no place stays
     /// where it is and tries again next tick.

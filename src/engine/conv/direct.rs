@@ -15,7 +15,7 @@
 //!   flipped kernel, channels swapped, through the same forward kernel.
 //! - weight gradient: a tile of 16 output channels x 6 patch entries held in registers while the
 //!   loop runs over every output position of an item (the output gradient transposed to
-//!   `[positions, C_out]` per item); items are summed in [`GRADIENT_PARTS`] fixed batch parts,
+//!   `[positions, C_out]` per item); items are summed in `GRADIENT_PARTS` fixed batch parts,
 //!   then the parts in order, so results do not depend on the thread count.
 //!
 //! [`serves`] says which shapes and machines these kernels take; the layer uses im2col + gemm for

@@ -21,7 +21,7 @@ pub struct RunRecord {
     pub dir: PathBuf,
     /// The run's step budget.
     pub steps: usize,
-    /// The run's values, in [`MEASURES`]' order: the final evaluation's mean episode return, mean
+    /// The run's values, in [`super::cells::MEASURES`]' order: the final evaluation's mean episode return, mean
     /// distance, mean collision steps and share (%) of collision steps after the first 10 s (NaN
     /// without collisions); the mean over every evaluation of the return and of D (the areas
     /// under the curves; NaN where the env reports no distance).

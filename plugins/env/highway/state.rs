@@ -1,0 +1,65 @@
+//! The `state` modality's views of the road: the blind ego state, the nearest cars (privileged),
+//! the lane-relative and the ego-lane traffic views; their options and lengths.
+
+use mmrl_env::{InvalidConfig, ModalitySpec};
+
+/// Length of the `state` modality's vector without other vehicles (the blind state).
+pub const STATE_DIM: usize = 4;
+/// Values per vehicle in the privileged state: present, ds, dd, dv_s, dv_d.
+pub const VEHICLE_FEATURES: usize = 5;
+/// Values per lane in the lane-relative traffic view: ahead and behind, `[present, ds, dv]` each.
+pub const LANE_FEATURES: usize = 6;
+/// How far ahead and behind (m) the lane-relative view looks.
+pub const LANE_VIEW_RANGE: f32 = 150.0;
+/// Values of the ego-lane view: the ego's offset from its lane's centre, then for the lane to
+/// its right, its own and the one to its left `[lane exists, ahead: present, ds, dv, behind:
+/// present, ds, dv]`.
+pub const EGO_LANE_FEATURES: usize = 1 + 3 * 7;
+
+/// Most vehicles the privileged state may list.
+pub const MAX_STATE_VEHICLES: usize = 32;
+/// Restitution of vehicle impacts.
+
+/// Per lane, `(ds, dv)` of the nearest car ahead and of the nearest behind, if any.
+pub(crate) type LaneNeighbours = (Vec<Option<(f32, f32)>>, Vec<Option<(f32, f32)>>);
+
+/// Appends lane `lane`'s nearest car ahead and behind as `[present, ds / 100 m, dv / 30 m/s]`
+/// each (zeros where none): the lane view's 6 values per lane.
+pub(crate) fn push_neighbours((ahead, behind): &LaneNeighbours, lane: usize, out: &mut Vec<f32>) {
+    for near in [ahead[lane], behind[lane]] {
+        match near {
+            Some((ds, dv)) => out.extend([1.0, ds / 100.0, dv / 30.0]),
+            None => out.extend([0.0; 3]),
+        }
+    }
+}
+
+/// The `vehicles` option of a `state` modality (0 when unset), or the error naming it.
+pub(crate) fn state_vehicles(m: &ModalitySpec) -> Result<usize, InvalidConfig> {
+    let Some(v) = m.options.get("vehicles") else { return Ok(0) };
+    match v.parse::<usize>() {
+        Ok(n) if n <= MAX_STATE_VEHICLES => Ok(n),
+        _ => Err(InvalidConfig::new(
+            format!("modality `{}`.vehicles", m.name),
+            format!("must be a whole number in 0..={MAX_STATE_VEHICLES}, got {v}"),
+        )),
+    }
+}
+
+/// Whether a `state` modality asks for the lane-relative traffic view.
+pub(crate) fn state_lanes(m: &ModalitySpec) -> bool {
+    m.options.get("lanes").is_some_and(|v| v == "true")
+}
+
+/// Whether a `state` modality asks for the ego-lane view.
+pub(crate) fn state_ego_lanes(m: &ModalitySpec) -> bool {
+    m.options.get("ego_lanes").is_some_and(|v| v == "true")
+}
+
+/// The state vector's length for a `state` modality on a road of `lanes` lanes.
+pub(crate) fn state_dim(m: &ModalitySpec, lanes: usize) -> usize {
+    STATE_DIM
+        + VEHICLE_FEATURES * state_vehicles(m).unwrap_or(0)
+        + if state_lanes(m) { LANE_FEATURES * lanes } else { 0 }
+        + if state_ego_lanes(m) { EGO_LANE_FEATURES } else { 0 }
+}
