@@ -24,6 +24,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 
+/// Restitution of vehicle impacts.
 const RESTITUTION: f32 = 0.1;
 /// Luminous intensity (cd) of a pair of low beams, lumped into one spot light.
 const LOW_BEAMS_CD: f32 = 40_000.0;

@@ -18,7 +18,6 @@ pub const EGO_LANE_FEATURES: usize = 1 + 3 * 7;
 
 /// Most vehicles the privileged state may list.
 pub const MAX_STATE_VEHICLES: usize = 32;
-/// Restitution of vehicle impacts.
 
 /// Per lane, `(ds, dv)` of the nearest car ahead and of the nearest behind, if any.
 pub(crate) type LaneNeighbours = (Vec<Option<(f32, f32)>>, Vec<Option<(f32, f32)>>);
