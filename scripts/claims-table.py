@@ -2,7 +2,10 @@
 """The README's Results table, printed from the published studies' comparisons.csv (numbers are
 copied from `mmrl report`'s output, never typed).
 
-    python3 scripts/claims-table.py [final|auc]
+    python3 scripts/claims-table.py [final|auc] [screen|decide]
+
+`screen` (the default): the 3-seed studies of every claim; `decide`: the one-instruction-set
+studies that add seeds until a pair is decided (examples/mini/decide*.toml).
 
 Each claim names its study, the two arms and the condition; a row whose arms the report
 compares the other way round is flipped (difference negated, interval swapped, P(X > Y) -> 1 - P).
@@ -23,6 +26,13 @@ CLAIMS = [
     ("HAVE vs no aux losses (A.5)", "mini-aux-ablation", "HAVE", "no-aux"),
 ]
 
+# The decisive studies (one instruction set, seeds added under the group-sequential rule).
+DECIDE = [
+    ("HAVE vs GVE", "mini-decide", "HAVE", "GVE"),
+    ("HAVE vs LVE", "mini-decide", "HAVE", "LVE"),
+    ("H vs the direct mean (Table A1)", "mini-decide-refusion", "HAVE", "direct-mean"),
+]
+
 FLIP = {"ahead": "behind", "behind": "ahead"}
 
 
@@ -37,8 +47,13 @@ def main():
     measure = {"final": "D (m)", "auc": "D (m) AUC"}[sys.argv[1] if len(sys.argv) > 1 else "final"]
     print(f"| claim | condition | X - Y, {measure} [95 % CI] | Welch p | P(X > Y) | n | verdict | seeds per arm for 80 % power (more core-h) |")
     print("|---|---|---|---|---|---|---|---|")
-    for claim, study, x, y in CLAIMS:
-        rows = [r for r in csv.DictReader(open(f"docs/results/{study}/comparisons.csv")) if r["measure"] == measure]
+    claims = {"screen": CLAIMS, "decide": DECIDE}[sys.argv[2] if len(sys.argv) > 2 else "screen"]
+    for claim, study, x, y in claims:
+        path = f"docs/results/{study}/comparisons.csv"
+        try:
+            rows = [r for r in csv.DictReader(open(path)) if r["measure"] == measure]
+        except FileNotFoundError:
+            continue  # not published yet
         for r in rows:
             if {r["x"], r["y"]} != {x, y}:
                 continue
