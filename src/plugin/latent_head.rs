@@ -2,7 +2,6 @@
 //! built-in encoder ends in and the fusions that end in a latent reuse. Part of the plugin API, so
 //! plugins of every kind share it without importing each other.
 
-use super::parameters;
 use super::{BuildContext, EncodedSpec, Projection, ProjectionModule};
 use crate::engine::{InitRng, Net, layer_norm, linear};
 use burn::module::Module;
@@ -35,13 +34,6 @@ impl LatentHead {
 impl ProjectionModule for LatentHead {
     fn project(&self, map: Tensor<4>) -> Tensor<2> {
         self.forward(map)
-    }
-}
-
-impl LatentHead {
-    /// The parameters of one [`LatentHead::new`]`(map, latent, _)`.
-    pub fn parameter_count(map: [usize; 3], latent: usize) -> u64 {
-        parameters::latent_head(map, latent)
     }
 }
 
