@@ -9,55 +9,10 @@
 //!
 //! Shapes: `[B, stack, H, W]` in metres -> `[B, stack, H, W]` in [0, 1].
 
-use super::image;
+pub use crate::plugin::sensor_config::{DepthConfig, DepthEncoding};
 use crate::plugin::sensors::LOG_DEPTH_SCALE;
-use crate::plugin::{FrameStorage, InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
+use crate::plugin::{InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
 use burn::tensor::Tensor;
-use serde::{Deserialize, Serialize};
-
-/// How metres become network input.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum DepthEncoding {
-    /// CARLA's logarithmic grey in [0, 1].
-    Log,
-    /// Metres / `max_range`, clipped to [0, 1].
-    Linear,
-}
-
-/// Config of the `depth` modality.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DepthConfig {
-    /// Name in configs and metrics (default `depth`).
-    #[serde(default = "default_name")]
-    pub name: String,
-    /// Image rows.
-    #[serde(default = "image::default_side")]
-    pub height: usize,
-    /// Image columns.
-    #[serde(default = "image::default_side")]
-    pub width: usize,
-    /// Frames stacked per observation.
-    #[serde(default = "image::default_stack")]
-    pub stack: usize,
-    /// `log` (CARLA's logarithmic grey, default) or `linear`.
-    #[serde(default = "default_encoding")]
-    pub encoding: DepthEncoding,
-    /// Depth (metres) that maps to 1 with the linear encoding; farther is clipped.
-    #[serde(default = "default_range")]
-    pub max_range: f32,
-}
-
-fn default_name() -> String {
-    "depth".into()
-}
-fn default_range() -> f32 {
-    100.0
-}
-fn default_encoding() -> DepthEncoding {
-    DepthEncoding::Log
-}
 
 /// The runtime `depth` modality.
 pub struct Depth {
@@ -83,24 +38,10 @@ impl Modality for Depth {
 #[typetag::serde(name = "depth")]
 impl ModalityConfig for DepthConfig {
     fn validate(&self) -> Result<(), InvalidConfig> {
-        if !(self.max_range.is_finite() && self.max_range > 0.0) {
-            return Err(InvalidConfig::new(
-                "max_range",
-                format!("must be a positive number of metres, got {}", self.max_range),
-            ));
-        }
-        image::validate(self.height, self.width, self.stack)
+        DepthConfig::validate(self)
     }
     fn spec(&self) -> ModalitySpec {
-        let mut spec = image::spec(&self.name, "depth", 1, (self.height, self.width, self.stack), FrameStorage::U16);
-        // For tools that show depth the way the agent sees it (`mmrl render`).
-        let encoding = match self.encoding {
-            DepthEncoding::Log => "log",
-            DepthEncoding::Linear => "linear",
-        };
-        spec.options.insert("encoding".into(), encoding.into());
-        spec.options.insert("max_range".into(), self.max_range.to_string());
-        spec
+        DepthConfig::spec(self)
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
         Box::new(Depth { spec: spec.clone(), encoding: self.encoding, max_range: self.max_range })

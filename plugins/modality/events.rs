@@ -6,73 +6,9 @@
 //!
 //! Shapes: `[B, bins * stack, H, W] -> [B, bins * stack, H, W]`.
 
-use super::image;
-use crate::plugin::error::at_most;
-use crate::plugin::sensors::TimeNormalisation;
-use crate::plugin::{FrameStorage, InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
+pub use crate::plugin::sensor_config::{EventRepresentation, EventsConfig};
+use crate::plugin::{InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
 use burn::tensor::Tensor;
-use serde::{Deserialize, Serialize};
-
-/// Config of the `events` modality.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EventsConfig {
-    /// Name in configs and metrics (default `events`).
-    #[serde(default = "default_name")]
-    pub name: String,
-    /// Image rows.
-    #[serde(default = "image::default_side")]
-    pub height: usize,
-    /// Image columns.
-    #[serde(default = "image::default_side")]
-    pub width: usize,
-    /// Frames stacked per observation.
-    #[serde(default = "image::default_stack")]
-    pub stack: usize,
-    /// Temporal bins of the voxel grid per frame.
-    #[serde(default = "default_bins")]
-    pub bins: usize,
-    /// `voxel` (E2VID-style grid of `bins` channels, default) or `polarity` (2 channels).
-    #[serde(default = "default_representation")]
-    pub representation: EventRepresentation,
-    /// How the voxel grid spreads a step's events over its bins: `span` (default: over the
-    /// events' own first..last timestamps, E2VID's `events_to_voxel_grid`, which the released
-    /// code builds) or `window` (over the whole step, t0..t1, so an event's bin says when in the
-    /// step it fired).
-    #[serde(default)]
-    pub time_normalisation: TimeNormalisation,
-}
-
-/// How one step's events become a frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EventRepresentation {
-    /// `bins` temporal bins with bilinear splatting of each event's polarity.
-    Voxel,
-    /// Per-pixel counts of positive and of negative events.
-    Polarity,
-}
-
-impl EventRepresentation {
-    /// The option value carried in the spec.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Voxel => "voxel",
-            Self::Polarity => "polarity",
-        }
-    }
-}
-
-fn default_representation() -> EventRepresentation {
-    EventRepresentation::Voxel
-}
-
-fn default_name() -> String {
-    "events".into()
-}
-fn default_bins() -> usize {
-    5
-}
 
 /// Masked standardisation: `(x - mean) / std` over the non-zero entries, zeros kept.
 /// Any shape; a batch without events comes back all zero.
@@ -101,19 +37,10 @@ impl Modality for Events {
 #[typetag::serde(name = "events")]
 impl ModalityConfig for EventsConfig {
     fn validate(&self) -> Result<(), InvalidConfig> {
-        at_most("bins", self.bins, 64)?;
-        image::validate(self.height, self.width, self.stack)
+        EventsConfig::validate(self)
     }
     fn spec(&self) -> ModalitySpec {
-        let channels = match self.representation {
-            EventRepresentation::Voxel => self.bins,
-            EventRepresentation::Polarity => 2,
-        };
-        let mut spec =
-            image::spec(&self.name, "events", channels, (self.height, self.width, self.stack), FrameStorage::Sparse);
-        spec.options.insert("representation".into(), self.representation.as_str().into());
-        spec.options.insert("time_normalisation".into(), self.time_normalisation.as_str().into());
-        spec
+        EventsConfig::spec(self)
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
         Box::new(Events(spec.clone()))

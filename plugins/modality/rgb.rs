@@ -2,32 +2,9 @@
 //!
 //! Shapes: stored `[B, 3 * stack, H, W]` in 0..=255 -> `[B, 3 * stack, H, W]` in [0, 1].
 
-use super::image;
-use crate::plugin::{FrameStorage, InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
+pub use crate::plugin::sensor_config::RgbConfig;
+use crate::plugin::{InvalidConfig, Modality, ModalityConfig, ModalitySpec, PluginInfo, PluginKind};
 use burn::tensor::Tensor;
-use serde::{Deserialize, Serialize};
-
-/// Config of the `rgb` modality.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RgbConfig {
-    /// Name in configs and metrics (default `rgb`).
-    #[serde(default = "default_name")]
-    pub name: String,
-    /// Image rows.
-    #[serde(default = "image::default_side")]
-    pub height: usize,
-    /// Image columns.
-    #[serde(default = "image::default_side")]
-    pub width: usize,
-    /// Frames stacked per observation.
-    #[serde(default = "image::default_stack")]
-    pub stack: usize,
-}
-
-fn default_name() -> String {
-    "rgb".into()
-}
 
 /// The runtime `rgb` modality.
 pub struct Rgb(ModalitySpec);
@@ -44,10 +21,10 @@ impl Modality for Rgb {
 #[typetag::serde(name = "rgb")]
 impl ModalityConfig for RgbConfig {
     fn validate(&self) -> Result<(), InvalidConfig> {
-        image::validate(self.height, self.width, self.stack)
+        RgbConfig::validate(self)
     }
     fn spec(&self) -> ModalitySpec {
-        image::spec(&self.name, "rgb", 3, (self.height, self.width, self.stack), FrameStorage::U8)
+        RgbConfig::spec(self)
     }
     fn build(&self, spec: &ModalitySpec) -> Box<dyn Modality> {
         Box::new(Rgb(spec.clone()))

@@ -6,23 +6,12 @@
 //! uniform random actions seeded by `--seed`. Depth is grey by the modality's own encoding
 //! (CARLA's log, or linear to `max_range`).
 
-use crate::plugin::sensors::log_depth;
+pub use crate::plugin::picture::{Picture, encode_gif, picture, side_by_side};
 use crate::plugin::{EnvConfig, FrameShape, FrameStorage, InvalidConfig, ModalitySpec, Observation};
 use plotters::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
-
-/// An image ready to write: `width x height` RGB bytes, row-major.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Picture {
-    /// Columns.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// `3 * width * height` bytes.
-    pub rgb: Vec<u8>,
-}
 
 /// Error of rendering.
 #[derive(Debug, thiserror::Error)]
@@ -41,54 +30,6 @@ pub enum RenderError {
     /// Nothing to draw.
     #[error("the config has no image modality to render (rgb, events or depth)")]
     NoImages,
-}
-
-/// Turn one frame of an image modality into a picture.
-pub fn picture(spec: &ModalitySpec, frame: &[f32]) -> Option<Picture> {
-    let FrameShape::Image { channels, height, width } = spec.frame else { return None };
-    let n = width * height;
-    let mut rgb = vec![0u8; 3 * n];
-    match spec.kind.as_str() {
-        "rgb" => {
-            for p in 0..n {
-                for k in 0..3 {
-                    rgb[3 * p + k] = frame[k * n + p].round().clamp(0.0, 255.0) as u8;
-                }
-            }
-        }
-        "events" => {
-            let polarity = spec.options.get("representation").map(String::as_str) == Some("polarity");
-            for p in 0..n {
-                let (pos, neg) = if polarity {
-                    (frame[p], frame[n + p])
-                } else {
-                    let s: f32 = (0..channels).map(|b| frame[b * n + p]).sum();
-                    (s.max(0.0), (-s).max(0.0))
-                };
-                let (r, b) = ((pos * 255.0).min(255.0) as u8, (neg * 255.0).min(255.0) as u8);
-                let bg = if r == 0 && b == 0 { 255 } else { 0 };
-                rgb[3 * p] = if r > 0 { 255 } else { bg };
-                rgb[3 * p + 1] = if r > 0 || b > 0 { 255 - r.max(b) } else { bg };
-                rgb[3 * p + 2] = if b > 0 { 255 } else { bg };
-            }
-        }
-        "depth" => {
-            let linear = spec.options.get("encoding").map(String::as_str) == Some("linear");
-            let max_range = spec.options.get("max_range").and_then(|r| r.parse::<f32>().ok()).unwrap_or(100.0);
-            for p in 0..n {
-                let grey = if linear { (frame[p] / max_range).clamp(0.0, 1.0) } else { log_depth(frame[p]) };
-                let v = (grey * 255.0).round() as u8;
-                rgb[3 * p..3 * p + 3].copy_from_slice(&[v, v, v]);
-            }
-        }
-        _ => {
-            for p in 0..n {
-                let v = (frame[p].clamp(0.0, 1.0) * 255.0) as u8;
-                rgb[3 * p..3 * p + 3].copy_from_slice(&[v, v, v]);
-            }
-        }
-    }
-    Some(Picture { width, height, rgb })
 }
 
 fn file_name(name: &str) -> String {
@@ -124,41 +65,6 @@ pub struct RenderPlan {
     pub every_step: bool,
     /// Also write `<condition>/episode.gif`: every step, the cameras side by side, at 20 Hz.
     pub gif: bool,
-}
-
-/// The pictures side by side (same height), as one picture.
-pub fn side_by_side(pics: &[Picture]) -> Picture {
-    let height = pics.iter().map(|p| p.height).max().unwrap_or(0);
-    let width: usize = pics.iter().map(|p| p.width).sum();
-    let mut rgb = vec![255u8; 3 * width * height];
-    let mut x0 = 0;
-    for p in pics {
-        for y in 0..p.height {
-            let dst = 3 * (y * width + x0);
-            rgb[dst..dst + 3 * p.width].copy_from_slice(&p.rgb[3 * y * p.width..3 * (y + 1) * p.width]);
-        }
-        x0 += p.width;
-    }
-    Picture { width, height, rgb }
-}
-
-/// Encode `frames` (all the same size) as a looping GIF at `delay_cs` hundredths of a second
-/// per frame.
-pub fn encode_gif(frames: &[Picture], delay_cs: u16) -> Result<Vec<u8>, String> {
-    let first = frames.first().ok_or("no frames")?;
-    let w = u16::try_from(first.width).map_err(|e| e.to_string())?;
-    let h = u16::try_from(first.height).map_err(|e| e.to_string())?;
-    let mut out = Vec::new();
-    {
-        let mut enc = gif::Encoder::new(&mut out, w, h, &[]).map_err(|e| e.to_string())?;
-        enc.set_repeat(gif::Repeat::Infinite).map_err(|e| e.to_string())?;
-        for f in frames {
-            let mut frame = gif::Frame::from_rgb_speed(w, h, &f.rgb, 10);
-            frame.delay = delay_cs;
-            enc.write_frame(&frame).map_err(|e| e.to_string())?;
-        }
-    }
-    Ok(out)
 }
 
 /// Lane keeping from highway's state `[speed / 30, d / half width, heading error, wheel]`:

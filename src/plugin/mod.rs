@@ -19,7 +19,7 @@ pub mod parameters;
 pub mod value;
 
 // The env API (its own crate, `mmrl-env`, so simulators build without the learning stack).
-pub use mmrl_env::{env, error, registry, sensors, spec};
+pub use mmrl_env::{env, error, picture, registry, sensor_config, sensors, spec};
 
 pub use context::BuildContext;
 pub use encoder::{Encoder, EncoderConfig, EncoderModule, Projection, ProjectionModule};

@@ -12,7 +12,9 @@
 
 pub mod env;
 pub mod error;
+pub mod picture;
 pub mod registry;
+pub mod sensor_config;
 pub mod sensors;
 pub mod spec;
 
