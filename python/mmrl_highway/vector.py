@@ -57,6 +57,10 @@ class HighwayVectorEnv(gym.vector.VectorEnv):
         super().reset(seed=seeds[0] if seeds else None)
         return self._native.reset(seeds), {}
 
+    def close_extras(self, **kwargs):
+        """Stop and join the worker threads and free the sub-envs."""
+        self._native.close()
+
     def step(self, actions):
         """Step every sub-env with its row of `actions` (`[num_envs, 2]`)."""
         actions = np.ascontiguousarray(actions, dtype=np.float32)

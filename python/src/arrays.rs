@@ -119,11 +119,21 @@ pub enum Batch {
 }
 
 impl Batch {
-    /// An empty batch for `layout`.
-    pub fn new(layout: Layout) -> Self {
+    /// An empty batch for `n` frames of `layout`.
+    pub fn with_capacity(layout: Layout, n: usize) -> Self {
+        let len = n * layout.shape().iter().product::<usize>();
         match layout {
-            Layout::Rgb { .. } => Self::Bytes(Vec::new()),
-            Layout::Float { .. } => Self::Floats(Vec::new()),
+            Layout::Rgb { .. } => Self::Bytes(Vec::with_capacity(len)),
+            Layout::Float { .. } => Self::Floats(Vec::with_capacity(len)),
+        }
+    }
+
+    /// Append the frames of `other` (a batch of the same layout).
+    pub fn append(&mut self, other: Batch) {
+        match (self, other) {
+            (Self::Bytes(a), Self::Bytes(b)) => a.extend_from_slice(&b),
+            (Self::Floats(a), Self::Floats(b)) => a.extend_from_slice(&b),
+            _ => unreachable!("batches of one modality share a layout"),
         }
     }
 

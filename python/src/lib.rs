@@ -8,6 +8,7 @@
 //! - `episode`: one highway with gymnasium's reset / seed rules.
 //! - `arrays`: frames as numpy arrays in gymnasium's layouts.
 //! - `vector`: the vector env.
+//! - `workers`: the vector env's threads, each owning a block of sub-envs.
 
 #![warn(missing_docs)]
 
@@ -15,6 +16,7 @@ pub mod arrays;
 pub mod episode;
 pub mod settings;
 pub mod vector;
+pub mod workers;
 
 use episode::{Episodes, StepError};
 use mmrl_env::picture::{encode_gif, picture, side_by_side};

@@ -53,10 +53,26 @@ def test_making_and_dropping_envs_does_not_grow_memory():
             del env
 
     churn(20)  # warm up allocator pools
-    before = rss_bytes()
+    before, threads = rss_bytes(), len(os.listdir("/proc/self/task"))
     churn(200)
     grown = rss_bytes() - before
     assert grown < 64 * 2**20, f"RSS grew by {grown / 2**20:.1f} MiB over 200 vector envs"
+    # Every worker thread was joined.
+    assert len(os.listdir("/proc/self/task")) == threads
+
+
+def test_a_closed_vector_env_refuses_and_a_dropped_one_joins_its_threads():
+    threads = len(os.listdir("/proc/self/task"))
+    envs = mmrl_highway.HighwayVectorEnv(num_envs=3, threads=3, modalities=["state"])
+    assert len(os.listdir("/proc/self/task")) == threads + 3
+    envs.reset(seed=0)
+    envs.close()
+    assert len(os.listdir("/proc/self/task")) == threads
+    with pytest.raises(RuntimeError, match="closed"):
+        envs.step(np.zeros((3, 2), np.float32))
+    envs = mmrl_highway.HighwayVectorEnv(num_envs=2, threads=2, modalities=["state"])
+    del envs
+    assert len(os.listdir("/proc/self/task")) == threads
 
 
 def test_python_threads_step_their_own_envs_as_they_would_alone():
