@@ -83,7 +83,7 @@ def main():
             env = mmrl_highway.HighwayEnv(**cameras)
             row("mmrl_highway HighwayEnv, rgb+events+depth", size,
                 median_of(args.repeats, lambda: time_single(env, args.seconds, lambda e, k: e.reset(seed=k))))
-            for n, threads in [(2, 1), (2, 2)]:
+            for n, threads in [(2, 1), (2, 2), (4, 2)]:
                 envs = mmrl_highway.HighwayVectorEnv(num_envs=n, threads=threads, **cameras)
                 row(f"mmrl_highway HighwayVectorEnv N={n} threads={threads}, rgb+events+depth", size,
                     median_of(args.repeats, lambda: time_vector(envs, n, args.seconds)))

@@ -3,6 +3,7 @@
 //! state `float32 [D]` (all three handed to numpy as they are, without a copy). A vector env's
 //! arrays have a leading `[N]`.
 
+use mmrl_env::picture::rgb_byte;
 use mmrl_env::{FrameShape, ModalitySpec};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -68,14 +69,15 @@ impl Layout {
     }
 }
 
-/// Append `frame` (the env's `f32 [3, H, W]`) to `out` as `uint8 [H, W, 3]`.
-pub fn push_rgb(frame: &[f32], height: usize, width: usize, out: &mut Vec<u8>) {
-    let n = height * width;
-    out.reserve(3 * n);
-    for p in 0..n {
-        for c in 0..3 {
-            out.push(frame[c * n + p].round().clamp(0.0, 255.0) as u8);
-        }
+/// Write `frame` (`f32 [3, n]`, n pixels) into `out` (`3 n` bytes) as `uint8 [n, 3]`, each value
+/// rounded and clamped to 0..=255 (as replay stores it).
+pub fn write_rgb(frame: &[f32], n: usize, out: &mut [u8]) {
+    let (r, rest) = frame.split_at(n);
+    let (g, b) = rest.split_at(n);
+    for (((px, r), g), b) in out.chunks_exact_mut(3).zip(r).zip(g).zip(b) {
+        px[0] = rgb_byte(*r);
+        px[1] = rgb_byte(*g);
+        px[2] = rgb_byte(*b);
     }
 }
 
@@ -83,8 +85,8 @@ pub fn push_rgb(frame: &[f32], height: usize, width: usize, out: &mut Vec<u8>) {
 pub fn frame_array<'py>(py: Python<'py>, layout: Layout, frame: Vec<f32>) -> PyResult<Bound<'py, PyAny>> {
     match layout {
         Layout::Rgb { height, width } => {
-            let mut bytes = Vec::new();
-            push_rgb(&frame, height, width, &mut bytes);
+            let mut bytes = vec![0; 3 * height * width];
+            write_rgb(&frame, height * width, &mut bytes);
             Ok(PyArray1::from_vec(py, bytes).reshape([height, width, 3])?.into_any())
         }
         Layout::Float { shape, rank } => {
@@ -110,7 +112,7 @@ pub fn observation<'py>(
     Ok(dict)
 }
 
-/// One modality's frames of N envs, batched.
+/// One modality's frames of N envs, batched, written in place by the vector env's workers.
 pub enum Batch {
     /// `uint8 [N, H, W, 3]`.
     Bytes(Vec<u8>),
@@ -118,35 +120,39 @@ pub enum Batch {
     Floats(Vec<f32>),
 }
 
+impl Layout {
+    /// Values in one frame of this layout.
+    pub fn frame_len(&self) -> usize {
+        self.shape().iter().product()
+    }
+}
+
 impl Batch {
-    /// An empty batch for `n` frames of `layout`.
-    pub fn with_capacity(layout: Layout, n: usize) -> Self {
-        let len = n * layout.shape().iter().product::<usize>();
+    /// `n` frames of `layout`, zeroed (a large one is fresh zero pages from the OS, first
+    /// touched by the worker that writes it).
+    pub fn zeroed(layout: Layout, n: usize) -> Self {
+        let len = n * layout.frame_len();
         match layout {
-            Layout::Rgb { .. } => Self::Bytes(Vec::with_capacity(len)),
-            Layout::Float { .. } => Self::Floats(Vec::with_capacity(len)),
+            Layout::Rgb { .. } => Self::Bytes(vec![0; len]),
+            Layout::Float { .. } => Self::Floats(vec![0.0; len]),
         }
     }
 
-    /// Append the frames of `other` (a batch of the same layout).
-    pub fn append(&mut self, other: Batch) {
-        match (self, other) {
-            (Self::Bytes(a), Self::Bytes(b)) => a.extend_from_slice(&b),
-            (Self::Floats(a), Self::Floats(b)) => a.extend_from_slice(&b),
-            _ => unreachable!("batches of one modality share a layout"),
+    /// A window onto frames `start..start + count` for one worker.
+    ///
+    /// # Safety
+    /// The batch must outlive every use of the sink and must not be read, moved or resized until
+    /// the sink is dropped; windows handed out at the same time must not overlap.
+    pub unsafe fn sink(&mut self, layout: Layout, start: usize, count: usize) -> Sink {
+        let len = layout.frame_len();
+        let range = start * len..(start + count) * len;
+        match self {
+            Self::Bytes(v) => Sink::Bytes(v[range].as_mut_ptr(), count * len, len),
+            Self::Floats(v) => Sink::Floats(v[range].as_mut_ptr(), count * len, len),
         }
     }
 
-    /// Append one env's frame.
-    pub fn push(&mut self, layout: Layout, frame: &[f32]) {
-        match (self, layout) {
-            (Self::Bytes(out), Layout::Rgb { height, width }) => push_rgb(frame, height, width, out),
-            (Self::Floats(out), Layout::Float { .. }) => out.extend_from_slice(frame),
-            _ => unreachable!("a batch is made for its layout"),
-        }
-    }
-
-    /// As a numpy array `[n, ...]`.
+    /// As a numpy array `[n, ...]` (numpy owns the buffer: no copy).
     pub fn into_array<'py>(self, py: Python<'py>, layout: Layout, n: usize) -> PyResult<Bound<'py, PyAny>> {
         let mut shape = vec![n];
         shape.extend(layout.shape());
@@ -154,5 +160,36 @@ impl Batch {
             Self::Bytes(v) => PyArray1::from_vec(py, v).reshape(shape)?.into_any(),
             Self::Floats(v) => PyArray1::from_vec(py, v).reshape(shape)?.into_any(),
         })
+    }
+}
+
+/// A worker's window onto a [`Batch`]: a pointer, the window's length and one frame's length.
+pub enum Sink {
+    /// Into a `Bytes` batch.
+    Bytes(*mut u8, usize, usize),
+    /// Into a `Floats` batch.
+    Floats(*mut f32, usize, usize),
+}
+
+// SAFETY: a sink is a disjoint window of a buffer that the vector env's calling thread keeps alive
+// and untouched until every worker has answered (`Batch::sink`'s contract).
+unsafe impl Send for Sink {}
+
+impl Sink {
+    /// Write the window's `j`-th frame (the env's `f32` frame) in `layout`.
+    pub fn write(&mut self, j: usize, layout: Layout, frame: &[f32]) {
+        match (self, layout) {
+            (Self::Bytes(ptr, len, frame_len), Layout::Rgb { height, width }) => {
+                // SAFETY: the window is `len` valid bytes (`Batch::sink`); no one else touches it.
+                let window = unsafe { std::slice::from_raw_parts_mut(*ptr, *len) };
+                write_rgb(frame, height * width, &mut window[j * *frame_len..(j + 1) * *frame_len]);
+            }
+            (Self::Floats(ptr, len, frame_len), Layout::Float { .. }) => {
+                // SAFETY: as above, `len` valid floats.
+                let window = unsafe { std::slice::from_raw_parts_mut(*ptr, *len) };
+                window[j * *frame_len..(j + 1) * *frame_len].copy_from_slice(frame);
+            }
+            _ => unreachable!("a sink is made for its layout"),
+        }
     }
 }

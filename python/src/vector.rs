@@ -7,7 +7,7 @@
 use crate::arrays::Layout;
 use crate::episode::{Episodes, StepError, check_action};
 use crate::settings::Settings;
-use crate::workers::{Block, Pool, PoolError, Slot};
+use crate::workers::{Pool, PoolError, Results, Slot};
 use crate::{build, describe, lock, step_error, value_error};
 use numpy::{PyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyRuntimeError;
@@ -97,11 +97,11 @@ impl NativeVectorEnv {
             Some(s) => s,
             None => vec![None; n],
         };
-        let block = py.detach(|| -> PyResult<Block> {
+        let results = py.detach(|| -> PyResult<Results> {
             let pool = lock(&self.pool)?;
             pool.as_ref().ok_or_else(closed)?.reset(&seeds).map_err(pool_error)
         })?;
-        let (obs, ..) = self.arrays(py, block)?;
+        let (obs, ..) = self.arrays(py, results)?;
         Ok(obs)
     }
 
@@ -123,23 +123,23 @@ impl NativeVectorEnv {
                 return Err(value_error(format!("env {i}: {m}")));
             }
         }
-        let block = py.detach(|| -> PyResult<Block> {
+        let results = py.detach(|| -> PyResult<Results> {
             let pool = lock(&self.pool)?;
             pool.as_ref().ok_or_else(closed)?.step(&actions).map_err(pool_error)
         })?;
-        let (obs, rewards, terminations, truncations, infos) = self.arrays(py, block)?;
+        let (obs, rewards, terminations, truncations, infos) = self.arrays(py, results)?;
         Ok((obs, rewards, terminations, truncations, infos))
     }
 }
 
 impl NativeVectorEnv {
-    /// A block of every sub-env as gymnasium's batched arrays and its vector info (`info[key]`
+    /// Every sub-env's results as gymnasium's batched arrays and its vector info (`info[key]`
     /// values with the mask `info["_" + key]`).
     #[allow(clippy::type_complexity)]
     fn arrays<'py>(
         &self,
         py: Python<'py>,
-        block: Block,
+        block: Results,
     ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyDict>)>
     {
         let n = block.rewards.len();

@@ -1,11 +1,12 @@
 //! The vector env's threads: each worker owns a contiguous block of sub-envs for the env's whole
-//! life (so an env's buffers stay in one core's cache), takes one command per call, and sends
-//! back its block already batched in gymnasium's layouts (the RGB conversion and the copies run
-//! on the workers, in parallel). Dropping the pool ends and joins every worker.
+//! life (so an env's buffers stay in one core's cache), takes one command per call, and writes
+//! its block's frames straight into the call's batched arrays (the RGB conversion and the copies
+//! run on the workers, in parallel; the calling thread only waits). Dropping the pool ends and
+//! joins every worker.
 
-use crate::arrays::{Batch, Layout};
+use crate::arrays::{Batch, Layout, Sink};
 use crate::episode::{Episodes, StepError};
-use mmrl_env::{Observation, Transition};
+use mmrl_env::Observation;
 use std::collections::BTreeMap;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
@@ -18,18 +19,10 @@ pub struct Slot {
     pub reset_next: bool,
 }
 
-/// What one sub-env did in a call.
-enum Outcome {
-    /// It was reset (by `reset`, or by the autoreset of `step`).
-    Reset(Observation),
-    /// It stepped.
-    Step(Transition),
-}
-
-/// A block of sub-envs' results, batched: per modality the frames of every sub-env in order,
-/// and per sub-env the reward, the end flags and the info (`None` for a reset).
-pub struct Block {
-    /// One batch per modality.
+/// Every sub-env's result of a call: per modality the batched frames, per sub-env the reward,
+/// the end flags and the info (`None` where it was reset).
+pub struct Results {
+    /// One batch per modality, `[N, ...]`.
     pub frames: Vec<Batch>,
     /// Rewards (0 for a reset).
     pub rewards: Vec<f64>,
@@ -41,63 +34,26 @@ pub struct Block {
     pub infos: Vec<Option<BTreeMap<String, f64>>>,
 }
 
-impl Block {
-    fn new(outcomes: Vec<Outcome>, layouts: &[Layout]) -> Self {
-        let n = outcomes.len();
-        let mut block = Self {
-            frames: layouts.iter().map(|l| Batch::with_capacity(*l, n)).collect(),
-            rewards: Vec::with_capacity(n),
-            terminated: Vec::with_capacity(n),
-            truncated: Vec::with_capacity(n),
-            infos: Vec::with_capacity(n),
-        };
-        for outcome in outcomes {
-            let frames = match outcome {
-                Outcome::Reset(obs) => {
-                    block.rewards.push(0.0);
-                    block.terminated.push(false);
-                    block.truncated.push(false);
-                    block.infos.push(None);
-                    obs.frames
-                }
-                Outcome::Step(t) => {
-                    block.rewards.push(t.reward as f64);
-                    block.terminated.push(t.terminated);
-                    block.truncated.push(t.truncated);
-                    block.infos.push(Some(t.info));
-                    t.observation.frames
-                }
-            };
-            for ((batch, layout), frame) in block.frames.iter_mut().zip(layouts).zip(&frames) {
-                batch.push(*layout, frame);
-            }
-        }
-        block
-    }
-
-    /// Append `other` (the next sub-envs).
-    pub fn append(&mut self, other: Block) {
-        for (a, b) in self.frames.iter_mut().zip(other.frames) {
-            a.append(b);
-        }
-        self.rewards.extend(other.rewards);
-        self.terminated.extend(other.terminated);
-        self.truncated.extend(other.truncated);
-        self.infos.extend(other.infos);
-    }
+/// A worker's part of a call's results (its frames are already in the batches).
+#[derive(Default)]
+struct Part {
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    infos: Vec<Option<BTreeMap<String, f64>>>,
 }
 
-/// A call for one worker, on its own sub-envs only.
+/// A call for one worker, on its own sub-envs only, with its windows onto the batches.
 enum Command {
     /// Reset with these seeds (`None`: the env's generator's next).
-    Reset(Vec<Option<u64>>),
+    Reset(Vec<Option<u64>>, Vec<Sink>),
     /// Step with these actions (2 per sub-env, already checked).
-    Step(Vec<f32>),
+    Step(Vec<f32>, Vec<Sink>),
 }
 
 struct Worker {
     commands: Option<Sender<Command>>,
-    outcomes: Receiver<Result<Block, StepError>>,
+    parts: Receiver<Result<Part, StepError>>,
     thread: Option<JoinHandle<()>>,
     envs: usize,
 }
@@ -105,6 +61,7 @@ struct Worker {
 /// Sub-envs spread over worker threads.
 pub struct Pool {
     workers: Vec<Worker>,
+    layouts: Vec<Layout>,
 }
 
 /// Why a pooled call failed.
@@ -129,7 +86,7 @@ impl Pool {
                 spawn(block, layouts.clone())
             })
             .collect();
-        Self { workers }
+        Self { workers, layouts }
     }
 
     /// How many sub-envs.
@@ -142,46 +99,59 @@ impl Pool {
         self.len() == 0
     }
 
-    /// How many worker threads.
-    pub fn threads(&self) -> usize {
-        self.workers.len()
+    /// Reset sub-env `i` with `seeds[i]`.
+    pub fn reset(&self, seeds: &[Option<u64>]) -> Result<Results, PoolError> {
+        self.call(|start, n, sinks| Command::Reset(seeds[start..start + n].to_vec(), sinks))
     }
 
-    /// Reset sub-env `i` with `seeds[i]`; every sub-env's result in order.
-    pub fn reset(&self, seeds: &[Option<u64>]) -> Result<Block, PoolError> {
-        self.call(|start, n| Command::Reset(seeds[start..start + n].to_vec()))
+    /// Step sub-env `i` with `actions[2 i..2 i + 2]`.
+    pub fn step(&self, actions: &[f32]) -> Result<Results, PoolError> {
+        self.call(|start, n, sinks| Command::Step(actions[2 * start..2 * (start + n)].to_vec(), sinks))
     }
 
-    /// Step sub-env `i` with `actions[2 i..2 i + 2]`; every sub-env's result in order.
-    pub fn step(&self, actions: &[f32]) -> Result<Block, PoolError> {
-        self.call(|start, n| Command::Step(actions[2 * start..2 * (start + n)].to_vec()))
-    }
-
-    fn call(&self, command: impl Fn(usize, usize) -> Command) -> Result<Block, PoolError> {
+    fn call(&self, command: impl Fn(usize, usize, Vec<Sink>) -> Command) -> Result<Results, PoolError> {
+        let n = self.len();
+        let mut frames: Vec<Batch> = self.layouts.iter().map(|l| Batch::zeroed(*l, n)).collect();
+        let mut sent = 0;
         let mut start = 0;
         for w in &self.workers {
-            let sent = w.commands.as_ref().is_some_and(|c| c.send(command(start, w.envs)).is_ok());
-            if !sent {
-                return Err(PoolError::Died);
+            let sinks = frames
+                .iter_mut()
+                .zip(&self.layouts)
+                // SAFETY: the windows of different workers are disjoint (consecutive blocks); the
+                // batches are not touched until every worker that got a command has answered below.
+                .map(|(b, l)| unsafe { b.sink(*l, start, w.envs) })
+                .collect();
+            if w.commands.as_ref().is_none_or(|c| c.send(command(start, w.envs, sinks)).is_err()) {
+                break;
             }
+            sent += 1;
             start += w.envs;
         }
-        let mut out: Option<Block> = None;
-        let mut refused = None;
-        for w in &self.workers {
-            match w.outcomes.recv() {
-                Ok(Ok(block)) => match &mut out {
-                    None => out = Some(block),
-                    Some(all) => all.append(block),
-                },
+        let mut all = Part::default();
+        let mut refused = (sent < self.workers.len()).then_some(PoolError::Died);
+        for w in &self.workers[..sent] {
+            // A worker's answer (or its death: the channel closes) means it no longer writes.
+            match w.parts.recv() {
+                Ok(Ok(part)) => {
+                    all.rewards.extend(part.rewards);
+                    all.terminated.extend(part.terminated);
+                    all.truncated.extend(part.truncated);
+                    all.infos.extend(part.infos);
+                }
                 Ok(Err(e)) => refused = refused.or(Some(PoolError::Step(e))),
                 Err(_) => refused = Some(PoolError::Died),
             }
         }
-        match (refused, out) {
-            (Some(e), _) => Err(e),
-            (None, Some(all)) => Ok(all),
-            (None, None) => Err(PoolError::Died),
+        match refused {
+            Some(e) => Err(e),
+            None => Ok(Results {
+                frames,
+                rewards: all.rewards,
+                terminated: all.terminated,
+                truncated: all.truncated,
+                infos: all.infos,
+            }),
         }
     }
 }
@@ -201,42 +171,64 @@ impl Drop for Pool {
 
 fn spawn(mut block: Vec<Slot>, layouts: Vec<Layout>) -> Worker {
     let (commands, inbox) = channel::<Command>();
-    let (outbox, outcomes) = channel();
+    let (outbox, parts) = channel();
     let envs = block.len();
     let thread = std::thread::Builder::new()
         .name("mmrl-highway-worker".into())
         .spawn(move || {
             for command in inbox {
-                let outcomes: Result<Vec<Outcome>, StepError> = match command {
-                    Command::Reset(seeds) => Ok(block
-                        .iter_mut()
-                        .zip(seeds)
-                        .map(|(slot, seed)| {
+                let result = match command {
+                    Command::Reset(seeds, mut sinks) => {
+                        let mut part = Part::default();
+                        for (j, (slot, seed)) in block.iter_mut().zip(seeds).enumerate() {
                             slot.reset_next = false;
-                            Outcome::Reset(slot.episodes.reset(seed))
-                        })
-                        .collect()),
-                    Command::Step(actions) => {
-                        block.iter_mut().zip(actions.chunks(2)).map(|(slot, a)| step(slot, a)).collect()
+                            let obs = slot.episodes.reset(seed);
+                            record_reset(&mut part, &mut sinks, &layouts, j, &obs);
+                        }
+                        Ok(part)
                     }
+                    Command::Step(actions, mut sinks) => step_block(&mut block, &actions, &mut sinks, &layouts),
                 };
-                let result = outcomes.map(|o| Block::new(o, &layouts));
                 if outbox.send(result).is_err() {
                     break;
                 }
             }
         })
         .expect("the OS could not start a worker thread");
-    Worker { commands: Some(commands), outcomes, thread: Some(thread), envs }
+    Worker { commands: Some(commands), parts, thread: Some(thread), envs }
 }
 
-/// One sub-env's step under gymnasium's `NEXT_STEP` autoreset.
-fn step(slot: &mut Slot, action: &[f32]) -> Result<Outcome, StepError> {
-    if slot.reset_next {
-        slot.reset_next = false;
-        return Ok(Outcome::Reset(slot.episodes.reset(None)));
+/// Step a worker's sub-envs under gymnasium's `NEXT_STEP` autoreset, writing their frames.
+fn step_block(block: &mut [Slot], actions: &[f32], sinks: &mut [Sink], layouts: &[Layout]) -> Result<Part, StepError> {
+    let mut part = Part::default();
+    for (j, (slot, action)) in block.iter_mut().zip(actions.chunks(2)).enumerate() {
+        if slot.reset_next {
+            slot.reset_next = false;
+            let obs = slot.episodes.reset(None);
+            record_reset(&mut part, sinks, layouts, j, &obs);
+            continue;
+        }
+        let t = slot.episodes.step(action)?;
+        slot.reset_next = t.terminated || t.truncated;
+        write_frames(sinks, layouts, j, &t.observation);
+        part.rewards.push(t.reward as f64);
+        part.terminated.push(t.terminated);
+        part.truncated.push(t.truncated);
+        part.infos.push(Some(t.info));
     }
-    let t = slot.episodes.step(action)?;
-    slot.reset_next = t.terminated || t.truncated;
-    Ok(Outcome::Step(t))
+    Ok(part)
+}
+
+fn record_reset(part: &mut Part, sinks: &mut [Sink], layouts: &[Layout], j: usize, obs: &Observation) {
+    write_frames(sinks, layouts, j, obs);
+    part.rewards.push(0.0);
+    part.terminated.push(false);
+    part.truncated.push(false);
+    part.infos.push(None);
+}
+
+fn write_frames(sinks: &mut [Sink], layouts: &[Layout], j: usize, obs: &Observation) {
+    for ((sink, layout), frame) in sinks.iter_mut().zip(layouts).zip(&obs.frames) {
+        sink.write(j, *layout, frame);
+    }
 }

@@ -18,6 +18,16 @@ pub struct Picture {
     pub rgb: Vec<u8>,
 }
 
+/// An RGB value as a byte: rounded half away from zero and clamped to 0..=255 (NaN: 0), exactly
+/// `v.round().clamp(0.0, 255.0) as u8` (as replay's `U8` storage keeps it), without the libm
+/// call `round` compiles to (a truncation and a compare instead).
+#[inline]
+pub fn rgb_byte(v: f32) -> u8 {
+    let x = v.clamp(0.0, 255.0);
+    let whole = x as u8;
+    if x - f32::from(whole) >= 0.5 { whole + 1 } else { whole }
+}
+
 /// Turn one frame of an image modality into a picture.
 pub fn picture(spec: &ModalitySpec, frame: &[f32]) -> Option<Picture> {
     let FrameShape::Image { channels, height, width } = spec.frame else { return None };
@@ -27,7 +37,7 @@ pub fn picture(spec: &ModalitySpec, frame: &[f32]) -> Option<Picture> {
         "rgb" => {
             for p in 0..n {
                 for k in 0..3 {
-                    rgb[3 * p + k] = frame[k * n + p].round().clamp(0.0, 255.0) as u8;
+                    rgb[3 * p + k] = rgb_byte(frame[k * n + p]);
                 }
             }
         }
@@ -99,4 +109,23 @@ pub fn encode_gif(frames: &[Picture], delay_cs: u16) -> Result<Vec<u8>, String> 
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rgb_byte;
+
+    #[test]
+    fn rgb_byte_equals_round_then_clamp_everywhere_it_can_differ() {
+        let mut values = vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, f32::MIN_POSITIVE, 1e9, -1e9];
+        // Every half-integer and its float neighbours, and a fine grid over the range and beyond.
+        for k in -2..=258 {
+            let half = k as f32 + 0.5;
+            values.extend([half, half.next_down(), half.next_up(), k as f32, (k as f32).next_down()]);
+        }
+        values.extend((0..2_700_000).map(|i| -5.0 + i as f32 * 1e-4));
+        for v in values {
+            assert_eq!(rgb_byte(v), v.round().clamp(0.0, 255.0) as u8, "{v:e}");
+        }
+    }
 }
