@@ -18,6 +18,7 @@ pub mod recording;
 pub mod render;
 pub mod report;
 pub mod reuse;
+pub mod run;
 pub mod run_lock;
 pub mod slurm;
 pub mod status;
