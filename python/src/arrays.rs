@@ -4,6 +4,7 @@
 //! arrays have a leading `[N]`.
 
 use mmrl_env::picture::rgb_byte;
+use mmrl_env::sensor_config::{EventOptions, EventRepresentation};
 use mmrl_env::{FrameShape, ModalitySpec};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -59,7 +60,7 @@ impl Layout {
 
     /// The space's bounds: RGB 0..=255, polarity counts and depth >= 0, the rest unbounded.
     pub fn bounds(&self, spec: &ModalitySpec) -> (f64, f64) {
-        let polarity = spec.options.get("representation").map(String::as_str) == Some("polarity");
+        let polarity = EventOptions::of(spec).representation == EventRepresentation::Polarity;
         match (self, spec.kind.as_str()) {
             (Self::Rgb { .. }, _) => (0.0, 255.0),
             (_, "depth") => (0.0, f64::INFINITY),

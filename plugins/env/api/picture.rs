@@ -4,6 +4,7 @@
 //! an episode as a looping GIF. `mmrl render`, the recordings and the Python package's
 //! `render()` all draw with these.
 
+use crate::sensor_config::{DepthEncoding, DepthOptions, EventOptions, EventRepresentation};
 use crate::sensors::log_depth;
 use crate::{FrameShape, ModalitySpec};
 
@@ -42,7 +43,7 @@ pub fn picture(spec: &ModalitySpec, frame: &[f32]) -> Option<Picture> {
             }
         }
         "events" => {
-            let polarity = spec.options.get("representation").map(String::as_str) == Some("polarity");
+            let polarity = EventOptions::of(spec).representation == EventRepresentation::Polarity;
             for p in 0..n {
                 let (pos, neg) = if polarity {
                     (frame[p], frame[n + p])
@@ -58,8 +59,8 @@ pub fn picture(spec: &ModalitySpec, frame: &[f32]) -> Option<Picture> {
             }
         }
         "depth" => {
-            let linear = spec.options.get("encoding").map(String::as_str) == Some("linear");
-            let max_range = spec.options.get("max_range").and_then(|r| r.parse::<f32>().ok()).unwrap_or(100.0);
+            let DepthOptions { encoding, max_range } = DepthOptions::of(spec);
+            let linear = encoding == DepthEncoding::Linear;
             for p in 0..n {
                 let grey = if linear { (frame[p] / max_range).clamp(0.0, 1.0) } else { log_depth(frame[p]) };
                 let v = (grey * 255.0).round() as u8;

@@ -306,6 +306,104 @@ impl StateConfig {
     }
 }
 
+/// Which of the four sensors a spec is (`None`: another kind, e.g. a plugin's own).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SensorKind {
+    /// `rgb`.
+    Rgb,
+    /// `events`.
+    Events,
+    /// `depth`.
+    Depth,
+    /// `state`.
+    State,
+}
+
+impl SensorKind {
+    /// The kind of `spec`, if it is one of the four.
+    pub fn of(spec: &ModalitySpec) -> Option<Self> {
+        match spec.kind.as_str() {
+            "rgb" => Some(Self::Rgb),
+            "events" => Some(Self::Events),
+            "depth" => Some(Self::Depth),
+            "state" => Some(Self::State),
+            _ => None,
+        }
+    }
+}
+
+/// The event camera's settings, as [`EventsConfig::spec`] put them into a spec's options (the
+/// typed reading of those strings: simulators and tools use this, never the strings).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EventOptions {
+    /// Voxel grid or polarity frame.
+    pub representation: EventRepresentation,
+    /// The voxel grid's time axis.
+    pub time_normalisation: TimeNormalisation,
+}
+
+impl EventOptions {
+    /// The settings `spec` carries (the defaults where it carries none).
+    pub fn of(spec: &ModalitySpec) -> Self {
+        let representation = match spec.options.get("representation").map(String::as_str) {
+            Some("polarity") => EventRepresentation::Polarity,
+            _ => EventRepresentation::Voxel,
+        };
+        let time_normalisation =
+            TimeNormalisation::from_option(spec.options.get("time_normalisation").map(String::as_str));
+        Self { representation, time_normalisation }
+    }
+}
+
+/// The depth camera's encoding for the network, as [`DepthConfig::spec`] put it into a spec.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DepthOptions {
+    /// Log or linear.
+    pub encoding: DepthEncoding,
+    /// Metres that map to 1 under the linear encoding.
+    pub max_range: f32,
+}
+
+impl DepthOptions {
+    /// The settings `spec` carries (the defaults where it carries none).
+    pub fn of(spec: &ModalitySpec) -> Self {
+        let encoding = match spec.options.get("encoding").map(String::as_str) {
+            Some("linear") => DepthEncoding::Linear,
+            _ => DepthEncoding::Log,
+        };
+        let max_range = spec.options.get("max_range").and_then(|r| r.parse::<f32>().ok()).unwrap_or_else(default_range);
+        Self { encoding, max_range }
+    }
+}
+
+/// The traffic views a `state` spec asks for, as [`StateConfig::spec`] put them into it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StateViews {
+    /// Nearest cars appended (0: none).
+    pub vehicles: usize,
+    /// The per-lane view.
+    pub lanes: bool,
+    /// The ego-lane view.
+    pub ego_lanes: bool,
+}
+
+impl StateViews {
+    /// The views `spec` asks for; an unreadable `vehicles` is an error naming the modality.
+    pub fn of(spec: &ModalitySpec) -> Result<Self, InvalidConfig> {
+        let vehicles = match spec.options.get("vehicles") {
+            None => 0,
+            Some(v) => v.parse::<usize>().map_err(|_| {
+                InvalidConfig::new(
+                    format!("modality `{}`.vehicles", spec.name),
+                    format!("must be a whole number, got {v}"),
+                )
+            })?,
+        };
+        let flag = |key: &str| spec.options.get(key).is_some_and(|v| v == "true");
+        Ok(Self { vehicles, lanes: flag("lanes"), ego_lanes: flag("ego_lanes") })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -326,5 +424,28 @@ mod tests {
         assert_eq!(s.spec().frame, FrameShape::Vector { dim: 0 });
         let d: DepthConfig = toml::from_str("max_range = -1.0").unwrap();
         assert_eq!(d.validate().unwrap_err().field, "max_range");
+    }
+
+    #[test]
+    fn the_typed_readers_return_what_the_configs_wrote() {
+        for text in ["", "representation = \"polarity\"", "time_normalisation = \"window\""] {
+            let e: EventsConfig = toml::from_str(text).unwrap();
+            let read = EventOptions::of(&e.spec());
+            assert_eq!((read.representation, read.time_normalisation), (e.representation, e.time_normalisation));
+        }
+        for text in ["", "encoding = \"linear\"\nmax_range = 37.5"] {
+            let d: DepthConfig = toml::from_str(text).unwrap();
+            assert_eq!(DepthOptions::of(&d.spec()), DepthOptions { encoding: d.encoding, max_range: d.max_range });
+        }
+        for text in ["", "vehicles = 7", "lanes = true\nego_lanes = true"] {
+            let c: StateConfig = toml::from_str(text).unwrap();
+            let v = StateViews::of(&c.spec()).unwrap();
+            assert_eq!(v, StateViews { vehicles: c.vehicles.unwrap_or(0), lanes: c.lanes, ego_lanes: c.ego_lanes });
+        }
+        let mut bad = StateConfig { vehicles: Some(1), ..toml::from_str("").unwrap() }.spec();
+        bad.options.insert("vehicles".into(), "many".into());
+        assert_eq!(StateViews::of(&bad).unwrap_err().field, "modality `state`.vehicles");
+        let rgb: RgbConfig = toml::from_str("").unwrap();
+        assert_eq!(SensorKind::of(&rgb.spec()), Some(SensorKind::Rgb));
     }
 }

@@ -9,6 +9,7 @@ use crate::traffic_config::TrafficConfig;
 use crate::weather::{DynamicConfig, WeatherParams};
 use crate::{MIN_CAMERA_SIDE, weather};
 use mmrl_env::error::positive;
+use mmrl_env::sensor_config::SensorKind;
 use mmrl_env::sensors::MIN_SIDE;
 use mmrl_env::{ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec};
 use serde::{Deserialize, Serialize};
@@ -199,8 +200,11 @@ impl EnvConfig for HighwayConfig {
         }
         let mut size: Option<(String, usize, usize)> = None;
         for m in modalities {
-            match (m.kind.as_str(), &m.frame) {
-                ("rgb" | "events" | "depth", FrameShape::Image { height, width, channels }) => {
+            match (SensorKind::of(m), &m.frame) {
+                (
+                    Some(SensorKind::Rgb | SensorKind::Events | SensorKind::Depth),
+                    FrameShape::Image { height, width, channels },
+                ) => {
                     if *height < MIN_CAMERA_SIDE.max(MIN_SIDE) || *width < MIN_CAMERA_SIDE {
                         return Err(InvalidConfig::new(
                             format!("modality `{}`", m.name),
@@ -222,11 +226,11 @@ impl EnvConfig for HighwayConfig {
                     } else {
                         size = Some((m.name.clone(), *height, *width));
                     }
-                    if m.kind == "rgb" && *channels != 3 {
+                    if SensorKind::of(m) == Some(SensorKind::Rgb) && *channels != 3 {
                         return Err(InvalidConfig::new(format!("modality `{}`", m.name), "rgb frames have 3 channels"));
                     }
                 }
-                ("state", FrameShape::Vector { dim }) => {
+                (Some(SensorKind::State), FrameShape::Vector { dim }) => {
                     let vehicles = state_vehicles(m)?;
                     let want = state_dim(m, self.road.lanes);
                     if *dim != 0 && *dim != want {
@@ -240,10 +244,10 @@ impl EnvConfig for HighwayConfig {
                         ));
                     }
                 }
-                (kind, _) => {
+                _ => {
                     return Err(InvalidConfig::new(
                         format!("modality `{}`", m.name),
-                        format!("highway renders rgb, events, depth and state modalities, not `{kind}`"),
+                        format!("highway renders rgb, events, depth and state modalities, not `{}`", m.kind),
                     ));
                 }
             }

@@ -18,7 +18,7 @@ use crate::traffic_config::TrafficPlan;
 use crate::vehicle::{Ego, Limits};
 use crate::weather::{Condition, DynamicWeather, WeatherParams};
 use crate::{camera, dvs, render, weather};
-use mmrl_env::sensors::TimeNormalisation;
+use mmrl_env::sensor_config::{EventOptions, EventRepresentation, SensorKind};
 use mmrl_env::{Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, Transition};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -271,16 +271,16 @@ impl Highway {
             .spec
             .modalities
             .iter()
-            .map(|m| match (m.kind.as_str(), &m.frame) {
-                ("rgb", _) => self.rgb.clone(),
-                ("depth", _) => self.renderer.as_ref().map(|r| r.depth.clone()).unwrap_or_default(),
-                ("events", FrameShape::Image { channels, height, width }) => {
+            .map(|m| match (SensorKind::of(m), &m.frame) {
+                (Some(SensorKind::Rgb), _) => self.rgb.clone(),
+                (Some(SensorKind::Depth), _) => self.renderer.as_ref().map(|r| r.depth.clone()).unwrap_or_default(),
+                (Some(SensorKind::Events), FrameShape::Image { channels, height, width }) => {
                     let mut out = vec![0.0; channels * height * width];
-                    if m.options.get("representation").map(String::as_str) == Some("polarity") {
+                    let options = EventOptions::of(m);
+                    if options.representation == EventRepresentation::Polarity {
                         dvs::polarity_frame(&self.events, *width, *height, &mut out);
                     } else {
-                        let time =
-                            TimeNormalisation::from_option(m.options.get("time_normalisation").map(String::as_str));
+                        let time = options.time_normalisation;
                         dvs::voxel_grid(&self.events, (t0, t1), time, *channels, (*width, *height), &mut out);
                     }
                     out
@@ -601,9 +601,10 @@ pub(crate) fn needs(modalities: &[ModalitySpec]) -> Needs {
         if let FrameShape::Image { height, width, .. } = m.frame {
             n.image = Some((height, width));
         }
-        n.rgb |= m.kind == "rgb";
-        n.events |= m.kind == "events";
-        if m.kind == "state" {
+        let kind = SensorKind::of(m);
+        n.rgb |= kind == Some(SensorKind::Rgb);
+        n.events |= kind == Some(SensorKind::Events);
+        if kind == Some(SensorKind::State) {
             n.vehicles = state_vehicles(m).unwrap_or(0);
             n.lanes = state_lanes(m);
             n.ego_lanes = state_ego_lanes(m);

@@ -1,6 +1,7 @@
 //! The `state` modality's views of the road: the blind ego state, the nearest cars (privileged),
 //! the lane-relative and the ego-lane traffic views; their options and lengths.
 
+use mmrl_env::sensor_config::StateViews;
 use mmrl_env::{InvalidConfig, ModalitySpec};
 
 /// Length of the `state` modality's vector without other vehicles (the blind state).
@@ -35,24 +36,27 @@ pub(crate) fn push_neighbours((ahead, behind): &LaneNeighbours, lane: usize, out
 
 /// The `vehicles` option of a `state` modality (0 when unset), or the error naming it.
 pub(crate) fn state_vehicles(m: &ModalitySpec) -> Result<usize, InvalidConfig> {
-    let Some(v) = m.options.get("vehicles") else { return Ok(0) };
-    match v.parse::<usize>() {
-        Ok(n) if n <= MAX_STATE_VEHICLES => Ok(n),
-        _ => Err(InvalidConfig::new(
+    let bad = || {
+        let v = m.options.get("vehicles").map_or("", String::as_str);
+        InvalidConfig::new(
             format!("modality `{}`.vehicles", m.name),
             format!("must be a whole number in 0..={MAX_STATE_VEHICLES}, got {v}"),
-        )),
+        )
+    };
+    match StateViews::of(m) {
+        Ok(views) if views.vehicles <= MAX_STATE_VEHICLES => Ok(views.vehicles),
+        _ => Err(bad()),
     }
 }
 
 /// Whether a `state` modality asks for the lane-relative traffic view.
 pub(crate) fn state_lanes(m: &ModalitySpec) -> bool {
-    m.options.get("lanes").is_some_and(|v| v == "true")
+    StateViews::of(m).is_ok_and(|v| v.lanes)
 }
 
 /// Whether a `state` modality asks for the ego-lane view.
 pub(crate) fn state_ego_lanes(m: &ModalitySpec) -> bool {
-    m.options.get("ego_lanes").is_some_and(|v| v == "true")
+    StateViews::of(m).is_ok_and(|v| v.ego_lanes)
 }
 
 /// The state vector's length for a `state` modality on a road of `lanes` lanes.
