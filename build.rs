@@ -1,4 +1,4 @@
-//! Provenance for every run's `summary.json` (`src/experiment/provenance.rs`): the git commit
+//! Provenance for every run's `summary.json` (`src/experiment/run/provenance.rs`): the git commit
 //! and whether the tree had uncommitted changes, and the compiler's version, as compile-time
 //! environment variables (`MMRL_GIT_COMMIT`, `MMRL_GIT_DIRTY`, `MMRL_RUSTC`; "unknown" outside
 //! a git checkout).

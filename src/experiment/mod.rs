@@ -1,4 +1,6 @@
-//! Running experiments: one training run into its run directory, evaluation, metrics files.
+//! Running experiments, in four parts: `run` (one training run into its run directory),
+//! `study` (a study's matrix of runs), `report` (judging a study's runs) and `pictures` (plots,
+//! camera pictures, recordings).
 //!
 //! A run directory (`<output>/<study>/<variant>/<condition>/seed-<n>/`) holds `config.toml` (the
 //! fully resolved variant), `metrics.csv` (training metrics, long format `step,metric,value`),
@@ -6,26 +8,16 @@
 //! atomically (temporary file + rename). While a trainer works in it, `lock` names its process
 //! ([`run_lock`]).
 
-pub mod caption;
-pub mod checkpoint;
-pub mod evaluate;
-pub mod memory;
-pub mod metrics;
-pub mod parallel;
-pub mod plot;
-pub mod provenance;
-pub mod recording;
-pub mod render;
+pub mod pictures;
 pub mod report;
-pub mod reuse;
 pub mod run;
-pub mod run_lock;
-pub mod slurm;
-pub mod status;
-pub mod step_trace;
-pub mod study_runner;
-pub mod tensorboard;
-pub mod train;
+pub mod study;
+
+// Every module keeps its path from before the split (`experiment::train`, `experiment::plot`,
+// ...): plugin crates, tests and benches name them.
+pub use pictures::{caption, plot, recording, render};
+pub use run::{checkpoint, evaluate, memory, metrics, provenance, run_lock, step_trace, tensorboard, train};
+pub use study::{parallel, reuse, slurm, status, study_runner};
 
 pub use evaluate::{EvalEvent, EvalResult, evaluate, evaluate_observed};
 pub use metrics::MetricsLog;

@@ -26,7 +26,7 @@ impl MetricsLog {
     pub fn flush(&self) -> std::io::Result<()> {
         write_atomically(&self.path, self.text.as_bytes())?;
         let dir = self.path.parent().unwrap_or(Path::new("."));
-        super::tensorboard::write_from_csv(dir, &self.text)
+        crate::experiment::tensorboard::write_from_csv(dir, &self.text)
     }
 
     /// Continue from CSV text saved earlier (a checkpoint's).

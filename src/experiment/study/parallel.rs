@@ -6,9 +6,9 @@
 //! dies (`PR_SET_PDEATHSIG`), so killing `mmrl run` never leaves orphans training on (a killed
 //! run resumes from its checkpoint next time).
 
-use super::run_lock;
-use super::study_runner::PlannedRun;
-use super::train::{format_eta, read_progress};
+use crate::experiment::run_lock;
+use crate::experiment::study_runner::PlannedRun;
+use crate::experiment::train::{format_eta, read_progress};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

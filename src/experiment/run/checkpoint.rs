@@ -8,10 +8,10 @@
 //! checkpoint. `state.json`, written last, holds the SHA-256 of every other file; loading
 //! verifies each before reading it, so a flipped bit anywhere is refused with the file's name.
 
-use super::evaluate::EvalResult;
 use crate::engine::checkpoint::parse_safetensors;
 use crate::engine::checkpoint::write_atomically;
 use crate::engine::{CheckpointError, NamedTensor, save_safetensors};
+use crate::experiment::evaluate::EvalResult;
 use crate::replay::ReplayBuffer;
 use crate::sac::{Agent, AgentState, RngState};
 use serde::{Deserialize, Serialize};

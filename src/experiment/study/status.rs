@@ -1,13 +1,13 @@
 //! `mmrl status`: where each run of a study stands, read from its run directory alone (no run
 //! is started or changed), with totals and the core time left.
 
-use super::train::{RunSummary, read_progress, resolved_config, run_dir};
 use crate::config::Study;
+use crate::experiment::train::{RunSummary, read_progress, resolved_config, run_dir};
 use std::path::Path;
 use std::time::{Duration, SystemTime};
 
 /// A run whose `progress.txt` changed within this long is reported as running (as is one whose
-/// lock a live trainer holds, [`super::run_lock::live_holder`]).
+/// lock a live trainer holds, [`crate::experiment::run_lock::live_holder`]).
 pub const RUNNING_WITHIN: Duration = Duration::from_secs(30);
 
 /// Where one run of the matrix stands.
@@ -87,7 +87,7 @@ fn run_status(dir: &Path, expected_config: &str, now: SystemTime) -> RunStatus {
         return RunStatus::Missing;
     }
     if let Ok(existing) = std::fs::read_to_string(dir.join("config.toml"))
-        && !super::reuse::same_training(&existing, expected_config)
+        && !crate::experiment::reuse::same_training(&existing, expected_config)
     {
         return RunStatus::Foreign;
     }
@@ -101,12 +101,12 @@ fn run_status(dir: &Path, expected_config: &str, now: SystemTime) -> RunStatus {
         std::fs::metadata(path).and_then(|m| m.modified()).ok().map(|t| now.duration_since(t).unwrap_or_default())
     };
     let running = age(&dir.join("progress.txt")).is_some_and(|a| a < RUNNING_WITHIN)
-        || super::run_lock::live_holder(dir).is_some();
+        || crate::experiment::run_lock::live_holder(dir).is_some();
     // A checkpoint that `run` would refuse (unreadable state, a file whose checksum does not
     // match) is damaged here too; not judged while the run looks alive (it may be writing).
     if !running
-        && super::checkpoint::has_checkpoint(dir)
-        && let Err(e) = super::checkpoint::load_verified_params(dir)
+        && crate::experiment::checkpoint::has_checkpoint(dir)
+        && let Err(e) = crate::experiment::checkpoint::load_verified_params(dir)
     {
         return RunStatus::Damaged(format!("checkpoint: {e}"));
     }
@@ -173,7 +173,10 @@ impl StudyStatus {
             let name = format!("{} / {} / seed {}", r.variant, r.condition, r.seed);
             let what = match &r.status {
                 RunStatus::Done { final_return, seconds, .. } => {
-                    format!("done      final return {final_return:.2} ({})", super::train::format_eta(*seconds))
+                    format!(
+                        "done      final return {final_return:.2} ({})",
+                        crate::experiment::train::format_eta(*seconds)
+                    )
                 }
                 RunStatus::Partial { checkpoint_step, checkpoint_age, live_step, running } => {
                     let mut s = String::from(if *running { "running  " } else { "partial  " });
@@ -186,7 +189,7 @@ impl StudyStatus {
                                 s,
                                 " checkpoint at step {c} / {} ({} old)",
                                 self.steps,
-                                super::train::format_eta(age.as_secs_f64())
+                                crate::experiment::train::format_eta(age.as_secs_f64())
                             );
                         }
                         _ => s.push_str(" no checkpoint yet (a resume starts over)"),

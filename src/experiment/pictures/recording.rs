@@ -1,9 +1,9 @@
 //! Recording an evaluation episode: every camera side by side per step, with the step's reward
 //! and speed captioned, ready to encode as a GIF (`mmrl eval --gif`).
 
-use super::caption::{enlarged, with_caption};
-use super::evaluate::EvalEvent;
-use super::render::{Picture, picture, side_by_side};
+use crate::experiment::caption::{enlarged, with_caption};
+use crate::experiment::evaluate::EvalEvent;
+use crate::experiment::render::{Picture, picture, side_by_side};
 use crate::plugin::{ModalitySpec, Observation};
 
 /// Frames are enlarged (by a whole factor) until they are at least this tall, so the caption

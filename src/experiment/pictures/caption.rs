@@ -1,7 +1,7 @@
 //! A caption strip under a picture, drawn with a built-in 5 x 7 pixel font (digits, a few capital
 //! letters and signs), so recordings need no system font.
 
-use super::render::Picture;
+use crate::experiment::render::Picture;
 
 /// Glyph width and height in pixels (one pixel of spacing follows each glyph).
 const GLYPH: (usize, usize) = (5, 7);

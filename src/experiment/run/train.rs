@@ -3,9 +3,9 @@
 //! run's state are `run.rs`'s [`Run`]; this file also holds the run's options, summary, errors,
 //! directory layout and progress file.
 
-use super::evaluate::EvalResult;
-use super::run::{Run, Started};
 use crate::config::{ResolvedVariant, Study};
+use crate::experiment::evaluate::EvalResult;
+use crate::experiment::run::phases::{Run, Started};
 use burn::tensor::Device;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -81,7 +81,7 @@ pub struct RunSummary {
     /// Where the numbers came from (build, machine, instruction sets, times) of the process that
     /// finished the run; absent in summaries written before it was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub provenance: Option<super::provenance::Provenance>,
+    pub provenance: Option<crate::experiment::provenance::Provenance>,
 }
 
 /// Why a run stopped.
@@ -105,7 +105,7 @@ pub enum TrainError {
     Checkpoint(String),
     /// Another process trains this run directory, or its lock could not be taken.
     #[error(transparent)]
-    Locked(#[from] super::run_lock::LockError),
+    Locked(#[from] crate::experiment::run_lock::LockError),
     /// Writing results failed.
     #[error("{path}: {error}")]
     Io {

@@ -17,7 +17,7 @@
 //! from the directory for such a run. No checkpoint (`mmrl eval` the source for that). It is assembled in a temporary sibling directory and renamed into place, so
 //! a killed adoption leaves no half-written run.
 
-use super::train::RunSummary;
+use crate::experiment::train::RunSummary;
 use std::path::{Path, PathBuf};
 
 /// The `[study]` keys that do not reach a run's training.
@@ -118,7 +118,7 @@ pub fn adopt(source: &Path, dest: &Path, variant: &str, config: &str) -> Result<
     let source_provenance: String = std::fs::read_to_string(source.join("config.toml"))
         .unwrap_or_default()
         .split_inclusive('\n')
-        .filter(|l| l.starts_with(super::provenance::CONFIG_MARKER))
+        .filter(|l| l.starts_with(crate::experiment::provenance::CONFIG_MARKER))
         .collect();
     let parent = dest.parent().expect("a run directory has a parent");
     std::fs::create_dir_all(parent).map_err(io(parent))?;
@@ -143,7 +143,7 @@ pub fn adopt(source: &Path, dest: &Path, variant: &str, config: &str) -> Result<
         REUSED_FROM,
         &format!(
             "{}\nvariant here: {variant}\nThis run's results are that run's, copied byte for byte: the two \
-             configs agree in everything that reaches training (src/experiment/reuse.rs). No checkpoint \
+             configs agree in everything that reaches training (src/experiment/study/reuse.rs). No checkpoint \
              here; `mmrl eval` the source.\n",
             source.display()
         ),

@@ -2,8 +2,8 @@
 //! by step (speed, lane offset, collisions on the highway) and what its critic makes of each
 //! state (final and branch values, modality weights), where a mean over episodes hides it.
 
-use super::EvalEvent;
-use super::metrics::mean_std;
+use crate::experiment::EvalEvent;
+use crate::experiment::metrics::mean_std;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 

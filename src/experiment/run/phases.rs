@@ -3,13 +3,15 @@
 //! env step into replay), [`Run::update`] (the SAC updates the schedule asks for),
 //! [`Run::evaluate`], [`Run::checkpoint`], [`Run::report_progress`], then [`Run::finish`].
 
-use super::checkpoint::{self, TrainState, config_hash};
-use super::evaluate::{EvalResult, evaluate};
-use super::metrics::MetricsLog;
-use super::train::{RunSummary, TrainError, TrainOptions, format_eta, resolved_config, run_dir, write_progress};
 use crate::config::{ResolvedVariant, SacConfig, StudySettings};
 use crate::engine::CheckpointError;
 use crate::engine::checkpoint::write_atomically;
+use crate::experiment::checkpoint::{self, TrainState, config_hash};
+use crate::experiment::evaluate::{EvalResult, evaluate};
+use crate::experiment::metrics::MetricsLog;
+use crate::experiment::train::{
+    RunSummary, TrainError, TrainOptions, format_eta, resolved_config, run_dir, write_progress,
+};
 use crate::plugin::{Env, EnvSpec};
 use crate::replay::{FrameStacker, ReplayBuffer};
 use crate::sac::{Agent, RngState};
@@ -42,7 +44,7 @@ pub struct Run<'a> {
     pub first_step: usize,
     dir: PathBuf,
     hash: String,
-    lock: super::run_lock::RunLock,
+    lock: crate::experiment::run_lock::RunLock,
     env: Box<dyn Env>,
     eval_env: Box<dyn Env>,
     env_spec: EnvSpec,
@@ -63,7 +65,7 @@ pub struct Run<'a> {
     last_progress_write: Instant,
     terminal: bool,
     /// Taken when training starts (after a resume: with its first step).
-    provenance: Option<super::provenance::Provenance>,
+    provenance: Option<crate::experiment::provenance::Provenance>,
 }
 
 /// What starting a run found.
@@ -106,7 +108,7 @@ impl<'a> Run<'a> {
         let dir = run_dir(&opts.out_root, &settings.name, &variant.name, condition, seed);
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         // Held until the run returns: a second trainer of this directory is refused, not interleaved.
-        let lock = super::run_lock::RunLock::acquire(&dir)?;
+        let lock = crate::experiment::run_lock::RunLock::acquire(&dir)?;
         remove_stale_temporaries(&dir);
         let resolved = resolved_config(variant, condition, seed, steps);
         let hash = config_hash(&resolved);
@@ -156,7 +158,7 @@ impl<'a> Run<'a> {
         {
             return Ok(Started::Finished(Box::new(summary)));
         }
-        let provenance = super::provenance::Provenance::now(run.first_step);
+        let provenance = crate::experiment::provenance::Provenance::now(run.first_step);
         if run.first_step == 1 {
             let config_path = run.dir.join("config.toml");
             let text = format!("{resolved}{}", provenance.config_comment());
@@ -321,7 +323,7 @@ impl<'a> Run<'a> {
         let r = evaluate(&mut self.agent, self.eval_env.as_mut(), episodes, self.seed, step);
         // Empty cells where the env reports no distance / collisions.
         let cell = |v: &[f64]| {
-            let (m, _) = super::metrics::mean_std(v);
+            let (m, _) = crate::experiment::metrics::mean_std(v);
             if m.is_nan() { String::new() } else { m.to_string() }
         };
         let (md, mc) = (cell(&r.distances), cell(&r.collisions));

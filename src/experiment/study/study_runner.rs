@@ -2,8 +2,8 @@
 //! refusing a study directory whose runs came from another config, optionally as parallel
 //! processes with the cores split between them.
 
-use super::train::{resolved_config, run_dir};
 use crate::config::{RunSpec, Study};
+use crate::experiment::train::{resolved_config, run_dir};
 use std::path::{Path, PathBuf};
 
 /// What a run of the matrix needs doing.
@@ -111,7 +111,7 @@ pub fn plan(
             let v = study.variant(&r.variant).expect("matrix variants exist");
             // The same training, names and matrix-only `[study]` keys aside (reuse.rs): a study
             // may grow its seed count or conditions over runs it already has.
-            if !super::reuse::same_training(&existing, &resolved_config(v, &r.condition, r.seed, steps)) {
+            if !crate::experiment::reuse::same_training(&existing, &resolved_config(v, &r.condition, r.seed, steps)) {
                 differing.push(format!("  {}/{}/seed-{}", r.variant, r.condition, r.seed));
             }
         }

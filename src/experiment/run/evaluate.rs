@@ -1,7 +1,7 @@
 //! Evaluation with the deterministic mean action on fixed seeds distinct from training seeds
 //! (a `random` policy draws uniform actions from a generator seeded by the evaluation seed).
 
-use super::metrics::mean_std;
+use crate::experiment::metrics::mean_std;
 use crate::plugin::{Env, Observation, Transition};
 use crate::replay::FrameStacker;
 use crate::sac::Agent;
