@@ -101,6 +101,13 @@ fn command_line_overrides_are_validated_like_the_file() {
     // 3: --steps 0 used to panic.
     let (ok, _, err) = mmrl(&["train", f, "--steps", "0", "--out", o]);
     assert!(!ok && err.contains("--steps must be at least 1") && !err.contains("panicked"), "{err}");
+    // A --steps inside the random warm-up is refused once, before any run starts, by the check
+    // the file's steps passed (SacConfig::check_budget), for train, run and status alike.
+    for command in ["train", "run", "status"] {
+        let (ok, _, err) = mmrl(&[command, f, "--steps", "150", "--out", o]);
+        assert!(!ok && err.contains("--steps 150: variant `base` takes 200 random steps first"), "{command}: {err}");
+    }
+    assert!(!out.exists(), "nothing was written for a refused budget");
     // 11: --jobs 0, a seed outside the study's range into its own output.
     let (ok, _, err) = mmrl(&["run", f, "--jobs", "0", "--out", o]);
     assert!(!ok && err.contains("--jobs must be at least 1"), "{err}");

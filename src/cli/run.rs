@@ -38,10 +38,10 @@ pub(super) fn run_study(
     if jobs == 0 {
         bail!("--jobs must be at least 1");
     }
-    check_steps(steps)?;
     let device_choice: DeviceChoice = device.parse()?;
     let torch_device = device_choice.autodiff_device()?;
     let study = load_runnable(file)?;
+    check_steps(&study, steps)?;
     check_memory(&study, max_memory)?;
     let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
     let mut runs = study.matrix();

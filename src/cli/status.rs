@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 /// Run `mmrl status`.
 pub(super) fn status_command(file: &Path, out: Option<PathBuf>, steps: Option<usize>) -> Result<()> {
-    super::study::check_steps(steps)?;
     let study = load_study(file)?;
+    super::study::check_steps(&study, steps)?;
     let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
     if root.exists() && !root.is_dir() {
         anyhow::bail!("--out {}: not a directory (give the runs' root, e.g. runs)", root.display());

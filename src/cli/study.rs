@@ -1,7 +1,7 @@
 //! Checks shared by the subcommands that load a study: runnable in this build, memory, steps,
 //! the variant asked for.
 
-use crate::config::{ResolvedVariant, Study, load_study};
+use crate::config::{BudgetError, MAX_STEPS, ResolvedVariant, Study, load_study};
 use anyhow::{Result, bail};
 
 /// A study file that this build can run: every variant's env is available (a `dmc` study in a
@@ -36,16 +36,23 @@ pub(super) fn check_memory(study: &Study, max_memory: Option<f64>) -> Result<()>
     Ok(())
 }
 
-/// The largest step budget (`study.steps` has the same bound).
-const MAX_STEPS: usize = 1_000_000_000;
-
-/// A `--steps` override must pass the same check as the file's `steps`.
-pub(super) fn check_steps(steps: Option<usize>) -> Result<()> {
-    match steps {
-        Some(0) => bail!("--steps must be at least 1 (as study.steps)"),
-        Some(n) if n > MAX_STEPS => bail!("--steps must be at most {MAX_STEPS} (as study.steps), got {n}"),
-        _ => Ok(()),
+/// A `--steps` override passes the check the file's `steps` passed (`SacConfig::check_budget`),
+/// for every variant, before any run starts.
+pub(super) fn check_steps(study: &Study, steps: Option<usize>) -> Result<()> {
+    let Some(steps) = steps else { return Ok(()) };
+    for v in &study.variants {
+        match v.config.sac.check_budget(steps) {
+            Ok(()) => {}
+            Err(BudgetError::Zero) => bail!("--steps must be at least 1 (as study.steps)"),
+            Err(BudgetError::TooLarge(n)) => bail!("--steps must be at most {MAX_STEPS} (as study.steps), got {n}"),
+            Err(BudgetError::InsideWarmUp { init_steps, .. }) => bail!(
+                "--steps {steps}: variant `{}` takes {init_steps} random steps first (sac.init_steps), so its \
+                 runs would end before their first update; give more steps",
+                v.name
+            ),
+        }
     }
+    Ok(())
 }
 
 /// The variant named `name`, or the only one.

@@ -22,8 +22,8 @@ pub(super) fn train_command(args: TrainArgs) -> Result<()> {
         progress_file,
     } = args;
     let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
-    check_steps(steps)?;
     let study = load_runnable(&file)?;
+    check_steps(&study, steps)?;
     check_memory(&study, max_memory)?;
     let v = pick_variant(&study, variant.as_deref())?;
     let condition = match condition {

@@ -24,5 +24,5 @@ pub mod variant;
 pub use error::ConfigError;
 pub use report::{ClaimMetric, ReportSettings};
 pub use resolve::{ResolvedVariant, RunSpec, Study, load_study, parse_study};
-pub use sac::{AuxConfig, CriticTarget, Policy, SacConfig, UpdateSchedule};
+pub use sac::{AuxConfig, BudgetError, CriticTarget, MAX_STEPS, Policy, SacConfig, UpdateSchedule};
 pub use schema::{StudyFile, StudySettings};

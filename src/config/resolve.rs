@@ -194,7 +194,7 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
     let single = variants.len() == 1 && overrides.is_empty();
     for (i, v) in variants.iter().enumerate() {
         let sac = &v.config.sac;
-        if !sac.is_random() && sac.init_steps >= v.config.study.steps {
+        if let Err(super::BudgetError::InsideWarmUp { .. }) = sac.check_budget(v.config.study.steps) {
             let place =
                 if single { "sac.init_steps".to_string() } else { format!("{}: sac.init_steps", overrides[i].place) };
             return Err(invalid(
@@ -237,7 +237,7 @@ fn check_settings(s: &StudySettings) -> Result<(), (String, String)> {
             return Err((f.to_string(), "must be at least 1".into()));
         }
     }
-    for (f, v, max) in [("seeds", s.seeds, 10_000), ("steps", s.steps, 1_000_000_000)] {
+    for (f, v, max) in [("seeds", s.seeds, 10_000), ("steps", s.steps, super::MAX_STEPS)] {
         if v > max {
             return Err((f.to_string(), format!("must be at most {max}, got {v}")));
         }

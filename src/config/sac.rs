@@ -175,7 +175,42 @@ impl Default for SacConfig {
     }
 }
 
+/// The largest step budget a run may have (`study.steps` and `--steps` alike).
+pub const MAX_STEPS: usize = 1_000_000_000;
+
+/// Why a step budget cannot train (see [`SacConfig::check_budget`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BudgetError {
+    /// Zero steps.
+    Zero,
+    /// More than [`MAX_STEPS`].
+    TooLarge(usize),
+    /// The budget ends inside the random warm-up: no update would happen.
+    InsideWarmUp {
+        /// The budget.
+        steps: usize,
+        /// The warm-up (`sac.init_steps`).
+        init_steps: usize,
+    },
+}
+
 impl SacConfig {
+    /// The one check of a run's step budget, wherever it comes from (the file's `study.steps`,
+    /// `--steps`, a library caller): 1..=[`MAX_STEPS`], and past the random warm-up unless the
+    /// policy is random. Each caller words the error for its place.
+    pub fn check_budget(&self, steps: usize) -> Result<(), BudgetError> {
+        if steps == 0 {
+            return Err(BudgetError::Zero);
+        }
+        if steps > MAX_STEPS {
+            return Err(BudgetError::TooLarge(steps));
+        }
+        if !self.is_random() && steps <= self.init_steps {
+            return Err(BudgetError::InsideWarmUp { steps, init_steps: self.init_steps });
+        }
+        Ok(())
+    }
+
     /// Whether the variant acts uniformly at random and never updates (`policy = "random"`).
     pub fn is_random(&self) -> bool {
         self.policy == Policy::Random

@@ -3,7 +3,7 @@
 //! env step into replay), [`Run::update`] (the SAC updates the schedule asks for),
 //! [`Run::evaluate`], [`Run::checkpoint`], [`Run::report_progress`], then [`Run::finish`].
 
-use crate::config::{ResolvedVariant, SacConfig, StudySettings};
+use crate::config::{BudgetError, MAX_STEPS, ResolvedVariant, SacConfig, StudySettings};
 use crate::engine::CheckpointError;
 use crate::engine::checkpoint::write_atomically;
 use crate::experiment::checkpoint::{self, TrainState, config_hash};
@@ -76,6 +76,17 @@ pub enum Started<'a> {
     Finished(Box<RunSummary>),
 }
 
+/// A step budget's error as a library caller sees it.
+fn budget_message(e: BudgetError) -> String {
+    match e {
+        BudgetError::Zero => "the step budget must be at least 1".into(),
+        BudgetError::TooLarge(n) => format!("the step budget must be at most {MAX_STEPS}, got {n}"),
+        BudgetError::InsideWarmUp { steps, init_steps } => {
+            format!("{steps} steps with sac.init_steps = {init_steps}: the run would end before its first update")
+        }
+    }
+}
+
 fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
     move |error| TrainError::Io { path: path.to_path_buf(), error }
 }
@@ -96,15 +107,7 @@ impl<'a> Run<'a> {
     ) -> Result<Started<'a>, TrainError> {
         let steps = opts.steps.unwrap_or(settings.steps);
         let sac = &variant.config.sac;
-        if steps == 0 {
-            return Err(TrainError::Build("the step budget must be at least 1".into()));
-        }
-        if !sac.is_random() && steps <= sac.init_steps {
-            return Err(TrainError::Build(format!(
-                "{steps} steps with sac.init_steps = {}: the run would end before its first update",
-                sac.init_steps
-            )));
-        }
+        sac.check_budget(steps).map_err(|e| TrainError::Build(budget_message(e)))?;
         let dir = run_dir(&opts.out_root, &settings.name, &variant.name, condition, seed);
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         // Held until the run returns: a second trainer of this directory is refused, not interleaved.
