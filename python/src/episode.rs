@@ -3,7 +3,7 @@
 //! generator seeded by the last seed given (from the OS when none was ever given), so a seeded
 //! env's whole sequence of episodes repeats.
 
-use mmrl_env::{Env, EnvSpec, Observation, Transition};
+use mmrl_env::{Env, Observation, Transition};
 use mmrl_highway::Highway;
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -32,11 +32,6 @@ impl Episodes {
     /// Wrap `env`; `keep_last` keeps the last observation for [`Episodes::last`].
     pub fn new(env: Highway, keep_last: bool) -> Self {
         Self { env, seeds: None, running: false, last: None, keep_last }
-    }
-
-    /// The env's spec.
-    pub fn spec(&self) -> &EnvSpec {
-        self.env.spec()
     }
 
     /// Start an episode: with `seed`, the Rust env's episode of that seed.

@@ -56,6 +56,13 @@ pub(crate) fn describe(specs: &[ModalitySpec]) -> Vec<(String, String, String, V
         .collect()
 }
 
+/// The `[env]` table of `settings` (TOML), with its `kind`, as a study file's `[env]` holds it.
+fn env_table(settings: &Settings) -> PyResult<toml::Table> {
+    let mut table = toml::Table::try_from(&settings.config).map_err(|e| value_error(e.to_string()))?;
+    table.insert("kind".into(), "highway".into());
+    Ok(table)
+}
+
 /// The step's info as a dict of floats.
 pub(crate) fn info_dict<'py>(py: Python<'py>, t: &Transition) -> PyResult<Bound<'py, PyDict>> {
     let info = PyDict::new(py);
@@ -115,10 +122,9 @@ impl NativeEnv {
 
     /// The `[env]` table with every value the env uses (TOML), as a run's `config.toml` has it.
     fn resolved_config(&self) -> PyResult<String> {
-        let mut table = toml::Table::try_from(&self.settings.config).map_err(|e| value_error(e.to_string()))?;
+        let mut table = env_table(&self.settings)?;
         self.settings.config.fill_resolved(&mut table);
         let mut file = toml::Table::new();
-        table.insert("kind".into(), "highway".into());
         file.insert("env".into(), toml::Value::Table(table));
         toml::to_string(&file).map_err(|e| value_error(e.to_string()))
     }
@@ -209,10 +215,9 @@ fn rust_rollout<'py>(
     actions: Vec<Vec<f32>>,
 ) -> PyResult<Vec<(Vec<Bound<'py, PyArray1<f32>>>, f64, bool, bool)>> {
     let settings = settings::resolve(request, config).map_err(value_error)?;
-    let mut table = toml::Table::try_from(&settings.config).map_err(|e| value_error(e.to_string()))?;
-    table.insert("kind".into(), "highway".into());
-    let registered: Box<dyn EnvConfig> =
-        toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| value_error(e.to_string()))?;
+    let registered: Box<dyn EnvConfig> = toml::Value::Table(env_table(&settings)?)
+        .try_into()
+        .map_err(|e: toml::de::Error| value_error(e.to_string()))?;
     let mut env = registered
         .build(&settings.modalities, &settings.condition)
         .map_err(|e| value_error(settings::place_build_error(e)))?;

@@ -90,13 +90,8 @@ impl Pool {
     }
 
     /// How many sub-envs.
-    pub fn len(&self) -> usize {
+    fn len(&self) -> usize {
         self.workers.iter().map(|w| w.envs).sum()
-    }
-
-    /// Whether it holds none.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 
     /// Reset sub-env `i` with `seeds[i]`.

@@ -4,7 +4,7 @@
 use crate::camera::CameraConfig;
 use crate::dvs::DvsConfig;
 use crate::road::RoadConfig;
-use crate::state::{EGO_LANE_FEATURES, LANE_FEATURES, STATE_DIM, VEHICLE_FEATURES, state_dim, state_vehicles};
+use crate::state::{EGO_LANE_FEATURES, LANE_FEATURES, STATE_DIM, VEHICLE_FEATURES, state_dim, state_views};
 use crate::traffic_config::TrafficConfig;
 use crate::weather::{DynamicConfig, WeatherParams};
 use crate::{MIN_CAMERA_SIDE, weather};
@@ -231,8 +231,9 @@ impl EnvConfig for HighwayConfig {
                     }
                 }
                 (Some(SensorKind::State), FrameShape::Vector { dim }) => {
-                    let vehicles = state_vehicles(m)?;
-                    let want = state_dim(m, self.road.lanes);
+                    let views = state_views(m)?;
+                    let vehicles = views.vehicles;
+                    let want = state_dim(views, self.road.lanes);
                     if *dim != 0 && *dim != want {
                         return Err(InvalidConfig::new(
                             format!("modality `{}`", m.name),
@@ -267,9 +268,10 @@ impl EnvConfig for HighwayConfig {
         let modalities = modalities
             .iter()
             .map(|m| match m.frame {
-                FrameShape::Vector { dim: 0 } => {
-                    ModalitySpec { frame: FrameShape::Vector { dim: state_dim(m, self.road.lanes) }, ..m.clone() }
-                }
+                FrameShape::Vector { dim: 0 } => ModalitySpec {
+                    frame: FrameShape::Vector { dim: state_dim(state_views(m).unwrap_or_default(), self.road.lanes) },
+                    ..m.clone()
+                },
                 _ => m.clone(),
             })
             .collect();

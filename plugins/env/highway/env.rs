@@ -11,7 +11,7 @@ use crate::road::Road;
 use crate::scene::{CameraPose, Scene, SceneCar, SpotLight};
 use crate::state::{
     EGO_LANE_FEATURES, LANE_FEATURES, LANE_VIEW_RANGE, LaneNeighbours, STATE_DIM, VEHICLE_FEATURES, push_neighbours,
-    state_ego_lanes, state_lanes, state_vehicles,
+    state_views,
 };
 use crate::traffic::{Obstacle, Traffic, TrafficWindow};
 use crate::traffic_config::TrafficPlan;
@@ -605,9 +605,8 @@ pub(crate) fn needs(modalities: &[ModalitySpec]) -> Needs {
         n.rgb |= kind == Some(SensorKind::Rgb);
         n.events |= kind == Some(SensorKind::Events);
         if kind == Some(SensorKind::State) {
-            n.vehicles = state_vehicles(m).unwrap_or(0);
-            n.lanes = state_lanes(m);
-            n.ego_lanes = state_ego_lanes(m);
+            let views = state_views(m).unwrap_or_default();
+            (n.vehicles, n.lanes, n.ego_lanes) = (views.vehicles, views.lanes, views.ego_lanes);
         }
     }
     n

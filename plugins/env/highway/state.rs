@@ -34,35 +34,25 @@ pub(crate) fn push_neighbours((ahead, behind): &LaneNeighbours, lane: usize, out
     }
 }
 
-/// The `vehicles` option of a `state` modality (0 when unset), or the error naming it.
-pub(crate) fn state_vehicles(m: &ModalitySpec) -> Result<usize, InvalidConfig> {
-    let bad = || {
-        let v = m.options.get("vehicles").map_or("", String::as_str);
-        InvalidConfig::new(
-            format!("modality `{}`.vehicles", m.name),
-            format!("must be a whole number in 0..={MAX_STATE_VEHICLES}, got {v}"),
-        )
-    };
+/// The traffic views a `state` modality asks for, `vehicles` within 0..=[`MAX_STATE_VEHICLES`],
+/// or the error naming it.
+pub(crate) fn state_views(m: &ModalitySpec) -> Result<StateViews, InvalidConfig> {
     match StateViews::of(m) {
-        Ok(views) if views.vehicles <= MAX_STATE_VEHICLES => Ok(views.vehicles),
-        _ => Err(bad()),
+        Ok(views) if views.vehicles <= MAX_STATE_VEHICLES => Ok(views),
+        _ => {
+            let v = m.options.get("vehicles").map_or("", String::as_str);
+            Err(InvalidConfig::new(
+                format!("modality `{}`.vehicles", m.name),
+                format!("must be a whole number in 0..={MAX_STATE_VEHICLES}, got {v}"),
+            ))
+        }
     }
 }
 
-/// Whether a `state` modality asks for the lane-relative traffic view.
-pub(crate) fn state_lanes(m: &ModalitySpec) -> bool {
-    StateViews::of(m).is_ok_and(|v| v.lanes)
-}
-
-/// Whether a `state` modality asks for the ego-lane view.
-pub(crate) fn state_ego_lanes(m: &ModalitySpec) -> bool {
-    StateViews::of(m).is_ok_and(|v| v.ego_lanes)
-}
-
-/// The state vector's length for a `state` modality on a road of `lanes` lanes.
-pub(crate) fn state_dim(m: &ModalitySpec, lanes: usize) -> usize {
+/// The state vector's length with `views` on a road of `lanes` lanes.
+pub(crate) fn state_dim(views: StateViews, lanes: usize) -> usize {
     STATE_DIM
-        + VEHICLE_FEATURES * state_vehicles(m).unwrap_or(0)
-        + if state_lanes(m) { LANE_FEATURES * lanes } else { 0 }
-        + if state_ego_lanes(m) { EGO_LANE_FEATURES } else { 0 }
+        + VEHICLE_FEATURES * views.vehicles
+        + if views.lanes { LANE_FEATURES * lanes } else { 0 }
+        + if views.ego_lanes { EGO_LANE_FEATURES } else { 0 }
 }
