@@ -3,8 +3,8 @@
 //! environment variables (`MMRL_GIT_COMMIT`, `MMRL_GIT_DIRTY`, `MMRL_RUSTC`; "unknown" outside
 //! a git checkout).
 //!
-//! With the `mujoco` feature: record where the MuJoCo library was linked from, so binaries find
-//! it at run time (an rpath) and the `dmc` env finds the model files the setup script put beside it.
+//! With the `mujoco` feature: link mmrl's binaries with an rpath to the MuJoCo library, so they
+//! find it at run time (the `mmrl-dmc` crate's build script records the directory for the env).
 
 use std::process::Command;
 
@@ -41,7 +41,6 @@ fn main() {
     match std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
         Ok(dir) if !dir.is_empty() => {
             println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
-            println!("cargo::rustc-env=MMRL_MUJOCO_LIB_DIR={dir}");
         }
         _ => println!(
             "cargo::warning=feature `mujoco` without MUJOCO_DYNAMIC_LINK_DIR: run scripts/setup-mujoco.sh and export the directory it prints"

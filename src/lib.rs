@@ -14,6 +14,9 @@
 //! - [`stats`]: the report's statistics (bootstrap intervals, IQM, Welch, probability of
 //!   improvement, seeds needed), pure functions.
 //! - [`plugins`]: the built-in plugins (source in `plugins/`), registered through `inventory`.
+//! - [`replay`]: the replay buffer: compact frame rings, stacks rebuilt by index, augmentation.
+//! - [`sac`]: the shared Soft Actor-Critic agent and its update, in algorithm order.
+//! - [`experiment`]: one run (the training loop), a study's matrix, reports, pictures.
 
 #![warn(missing_docs)]
 

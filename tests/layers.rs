@@ -60,7 +60,7 @@ fn the_core_names_no_built_in_plugin() {
             continue; // declares the `plugins` module
         }
         let text = code(&std::fs::read_to_string(&file).unwrap());
-        for needle in ["crate::plugins", "mmrl_highway", "mmrl::plugins"] {
+        for needle in ["crate::plugins", "mmrl_highway", "mmrl_dmc", "mmrl::plugins"] {
             if text.contains(needle) {
                 found.push(format!("{} uses `{needle}`", file.display()));
             }
@@ -93,8 +93,8 @@ fn no_plugin_reaches_into_another_plugin() {
 }
 
 #[test]
-fn the_env_api_and_the_simulator_build_without_the_learning_stack() {
-    for manifest in ["plugins/env/api/Cargo.toml", "plugins/env/highway/Cargo.toml"] {
+fn the_env_api_and_the_simulators_build_without_the_learning_stack() {
+    for manifest in ["plugins/env/api/Cargo.toml", "plugins/env/highway/Cargo.toml", "plugins/env/dmc/Cargo.toml"] {
         let text = std::fs::read_to_string(root().join(manifest)).unwrap();
         let table: toml::Table = text.parse().unwrap();
         for section in ["dependencies", "dev-dependencies"] {
@@ -102,7 +102,12 @@ fn the_env_api_and_the_simulator_build_without_the_learning_stack() {
             for name in deps.keys() {
                 assert!(
                     name != "mmrl" && !name.starts_with("burn") && name != "gemm",
-                    "{manifest} [{section}] names `{name}`: the env API and the simulator stay off the learning stack"
+                    "{manifest} [{section}] names `{name}`: the env API and the simulators stay off the learning stack"
+                );
+                // A simulator builds on the env API, never on the other simulator.
+                assert!(
+                    !name.starts_with("mmrl-") || name == "mmrl-env",
+                    "{manifest} [{section}] names `{name}`: a simulator depends on the env API alone"
                 );
             }
         }

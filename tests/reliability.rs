@@ -341,7 +341,12 @@ fn write_errors_name_their_path_and_a_failed_report_leaves_the_last_one_whole() 
     let file = study(dir.path(), |t| t);
     let blocker = dir.path().join("not-a-dir");
     std::fs::write(&blocker, "a file where the output root should be").unwrap();
+    // A file as the output root is refused before anything starts; below it, creating the run
+    // directory fails, and the error names the path.
     let (ok, _, err) = mmrl(&["train", file.to_str().unwrap(), "--steps", "300", "--out", blocker.to_str().unwrap()]);
+    assert!(!ok && err.contains("--out") && err.contains("not-a-dir: not a directory"), "{err}");
+    let below = blocker.join("runs");
+    let (ok, _, err) = mmrl(&["train", file.to_str().unwrap(), "--steps", "300", "--out", below.to_str().unwrap()]);
     assert!(!ok && err.contains("not-a-dir"), "{err}");
     assert_eq!(err.matches("os error").count(), 1, "{err}");
 

@@ -79,6 +79,15 @@ fn an_empty_only_and_a_file_as_out_are_refused() {
     // 16: `status --out <a regular file>` used to list every run as missing, exit 0.
     let (ok, text) = mmrl(&["status", f, "--out", f]);
     assert!(!ok && text.contains("not a directory"), "{text}");
+    // The same check for the commands that train, in the one request they all build, before
+    // anything starts (--until-decided included).
+    for args in [&["train", f][..], &["run", f][..], &["run", f, "--until-decided"][..]] {
+        let (ok, text) = mmrl(&[args, &["--out", f]].concat());
+        assert!(!ok && text.contains("--out") && text.contains("not a directory"), "{args:?}: {text}");
+        let (ok, text) = mmrl(&[args, &["--out", dir.path().join("runs").to_str().unwrap(), "--steps", "0"]].concat());
+        assert!(!ok && text.contains("--steps must be at least 1"), "{args:?}: {text}");
+    }
+    assert!(!dir.path().join("runs").exists(), "nothing trained");
 }
 
 #[test]

@@ -10,6 +10,13 @@
 //!
 //! `mmrl run --jobs N` and the Slurm scripts re-invoke the current executable, so their runs see
 //! the same plugins.
+//!
+//! Files: [`args`] (clap), `request` (a study command's overrides checked once, before any run),
+//! `train`, `run`, `eval` (+ `--gif`), `status`, `render`, `plugins`
+//! (list / example / check), `describe` (`validate`'s text), `sequential` (`run
+//! --until-decided`: seeds in stages, looks, report), `study` (the checks every study command
+//! shares: runnable here, memory budget, `--steps`, variant choice), `duration` (`45s` / `90m` /
+//! `2h` arguments).
 
 pub mod args;
 mod describe;
@@ -17,6 +24,7 @@ mod duration;
 mod eval;
 mod plugins;
 mod render;
+mod request;
 mod run;
 mod sequential;
 mod status;
@@ -118,7 +126,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 };
                 sequential::run_until_decided(&file, &selection, placement, max_seeds, stages.as_deref(), spending)
             } else {
-                run::run_study(&file, &selection, placement, !no_report)
+                run::run_study(&file, &selection, &placement, !no_report)
             }
         }
         Command::Status { file, out, steps } => status::status_command(&file, out, steps),

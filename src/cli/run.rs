@@ -2,10 +2,9 @@
 //! one after another or as parallel processes, then the report.
 
 use super::args::Placement;
-use super::study::{check_memory, check_steps, load_runnable};
-use crate::engine::DeviceChoice;
+use super::request::StudyRequest;
 use crate::experiment::study_runner::{PlannedRun, RunState, at_index, filter, plan};
-use crate::experiment::{TrainOptions, resolved_config, reuse, train};
+use crate::experiment::{resolved_config, reuse, train};
 use anyhow::{Result, bail};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -28,22 +27,17 @@ pub(super) struct RunSelection<'a> {
 pub(super) fn run_study(
     file: &std::path::Path,
     &RunSelection { jobs, only, index, reuse, no_start_after }: &RunSelection,
-    Placement { steps, out, device, max_memory }: Placement,
+    placement: &Placement,
     report: bool,
 ) -> Result<()> {
     let launched = Instant::now();
     // A window too long for the clock to represent is no deadline at all.
     let start_before = no_start_after.and_then(|d| launched.checked_add(d));
-    let device = device.as_str();
     if jobs == 0 {
         bail!("--jobs must be at least 1");
     }
-    let device_choice: DeviceChoice = device.parse()?;
-    let torch_device = device_choice.autodiff_device()?;
-    let study = load_runnable(file)?;
-    check_steps(&study, steps)?;
-    check_memory(&study, max_memory)?;
-    let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
+    let request = StudyRequest::check(file, placement)?;
+    let (study, steps, root) = (&request.study, request.steps, &request.out_root);
     let mut runs = study.matrix();
     if let Some(i) = index {
         runs = at_index(runs, i)?;
@@ -59,8 +53,8 @@ pub(super) fn run_study(
             );
         }
     }
-    let mut planned = plan(&study, runs, &root, steps)?;
-    adopt_reusable(&study, &mut planned, reuse, steps)?;
+    let mut planned = plan(study, runs, root, steps)?;
+    adopt_reusable(study, &mut planned, reuse, steps)?;
     let total = planned.len();
     let todo: Vec<_> = planned.into_iter().filter(|p| p.state != RunState::Done).collect();
     eprintln!(
@@ -95,15 +89,7 @@ pub(super) fn run_study(
                 p.spec.condition,
                 p.spec.seed
             );
-            let opts = TrainOptions {
-                steps,
-                out_root: root.clone(),
-                device: torch_device.clone(),
-                progress: true,
-                resume: true,
-                progress_file: false,
-            };
-            match train(&study, v, &p.spec.condition, p.spec.seed, &opts) {
+            match train(study, v, &p.spec.condition, p.spec.seed, &request.train_options(true, false)) {
                 Ok(_) => {}
                 // Taken by another runner between the check above and the lock.
                 Err(crate::experiment::train::TrainError::Locked(crate::experiment::run_lock::LockError::Busy {
@@ -122,10 +108,10 @@ pub(super) fn run_study(
         let settings = crate::experiment::parallel::ChildSettings {
             exe: &exe,
             study_file: snapshot.path(),
-            root: &root,
+            root,
             steps,
-            device,
-            steps_per_run: steps.unwrap_or(study.settings.steps),
+            device: &request.device_name,
+            steps_per_run: request.steps_per_run(),
         };
         let outcome = crate::experiment::parallel::run_parallel(&todo, jobs, &settings, start_before)?;
         (failures, not_started, elsewhere) = (outcome.failures, outcome.not_started, outcome.elsewhere);
@@ -159,7 +145,7 @@ pub(super) fn run_study(
     if !report {
         return Ok(());
     }
-    let study_dir = root.join(&study.settings.name);
+    let study_dir = request.study_dir();
     let options = crate::experiment::report::ReportOptions { settings: study.report.clone(), ..Default::default() };
     match crate::experiment::report::write_report_with(&study_dir, &options) {
         Ok(_) => eprintln!("report: {}", study_dir.join("report.md").display()),

@@ -5,8 +5,8 @@
 //! written to `sequential.json`, and the report says at which look each pair was decided.
 
 use super::args::Placement;
+use super::request::StudyRequest;
 use super::run::{RunSelection, run_study};
-use super::study::load_runnable;
 use crate::engine::checkpoint::write_atomically;
 use crate::experiment::report::sequential::{self, SequentialRecord};
 use crate::experiment::report::{ReportOptions, collect, write_report_with};
@@ -48,7 +48,10 @@ pub(super) fn run_until_decided(
     stages: Option<&str>,
     spending: Spending,
 ) -> Result<()> {
-    let study = load_runnable(file)?;
+    // Every override checked against the file before the first look (each look's derived file is
+    // checked again by `run_study`).
+    let request = StudyRequest::check(file, &placement)?;
+    let study = &request.study;
     let stages = match stages {
         Some(text) => parse_stages(text)?,
         None => SequentialPlan::default_stages(study.settings.seeds, max_seeds),
@@ -57,8 +60,7 @@ pub(super) fn run_until_decided(
         bail!("--stages {stages:?} go beyond --max-seeds {max_seeds}");
     }
     let plan = SequentialPlan::new(stages, 0.05, spending).map_err(|e| anyhow::anyhow!("--stages: {e}"))?;
-    let root = placement.out.clone().unwrap_or_else(|| PathBuf::from(&study.settings.output));
-    let study_dir = root.join(&study.settings.name);
+    let study_dir = request.study_dir();
     let first_seed = study.settings.first_seed;
     eprintln!(
         "until decided: looks at {:?} seeds per arm, {} spending of alpha {}",
@@ -80,7 +82,7 @@ pub(super) fn run_until_decided(
         let only = only.join(",");
         let derived = with_seeds(file, n, &study_dir)?;
         eprintln!("until decided: look {} of {}: {n} seeds per arm ({})", k + 1, plan.stages.len(), arms.len());
-        run_study(&derived, &RunSelection { only: Some(&only), index: None, ..*selection }, placement.clone(), false)?;
+        run_study(&derived, &RunSelection { only: Some(&only), index: None, ..*selection }, &placement, false)?;
         let (runs, _) = collect(&study_dir).with_context(|| study_dir.display().to_string())?;
         let taken = sequential::take_looks(&runs, &plan, &study.report, first_seed);
         let path = study_dir.join(sequential::FILE);

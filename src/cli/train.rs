@@ -1,31 +1,19 @@
 //! `mmrl train`: one run of a study into its run directory, refusing to overwrite a finished or
 //! checkpointed run without `--resume`.
 
-use super::args::{Placement, TrainArgs};
-use super::study::{check_memory, check_steps, load_runnable, pick_variant};
-use crate::engine::DeviceChoice;
-use crate::experiment::{TrainOptions, train};
+use super::args::TrainArgs;
+use super::request::StudyRequest;
+use super::study::pick_variant;
+use crate::experiment::train;
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 
 /// Run `mmrl train`.
 pub(super) fn train_command(args: TrainArgs) -> Result<()> {
-    let TrainArgs {
-        file,
-        variant,
-        condition,
-        seed,
-        placement: Placement { steps, out, device, max_memory },
-        resume,
-        resume_if_any,
-        any_seed,
-        progress_file,
-    } = args;
-    let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
-    let study = load_runnable(&file)?;
-    check_steps(&study, steps)?;
-    check_memory(&study, max_memory)?;
-    let v = pick_variant(&study, variant.as_deref())?;
+    let TrainArgs { file, variant, condition, seed, placement, resume, resume_if_any, any_seed, progress_file } = args;
+    let request = StudyRequest::check(&file, &placement)?;
+    let study = &request.study;
+    let v = pick_variant(study, variant.as_deref())?;
     let condition = match condition {
         Some(c) if v.conditions.contains(&c) => c,
         Some(c) => {
@@ -38,7 +26,7 @@ pub(super) fn train_command(args: TrainArgs) -> Result<()> {
     // Into the study's own output a foreign seed would join the study's runs (and its
     // report); elsewhere (an explicit --out) it stands alone.
     // `--out` naming the study's own output (`--out runs`) is the study's output too.
-    let into_study_output = out.as_ref().is_none_or(|o| same_directory(o, Path::new(&study.settings.output)));
+    let into_study_output = !request.out_given || same_directory(&request.out_root, Path::new(&study.settings.output));
     if !any_seed && into_study_output && !(first..first + count).contains(&seed) {
         bail!(
             "--seed {seed} is outside the study's seeds {first}..={} (study.seeds = {count}, first_seed = {first}); \
@@ -46,8 +34,7 @@ pub(super) fn train_command(args: TrainArgs) -> Result<()> {
             first + count - 1
         );
     }
-    let out_root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
-    let dir = crate::experiment::run_dir(&out_root, &study.settings.name, &v.name, &condition, seed);
+    let dir = crate::experiment::run_dir(&request.out_root, &study.settings.name, &v.name, &condition, seed);
     let checkpointed = crate::experiment::checkpoint::has_checkpoint(&dir);
     if !resume && !resume_if_any {
         if dir.join("summary.json").is_file() {
@@ -73,8 +60,7 @@ pub(super) fn train_command(args: TrainArgs) -> Result<()> {
         bail!("--resume: {} has no checkpoint to resume{stale}; run without --resume to start it", dir.display());
     }
     let resume = resume || resume_if_any;
-    let opts = TrainOptions { steps, out_root, device, progress: true, resume, progress_file };
-    let summary = train(&study, v, &condition, seed, &opts)?;
+    let summary = train(study, v, &condition, seed, &request.train_options(resume, progress_file))?;
     println!(
         "{}: final eval return {:.2} +- {:.2} over {} episodes ({} steps, {:.0} s)",
         summary.dir.display(),

@@ -10,6 +10,10 @@
 //!    and the matrix variant x condition x seed is expanded into [`RunSpec`]s.
 //!
 //! Errors name the file and the TOML path (`variant[1] "LVE": value.hidden[0]: ...`).
+//!
+//! Beside them: [`sac`] (`[sac]`, Table A4's defaults and range checks), [`report`] (`[report]`),
+//! [`defaults`] (the plugins a study may leave out, by registered name), [`names`] (safe
+//! directory names), [`error`] (errors with the file and TOML path).
 
 pub mod defaults;
 pub mod error;

@@ -9,6 +9,8 @@
 //! - [`net`]: [`Net`], the one wrapper that makes any burn module trainable behind `Box<dyn ...>`
 //!   (own Adam, soft update toward an online twin, named parameters).
 //! - [`checkpoint`]: named parameters to and from safetensors files, atomically.
+//! - [`kernel_choice`]: mmrl's flex kernels or burn's ops for conv / GELU (the GPU path, forced
+//!   on the CPU by tests).
 
 pub mod checkpoint;
 pub mod conv;

@@ -8,6 +8,13 @@
 //!   `FusionModule`, `ValueModule`), which [`crate::engine::Net`] turns into the runtime trait
 //!   object (`Box<dyn Encoder>`, ...), trainable, soft-updatable and saveable;
 //! - a [`PluginInfo`] submitted to the registry with `inventory::submit!`.
+//!
+//! Files: [`modality`], [`encoder`], [`fusion`], [`value`] (config trait + runtime trait per
+//! kind), [`context`] (what every `build` receives besides the specs), [`latent_head`] (flatten
+//! -> FC -> LayerNorm and the actor's projection head, shared by encoders and fusions),
+//! [`parameters`] (parameter counts of the standard layers, for the memory estimate),
+//! [`compliance`] (the check every registered plugin must pass); the env API's modules
+//! re-exported.
 
 pub mod compliance;
 pub mod context;

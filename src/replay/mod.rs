@@ -7,6 +7,8 @@
 //!   before the episode's first frame replaced by that first frame (never crossing an episode
 //!   boundary, exactly what [`FrameStacker`] shows the agent while acting). `terminated` and
 //!   `truncated` are stored apart.
+//! - [`stacker`]: acting-time frame stacks ([`FrameStacker`]).
+//! - [`augment`]: `[sac.augment]`'s random shift of update batches, in place.
 
 pub mod augment;
 pub mod buffer;

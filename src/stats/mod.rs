@@ -7,6 +7,12 @@
 //! Reference values for fixed inputs come from `rliable` / `scipy`
 //! (`scripts/stats_reference.py` -> `tests/data/stats_reference.json`, checked by
 //! `tests/stats_reference.rs`).
+//!
+//! Files: [`summary`] (mean, sample std, IQM), [`bootstrap`] (rliable's stratified bootstrap,
+//! percentile intervals), [`welch`] + [`special`] (Welch's t-test; incomplete beta, Student's t),
+//! [`improvement`] (P(X > Y)), [`seeds_needed`] (seeds per arm for the observed effect),
+//! [`comparison`] (one pair: all of the above and the verdict), [`sequential`] (alpha spent
+//! across looks: Pocock / O'Brien-Fleming-type).
 
 pub mod bootstrap;
 pub mod comparison;

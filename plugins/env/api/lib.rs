@@ -7,6 +7,18 @@
 //! `mmrl` re-exports all of it as `mmrl::plugin`, so a plugin names the same items either way;
 //! a simulator crate (`mmrl-highway`, `mmrl-dmc`) depends on this crate alone and builds and
 //! tests without burn.
+//!
+//! - [`env`]: [`Env`], [`EnvConfig`] (typetag), [`Observation`], [`Transition`].
+//! - [`spec`]: `ModalitySpec`, `ActionSpec`, `EnvSpec`, `EncodedSpec`, `ValueSpec`.
+//! - [`registry`]: [`PluginInfo`] through inventory, sorted listings.
+//! - [`error`]: [`InvalidConfig`] and the bounds every `validate` uses.
+//! - [`sensors`]: what sensors and simulators share: `MIN_SIDE`, log depth, the DVS time axis,
+//!   `refuse_vehicles` (envs without traffic).
+//! - [`sensor_config`]: the `[[modality]]` tables of rgb / events / depth / state (serde,
+//!   validate, spec) and the typed readers of a spec's options; mmrl's modality plugins register
+//!   these types, the Python package reads the same tables.
+//! - [`picture`]: frames as pictures (RGB, events red / blue, depth grey), side by side, GIF;
+//!   `rgb_byte`, the exact U8 rounding.
 
 #![warn(missing_docs)]
 

@@ -3,7 +3,7 @@
 use super::DmcConfig;
 use super::physics::Physics;
 use super::raycast::{Frame, render};
-use crate::plugin::{Env, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, Transition};
+use mmrl_env::{Env, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, Transition};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
@@ -22,7 +22,7 @@ pub struct Dmc {
 impl Dmc {
     /// Load the task's model and set up its cameras for `modalities` (validated by the caller).
     pub fn new(cfg: &DmcConfig, modalities: &[ModalitySpec]) -> Result<Self, InvalidConfig> {
-        let spec = crate::plugin::EnvConfig::spec(cfg, modalities);
+        let spec = mmrl_env::EnvConfig::spec(cfg, modalities);
         let physics = Physics::load(&cfg.suite_dir()?, cfg.task, cfg.camera)?;
         if physics.action_dim() != spec.action.dim() {
             return Err(InvalidConfig::new(

@@ -6,7 +6,7 @@
 use super::geometry::{Geom, Shape};
 use super::raycast::{Camera, Scene, SpotLight};
 use super::task::{RewardInputs, Task};
-use crate::plugin::InvalidConfig;
+use mmrl_env::InvalidConfig;
 use mujoco_rs::prelude::*;
 use rand::Rng;
 use std::path::Path;

@@ -23,6 +23,19 @@
 //!
 //! All image modalities share one camera (same mount, field of view and resolution), so one
 //! render per step serves RGB, events and depth.
+//!
+//! Files, one concept each: [`config`] (`[env]`: [`HighwayConfig`], its validation and spec),
+//! [`env`] ([`Highway`]: reset, tick, step over `action_repeat` ticks, sensing), [`state`] (the
+//! `state` modality's views), [`road`] (centreline from a curvature profile; (s, d) <-> world),
+//! [`vehicle`] (body types, paints, the ego's kinematic bicycle), [`traffic`] (IDM + MOBIL cars
+//! in road coordinates, the per-lane index) and [`traffic_config`] (`[env.traffic]` presets ->
+//! a plan), [`collision`] (oriented boxes, separating axes, impulses), [`weather`] (CARLA
+//! presets, DazzlingSunlight, CARLA 0.9.13's dynamic weather), [`scene`] (what the renderer
+//! sees), [`atmosphere`] (sun / sky illuminance, sky radiance, fog and rain extinction),
+//! [`render`] (ray caster + deferred shading -> HDR radiance, planar depth, motion), [`camera`]
+//! (the RGB pipeline of Table A2 -> 8-bit RGB and the DVS's grey), [`bloom`] (Unreal's
+//! sum-of-Gaussians bloom), [`dvs`] (CARLA's DVS + noise; voxel grid and polarity frame),
+//! [`fast_math`] (floor / exp / ln / round without libm, `wide_kernel!`, `PixelRng`).
 
 #![warn(missing_docs)]
 

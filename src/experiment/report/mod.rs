@@ -10,6 +10,13 @@
 //!
 //! Everything is rebuilt from the run directories' `summary.json`, `eval.csv` and `metrics.csv`;
 //! the bootstrap is seeded, so the same runs give the same report.
+//!
+//! Files: [`runs`] (every finished run read back with its config digest; left-out runs; the
+//! refusals of duplicates, mixed configs and budgets), [`cells`] (mean +- std, bootstrap CI,
+//! IQM of the final and area-under-curve measures), [`comparisons`] (each pair: difference CI,
+//! Welch p, P(X > Y), verdict, seeds and core-hours still needed), [`provenance`] (commits, ISAs,
+//! CPUs; the mixed-ISA refusal), [`sequential`] (the looks of `--until-decided` retaken from the
+//! run directories), [`per_run_tables`] (D at each evaluation, final modality weights).
 
 pub mod cells;
 pub mod comparisons;

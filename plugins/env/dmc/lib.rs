@@ -14,6 +14,15 @@
 //! Episode: 1000 control steps (cheetah 10 s at 0.01 s; walker 25 s at 0.025 s with 10 physics
 //! steps of 0.0025 s); one env step repeats the action `action_repeat` times and sums the rewards,
 //! so an episode is `ceil(1000 / action_repeat)` env steps, ended by truncation only.
+//!
+//! Files: [`task`] (cheetah-run / walker-walk: timesteps, episode, reward formulas),
+//! [`tolerance`] (dm_control's tolerance), [`geometry`] (geoms at their poses; exact ray-plane /
+//! sphere / capsule / box hits), [`raycast`] (dm_control's look: skybox, checker floor,
+//! headlight, spot shadows; depth), and with `mujoco`: `physics` (model loading, suite resets,
+//! legacy stepping, scene and state read-out) and `env` (the [`Env`]: action repeat, rendering,
+//! observations). This file: [`DmcConfig`] (tasks are the conditions), validation, model lookup.
+
+#![warn(missing_docs)]
 
 pub mod geometry;
 pub mod raycast;
@@ -25,10 +34,8 @@ pub mod env;
 #[cfg(feature = "mujoco")]
 pub mod physics;
 
-use crate::plugin::error::positive;
-use crate::plugin::{
-    ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, PluginInfo, PluginKind,
-};
+use mmrl_env::error::positive;
+use mmrl_env::{ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, PluginInfo, PluginKind};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 pub use task::Task;
@@ -180,7 +187,7 @@ impl EnvConfig for DmcConfig {
                     }
                 }
                 ("state", FrameShape::Vector { dim }) => {
-                    crate::plugin::sensors::refuse_vehicles(m, "dmc")?;
+                    mmrl_env::sensors::refuse_vehicles(m, "dmc")?;
                     if *dim != 0 && *dim != self.state_dim() {
                         return Err(InvalidConfig::new(
                             at,
@@ -214,7 +221,7 @@ impl EnvConfig for DmcConfig {
     fn spec(&self, modalities: &[ModalitySpec]) -> EnvSpec {
         EnvSpec {
             name: format!("dmc/{}", self.task.name()),
-            modalities: crate::plugin::spec::fill_open_vector_dims(modalities, self.state_dim()),
+            modalities: mmrl_env::spec::fill_open_vector_dims(modalities, self.state_dim()),
             action: ActionSpec::symmetric(6, 1.0),
             conditions: self.conditions(),
             episode_length: self.episode_length(),
