@@ -5,7 +5,7 @@
 //! - [`fusion`]: `concat`, `fc-concat`, `transfuser`, `efnet`.
 //! - [`value`]: `gve`, `lve`, `have`, `direct-mean`, `uni-level`.
 //! - [`modality`]: `rgb`, `events`, `depth`, `state`.
-//! - [`env`]: `pendulum`, `synthetic`, and the simulator crates `highway` and `dmc`.
+//! - [`env`](mod@env): `pendulum`, `synthetic`, and the simulator crates `highway` and `dmc`.
 
 pub mod encoder;
 pub mod env;

@@ -1,7 +1,7 @@
 //! Feature-level fusion plugins: `concat`, `fc-concat`, `transfuser`, `efnet`, and the token /
 //! attention pieces the attention fusions share.
 //!
-//! - [`concat`]: `concat`, the features side by side.
+//! - [`concat`](mod@concat): `concat`, the features side by side.
 //! - [`fc_concat`]: `fc-concat`, each modality's map through its own FC head, then concatenated.
 //! - [`transfuser`]: `transfuser`, Transfuser-like attention between the modalities' maps.
 //! - [`efnet`]: `efnet`, EFNet-like event / frame cross attention.

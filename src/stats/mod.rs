@@ -9,8 +9,8 @@
 //! `tests/stats_reference.rs`).
 //!
 //! Files: [`summary`] (mean, sample std, IQM), [`bootstrap`] (rliable's stratified bootstrap,
-//! percentile intervals), [`welch`] + [`special`] (Welch's t-test; incomplete beta, Student's t),
-//! [`improvement`] (P(X > Y)), [`seeds_needed`] (seeds per arm for the observed effect),
+//! percentile intervals), [`welch`](mod@welch) + [`special`] (Welch's t-test; incomplete beta, Student's t),
+//! [`improvement`] (P(X > Y)), [`seeds_needed`](mod@seeds_needed) (seeds per arm for the observed effect),
 //! [`comparison`] (one pair: all of the above and the verdict), [`sequential`] (alpha spent
 //! across looks: Pocock / O'Brien-Fleming-type).
 

@@ -8,7 +8,7 @@
 //! a simulator crate (`mmrl-highway`, `mmrl-dmc`) depends on this crate alone and builds and
 //! tests without burn.
 //!
-//! - [`env`]: [`Env`], [`EnvConfig`] (typetag), [`Observation`], [`Transition`].
+//! - [`env`](mod@env): [`Env`], [`EnvConfig`] (typetag), [`Observation`], [`Transition`].
 //! - [`spec`]: `ModalitySpec`, `ActionSpec`, `EnvSpec`, `EncodedSpec`, `ValueSpec`.
 //! - [`registry`]: [`PluginInfo`] through inventory, sorted listings.
 //! - [`error`]: [`InvalidConfig`] and the bounds every `validate` uses.

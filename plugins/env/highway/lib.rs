@@ -25,7 +25,7 @@
 //! render per step serves RGB, events and depth.
 //!
 //! Files, one concept each: [`config`] (`[env]`: [`HighwayConfig`], its validation and spec),
-//! [`env`] ([`Highway`]: reset, tick, step over `action_repeat` ticks, sensing), [`state`] (the
+//! [`env`](mod@env) ([`Highway`]: reset, tick, step over `action_repeat` ticks, sensing), [`state`] (the
 //! `state` modality's views), [`road`] (centreline from a curvature profile; (s, d) <-> world),
 //! [`vehicle`] (body types, paints, the ego's kinematic bicycle), [`traffic`] (IDM + MOBIL cars
 //! in road coordinates, the per-lane index) and [`traffic_config`] (`[env.traffic]` presets ->
