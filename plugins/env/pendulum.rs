@@ -3,6 +3,7 @@
 //! through a `state` modality; reward `-(wrap(theta)^2 + 0.1 theta_dot^2 + 0.001 u^2)`.
 
 use crate::plugin::error::positive;
+use crate::plugin::sensor_config::SensorKind;
 use crate::plugin::{
     ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, PluginInfo, PluginKind,
     Transition,
@@ -109,7 +110,7 @@ impl EnvConfig for PendulumConfig {
         for m in modalities {
             crate::plugin::sensors::refuse_vehicles(m, "pendulum")?;
             match m.frame {
-                FrameShape::Vector { dim: 0 | 3 } if m.kind == "state" => {}
+                FrameShape::Vector { dim: 0 | 3 } if SensorKind::of(m) == Some(SensorKind::State) => {}
                 _ => {
                     return Err(InvalidConfig::new(
                         "",

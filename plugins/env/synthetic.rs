@@ -7,6 +7,7 @@
 //! matters: an agent that learns reaches a mean reward near 1.
 
 use crate::plugin::error::positive;
+use crate::plugin::sensor_config::SensorKind;
 use crate::plugin::{
     ActionSpec, Env, EnvConfig, EnvSpec, InvalidConfig, ModalitySpec, Observation, PluginInfo, PluginKind, Transition,
 };
@@ -53,10 +54,10 @@ impl Synthetic {
     fn frame(&mut self, m: &ModalitySpec) -> Vec<f32> {
         let rng = &mut self.rng;
         (0..m.frame_len())
-            .map(|_| match m.kind.as_str() {
-                "rgb" => f32::from(rng.r#gen::<u8>()),
-                "events" => [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 1.0][rng.gen_range(0..8)],
-                "depth" => rng.gen_range(0.0..100.0),
+            .map(|_| match SensorKind::of(m) {
+                Some(SensorKind::Rgb) => f32::from(rng.r#gen::<u8>()),
+                Some(SensorKind::Events) => [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 1.0][rng.gen_range(0..8)],
+                Some(SensorKind::Depth) => rng.gen_range(0.0..100.0),
                 _ => rng.sample::<f32, _>(StandardNormal),
             })
             .collect()

@@ -3,6 +3,7 @@
 use super::DmcConfig;
 use super::physics::Physics;
 use super::raycast::{Frame, render};
+use mmrl_env::sensor_config::SensorKind;
 use mmrl_env::{Env, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, Observation, Transition};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -64,14 +65,19 @@ impl Dmc {
         if let Some((h, w)) = self.image {
             render(&self.physics.scene(), w, h, &mut self.frame);
         }
-        let state = self.spec.modalities.iter().any(|m| m.kind == "state").then(|| self.physics.state());
+        let state = self
+            .spec
+            .modalities
+            .iter()
+            .any(|m| SensorKind::of(m) == Some(SensorKind::State))
+            .then(|| self.physics.state());
         let frames = self
             .spec
             .modalities
             .iter()
-            .map(|m| match m.kind.as_str() {
-                "rgb" => self.frame.rgb.clone(),
-                "depth" => self.frame.depth.clone(),
+            .map(|m| match SensorKind::of(m) {
+                Some(SensorKind::Rgb) => self.frame.rgb.clone(),
+                Some(SensorKind::Depth) => self.frame.depth.clone(),
                 _ => state.clone().unwrap_or_default(),
             })
             .collect();

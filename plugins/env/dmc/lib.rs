@@ -35,6 +35,7 @@ pub mod env;
 pub mod physics;
 
 use mmrl_env::error::positive;
+use mmrl_env::sensor_config::SensorKind;
 use mmrl_env::{ActionSpec, Env, EnvConfig, EnvSpec, FrameShape, InvalidConfig, ModalitySpec, PluginInfo, PluginKind};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -158,8 +159,9 @@ impl EnvConfig for DmcConfig {
         let mut size: Option<(String, usize, usize)> = None;
         for m in modalities {
             let at = format!("modality `{}`", m.name);
-            match (m.kind.as_str(), &m.frame) {
-                ("rgb" | "depth", FrameShape::Image { height, width, channels }) => {
+            let kind = SensorKind::of(m);
+            match (kind, &m.frame) {
+                (Some(SensorKind::Rgb | SensorKind::Depth), FrameShape::Image { height, width, channels }) => {
                     if *height < MIN_CAMERA_SIDE || *width < MIN_CAMERA_SIDE {
                         return Err(InvalidConfig::new(
                             at,
@@ -181,12 +183,12 @@ impl EnvConfig for DmcConfig {
                     } else {
                         size = Some((m.name.clone(), *height, *width));
                     }
-                    let expected = if m.kind == "rgb" { 3 } else { 1 };
+                    let expected = if kind == Some(SensorKind::Rgb) { 3 } else { 1 };
                     if *channels != expected {
                         return Err(InvalidConfig::new(at, format!("{} frames have {expected} channel(s)", m.kind)));
                     }
                 }
-                ("state", FrameShape::Vector { dim }) => {
+                (Some(SensorKind::State), FrameShape::Vector { dim }) => {
                     mmrl_env::sensors::refuse_vehicles(m, "dmc")?;
                     if *dim != 0 && *dim != self.state_dim() {
                         return Err(InvalidConfig::new(
@@ -199,10 +201,10 @@ impl EnvConfig for DmcConfig {
                         ));
                     }
                 }
-                (kind, _) => {
+                _ => {
                     return Err(InvalidConfig::new(
                         at,
-                        format!("dmc renders rgb, depth and state modalities, not `{kind}`"),
+                        format!("dmc renders rgb, depth and state modalities, not `{}`", m.kind),
                     ));
                 }
             }
