@@ -1,7 +1,9 @@
 //! The encoders' conv layers at the mini studies' scale (SAC-AE's four 3x3 layers of 32 filters,
 //! RGB stack of 9 channels at 32 px, batch 32) and conv4's at 64 px (batch 128): the im2col + gemm
 //! kernels (`mmrl::engine::conv::kernels`) against the direct ones (`mmrl::engine::conv::direct`),
-//! each pass on its own, on the calling thread's rayon pool. GFLOP per pass are printed.
+//! each pass on its own, on the calling thread's rayon pool; on a CPU with AVX-512F the direct
+//! passes also on their AVX2 tiles (`narrow`, the same bits), so both tile widths are measured in
+//! one run. GFLOP per pass are printed.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mmrl::engine::conv::direct;
@@ -31,8 +33,14 @@ fn benches(c: &mut Criterion) {
             let gy = values(batch * s.output_len(), 4);
             let served = direct::serves(&s);
             c.bench_function(&format!("{name} forward im2col"), |z| z.iter(|| kernels::forward(&s, &x, &w, &b)));
+            let wide = direct::wide_tiles();
             if served.forward_and_weight {
                 c.bench_function(&format!("{name} forward direct"), |z| z.iter(|| direct::forward(&s, &x, &w, &b)));
+                if wide {
+                    c.bench_function(&format!("{name} forward direct narrow"), |z| {
+                        z.iter(|| direct::with_narrow_tiles(|| direct::forward(&s, &x, &w, &b)))
+                    });
+                }
             }
             c.bench_function(&format!("{name} weight-grad im2col"), |z| {
                 z.iter(|| kernels::backward_params(&s, &x, &gy))
@@ -41,6 +49,11 @@ fn benches(c: &mut Criterion) {
                 c.bench_function(&format!("{name} weight-grad direct"), |z| {
                     z.iter(|| direct::backward_params(&s, &x, &gy))
                 });
+                if wide {
+                    c.bench_function(&format!("{name} weight-grad direct narrow"), |z| {
+                        z.iter(|| direct::with_narrow_tiles(|| direct::backward_params(&s, &x, &gy)))
+                    });
+                }
             }
             if i > 0 {
                 c.bench_function(&format!("{name} input-grad im2col"), |z| {

@@ -18,6 +18,13 @@
 //!   `[positions, C_out]` per item); items are summed in `GRADIENT_PARTS` fixed batch parts,
 //!   then the parts in order, so results do not depend on the thread count.
 //!
+//! Where the CPU has AVX-512F ([`wide_tiles`]), each 16-channel block runs on AVX-512 tiles
+//! instead: one 16-lane register per position, up to [`WIDE_TILE`] positions (forward) or patch
+//! entries (weight gradient) per tile. Every output lane is the same chain of fused
+//! multiply-adds in the same order as on the AVX2 tiles, so the bits are the same (tested); on
+//! the 32 px SAC-AE stack the forward passes ran 1.28-1.39x and the weight gradients 1.12-1.27x
+//! faster than on the AVX2 tiles (`conv_direct` bench, `narrow` cases, one sitting).
+//!
 //! [`serves`] says which shapes and machines these kernels take; the layer uses im2col + gemm for
 //! the rest. Sums run in a different order than gemm's, so results differ from the im2col route
 //! in the last bits (tests compare both against the definition).
@@ -66,6 +73,39 @@ pub fn available() -> bool {
         false
     }
 }
+
+/// Whether the 16-channel blocks run as AVX-512 tiles (one 16-lane register per position, up to
+/// [`WIDE_TILE`] positions): where the CPU has AVX-512F, unless [`with_narrow_tiles`] is in
+/// force. Each output value (forward) and each gradient entry (weight gradient) is the same
+/// chain of fused multiply-adds in the same order either way, so both give the same bits
+/// (tested); only the instructions differ.
+pub fn wide_tiles() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f") && !NARROW_FORCED.with(|f| f.get())
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+thread_local! {
+    static NARROW_FORCED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` with the direct kernels on their AVX2 tiles only, for the conv calls made on this
+/// thread (each call picks its tiles before it fans out to rayon's workers): for tests and
+/// benches that compare the two.
+pub fn with_narrow_tiles<R>(f: impl FnOnce() -> R) -> R {
+    let before = NARROW_FORCED.with(|c| c.replace(true));
+    let out = f();
+    NARROW_FORCED.with(|c| c.set(before));
+    out
+}
+
+/// Output positions (forward) or patch entries (weight gradient) per AVX-512 tile.
+pub const WIDE_TILE: usize = 12;
 
 /// The passes of `s` the direct kernels take here (none under
 /// [`crate::engine::kernel_choice::with_im2col_convs`]).
@@ -149,9 +189,17 @@ fn forward_transposed(s: &ConvShape, x: &[f32], weight_t: &[f32], bias: &[f32]) 
     let offsets = patch_offsets(s);
     let panels = channel_panels(weight_t, s.patch_len(), s.c_out);
     let mut y = vec![0f32; s.batch * s.output_len()];
+    let wide = wide_tiles();
     y.par_chunks_mut(s.output_len()).zip(x.par_chunks(s.input_len())).for_each(|(y_item, x_item)| {
-        // SAFETY: `serves` checked AVX2 + FMA; the lengths are asserted above and in the call.
-        unsafe { avx2::forward_item(s, x_item, &panels, bias, &offsets, y_item) }
+        // SAFETY: `serves` checked AVX2 + FMA (and `wide_tiles` AVX-512F); the lengths are
+        // asserted above and in the call.
+        unsafe {
+            if wide {
+                avx512::forward_item(s, x_item, &panels, bias, &offsets, y_item)
+            } else {
+                avx2::forward_item(s, x_item, &panels, bias, &offsets, y_item)
+            }
+        }
     });
     y
 }
@@ -200,6 +248,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
     let (kk, l) = (s.patch_len(), s.positions());
     let offsets = patch_offsets(s);
     let parts = s.batch.clamp(1, GRADIENT_PARTS);
+    let wide = wide_tiles();
     let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..parts)
         .into_par_iter()
         .map(|part| {
@@ -212,8 +261,15 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
                     *b += row.iter().sum::<f32>();
                 }
                 transpose_into(gy_item, s.c_out, l, &mut gy_t);
-                // SAFETY: `serves` checked AVX2 + FMA; the lengths are asserted above.
-                unsafe { avx2::weight_gradient_item(s, x_item, &gy_t, &offsets, &mut gw_t) }
+                // SAFETY: `serves` checked AVX2 + FMA (and `wide_tiles` AVX-512F); the lengths
+                // are asserted above.
+                unsafe {
+                    if wide {
+                        avx512::weight_gradient_item(s, x_item, &gy_t, &offsets, &mut gw_t)
+                    } else {
+                        avx2::weight_gradient_item(s, x_item, &gy_t, &offsets, &mut gw_t)
+                    }
+                }
             }
             (gw_t, gb)
         })
@@ -271,21 +327,39 @@ mod avx2 {
         assert_eq!(y_item.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
         for (co, registers) in super::channel_blocks(s.c_out) {
-            // Rows split into near-equal tiles (13 -> 5, 4, 4 rather than 6, 6, 1): a narrow
-            // tile does as many weight loads for fewer multiply-adds.
-            let tiles = s.out_w.div_ceil(TILE);
-            for oy in 0..s.out_h {
-                let mut ox = 0;
-                for tile in 0..tiles {
-                    let t = s.out_w / tiles + usize::from(tile < s.out_w % tiles);
-                    let at = Position { co, oy, ox };
-                    // SAFETY: the tile's reads stay inside `x_item` (the patch of the last
-                    // position ends inside the map) and its writes inside `y_item`.
-                    unsafe {
-                        dispatch_tile!(forward_tile, registers, t, (s, x_item, panels, bias, offsets, y_item, at))
-                    }
-                    ox += t;
-                }
+            // SAFETY: the caller's contract.
+            unsafe { forward_block(s, x_item, panels, bias, offsets, y_item, co, registers) }
+        }
+    }
+
+    /// One output-channel block (`registers` x 8 channels from `co`) of an item's forward pass.
+    ///
+    /// # Safety
+    /// As [`forward_item`]; `co` and `registers` come from `channel_blocks`.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn forward_block(
+        s: &ConvShape,
+        x_item: &[f32],
+        panels: &[f32],
+        bias: &[f32],
+        offsets: &[usize],
+        y_item: &mut [f32],
+        co: usize,
+        registers: usize,
+    ) {
+        // Rows split into near-equal tiles (13 -> 5, 4, 4 rather than 6, 6, 1): a narrow
+        // tile does as many weight loads for fewer multiply-adds.
+        let tiles = s.out_w.div_ceil(TILE);
+        for oy in 0..s.out_h {
+            let mut ox = 0;
+            for tile in 0..tiles {
+                let t = s.out_w / tiles + usize::from(tile < s.out_w % tiles);
+                let at = Position { co, oy, ox };
+                // SAFETY: the tile's reads stay inside `x_item` (the patch of the last
+                // position ends inside the map) and its writes inside `y_item`.
+                unsafe { dispatch_tile!(forward_tile, registers, t, (s, x_item, panels, bias, offsets, y_item, at)) }
+                ox += t;
             }
         }
     }
@@ -367,15 +441,34 @@ mod avx2 {
         assert_eq!(offsets.len(), s.patch_len());
         assert_eq!(gw_t.len(), s.patch_len() * s.c_out);
         for (co, registers) in super::channel_blocks(s.c_out) {
-            let mut r = 0;
-            while r < s.patch_len() {
-                let t = TILE.min(s.patch_len() - r);
-                let at = (co, r);
-                // SAFETY: every position's patch lies inside `x_item`; the tile's gradient
-                // entries lie inside `gw_t`.
-                unsafe { dispatch_tile!(weight_tile, registers, t, (s, x_item, gy_t, offsets, gw_t, at)) }
-                r += t;
-            }
+            // SAFETY: the caller's contract.
+            unsafe { weight_block(s, x_item, gy_t, offsets, gw_t, co, registers) }
+        }
+    }
+
+    /// One output-channel block (`registers` x 8 channels from `co`) of an item's weight
+    /// gradient.
+    ///
+    /// # Safety
+    /// As [`weight_gradient_item`]; `co` and `registers` come from `channel_blocks`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn weight_block(
+        s: &ConvShape,
+        x_item: &[f32],
+        gy_t: &[f32],
+        offsets: &[usize],
+        gw_t: &mut [f32],
+        co: usize,
+        registers: usize,
+    ) {
+        let mut r = 0;
+        while r < s.patch_len() {
+            let t = TILE.min(s.patch_len() - r);
+            let at = (co, r);
+            // SAFETY: every position's patch lies inside `x_item`; the tile's gradient
+            // entries lie inside `gw_t`.
+            unsafe { dispatch_tile!(weight_tile, registers, t, (s, x_item, gy_t, offsets, gw_t, at)) }
+            r += t;
         }
     }
 
@@ -430,6 +523,194 @@ mod avx2 {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{ConvShape, WIDE_TILE};
+    use std::arch::x86_64::*;
+
+    /// Lanes of one AVX-512 register: a whole 16-channel block.
+    const WIDE: usize = 16;
+
+    /// Calls `$tile::<T>(args)` with `T` = `$t` (1 to 12) as a constant.
+    macro_rules! dispatch_wide {
+        ($tile:ident, $t:expr, ($($arg:expr),*)) => {
+            match $t {
+                12 => $tile::<12>($($arg),*),
+                11 => $tile::<11>($($arg),*),
+                10 => $tile::<10>($($arg),*),
+                9 => $tile::<9>($($arg),*),
+                8 => $tile::<8>($($arg),*),
+                7 => $tile::<7>($($arg),*),
+                6 => $tile::<6>($($arg),*),
+                5 => $tile::<5>($($arg),*),
+                4 => $tile::<4>($($arg),*),
+                3 => $tile::<3>($($arg),*),
+                2 => $tile::<2>($($arg),*),
+                _ => $tile::<1>($($arg),*),
+            }
+        };
+    }
+
+    /// [`super::avx2::forward_item`] with each 16-channel block on AVX-512 tiles (an 8-channel
+    /// block left over stays on the AVX2 tile): the same sums, bias first, then the patch in
+    /// `[C k k]` order, one fused multiply-add per entry.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F, AVX2 and FMA; the slices have the lengths `s` gives them.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub unsafe fn forward_item(
+        s: &ConvShape,
+        x_item: &[f32],
+        panels: &[f32],
+        bias: &[f32],
+        offsets: &[usize],
+        y_item: &mut [f32],
+    ) {
+        assert_eq!(x_item.len(), s.input_len());
+        assert_eq!(y_item.len(), s.output_len());
+        assert_eq!(offsets.len(), s.patch_len());
+        for (co, registers) in super::channel_blocks(s.c_out) {
+            if registers != 2 {
+                // SAFETY: the caller's contract covers the AVX2 tile's.
+                unsafe { super::avx2::forward_block(s, x_item, panels, bias, offsets, y_item, co, registers) };
+                continue;
+            }
+            let tiles = s.out_w.div_ceil(WIDE_TILE);
+            for oy in 0..s.out_h {
+                let mut ox = 0;
+                for tile in 0..tiles {
+                    let t = s.out_w / tiles + usize::from(tile < s.out_w % tiles);
+                    // SAFETY: as in the AVX2 tile: reads inside `x_item`, writes inside `y_item`.
+                    unsafe { dispatch_wide!(forward_tile, t, (s, x_item, panels, bias, offsets, y_item, (co, oy, ox))) }
+                    ox += t;
+                }
+            }
+        }
+    }
+
+    /// 16 output channels x `T` positions of one row, accumulated in registers.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn forward_tile<const T: usize>(
+        s: &ConvShape,
+        x_item: &[f32],
+        panels: &[f32],
+        bias: &[f32],
+        offsets: &[usize],
+        y_item: &mut [f32],
+        (co, oy, ox): (usize, usize, usize),
+    ) {
+        // SAFETY: the caller's contract keeps every pointer inside its slice.
+        unsafe {
+            let base = x_item.as_ptr().add(oy * s.stride * s.width + ox * s.stride);
+            let w = panels.as_ptr().add(co * s.patch_len());
+            let b = _mm512_loadu_ps(bias.as_ptr().add(co));
+            let mut acc = [b; T];
+            for (r, &offset) in offsets.iter().enumerate() {
+                let wv = _mm512_loadu_ps(w.add(r * WIDE));
+                let xp = base.add(offset);
+                for (t, a) in acc.iter_mut().enumerate() {
+                    *a = _mm512_fmadd_ps(wv, _mm512_set1_ps(*xp.add(t * s.stride)), *a);
+                }
+            }
+            let l = s.positions();
+            let out = y_item.as_mut_ptr().add(co * l + oy * s.out_w + ox);
+            let mut lanes = [0f32; WIDE];
+            for (t, a) in acc.iter().enumerate() {
+                _mm512_storeu_ps(lanes.as_mut_ptr(), *a);
+                for (lane, value) in lanes.iter().enumerate() {
+                    *out.add(lane * l + t) = *value;
+                }
+            }
+        }
+    }
+
+    /// [`super::avx2::weight_gradient_item`] with each 16-channel block on AVX-512 tiles: each
+    /// gradient entry starts from `gw_t` and adds the positions in order, one fused
+    /// multiply-add each, as there.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F, AVX2 and FMA; the slices have the lengths `s` gives them.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub unsafe fn weight_gradient_item(
+        s: &ConvShape,
+        x_item: &[f32],
+        gy_t: &[f32],
+        offsets: &[usize],
+        gw_t: &mut [f32],
+    ) {
+        assert_eq!(x_item.len(), s.input_len());
+        assert_eq!(gy_t.len(), s.output_len());
+        assert_eq!(offsets.len(), s.patch_len());
+        assert_eq!(gw_t.len(), s.patch_len() * s.c_out);
+        for (co, registers) in super::channel_blocks(s.c_out) {
+            if registers != 2 {
+                // SAFETY: the caller's contract covers the AVX2 tile's.
+                unsafe { super::avx2::weight_block(s, x_item, gy_t, offsets, gw_t, co, registers) };
+                continue;
+            }
+            let mut r = 0;
+            while r < s.patch_len() {
+                let t = WIDE_TILE.min(s.patch_len() - r);
+                // SAFETY: every position's patch lies inside `x_item`; the tile's entries
+                // inside `gw_t`.
+                unsafe { dispatch_wide!(weight_tile, t, (s, x_item, gy_t, offsets, gw_t, (co, r))) }
+                r += t;
+            }
+        }
+    }
+
+    /// 16 output channels x `T` patch entries from `r`, summed over every output position.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn weight_tile<const T: usize>(
+        s: &ConvShape,
+        x_item: &[f32],
+        gy_t: &[f32],
+        offsets: &[usize],
+        gw_t: &mut [f32],
+        (co, r): (usize, usize),
+    ) {
+        // SAFETY: the caller's contract keeps every pointer inside its slice.
+        unsafe {
+            let g = gw_t.as_mut_ptr().add(r * s.c_out + co);
+            let mut acc = [_mm512_setzero_ps(); T];
+            for (t, a) in acc.iter_mut().enumerate() {
+                *a = _mm512_loadu_ps(g.add(t * s.c_out));
+            }
+            let mut xs = [x_item.as_ptr(); T];
+            for (t, p) in xs.iter_mut().enumerate() {
+                *p = p.add(offsets[r + t]);
+            }
+            let mut gp = gy_t.as_ptr().add(co);
+            for oy in 0..s.out_h {
+                for ox in 0..s.out_w {
+                    let at = oy * s.stride * s.width + ox * s.stride;
+                    let gv = _mm512_loadu_ps(gp);
+                    for (a, x) in acc.iter_mut().zip(&xs) {
+                        *a = _mm512_fmadd_ps(gv, _mm512_set1_ps(*x.add(at)), *a);
+                    }
+                    gp = gp.add(s.c_out);
+                }
+            }
+            for (t, a) in acc.iter().enumerate() {
+                _mm512_storeu_ps(g.add(t * s.c_out), *a);
+            }
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod avx512 {
+    use super::ConvShape;
+
+    pub unsafe fn forward_item(_: &ConvShape, _: &[f32], _: &[f32], _: &[f32], _: &[usize], _: &mut [f32]) {
+        unreachable!("`wide_tiles` is false off x86-64")
+    }
+
+    pub unsafe fn weight_gradient_item(_: &ConvShape, _: &[f32], _: &[f32], _: &[usize], _: &mut [f32]) {
+        unreachable!("`wide_tiles` is false off x86-64")
+    }
+}
+
 #[cfg(not(target_arch = "x86_64"))]
 mod avx2 {
     use super::ConvShape;
@@ -470,6 +751,32 @@ mod tests {
         ([3, 5, 16, 16], [8, 5, 4, 4], 3),
         ([2, 16, 9, 9], [40, 16, 3, 3], 1),
     ];
+
+    #[test]
+    fn the_avx512_tiles_give_the_avx2_tiles_bits() {
+        if !(available() && wide_tiles()) {
+            eprintln!("no AVX-512F here: only the AVX2 tiles run");
+            return;
+        }
+        // Every shape above, plus rows of 14-16 positions (two wide tiles) and 24 / 40 output
+        // channels (a 16-channel block and an 8-channel one left over).
+        let extra = [([2, 8, 18, 18], [16, 8, 3, 3], 1), ([1, 24, 16, 17], [40, 24, 2, 2], 1)];
+        for (xd, wd, stride) in SHAPES.into_iter().chain(extra) {
+            let s = ConvShape::new(xd, wd, stride);
+            let (x, w, b) = (values(xd.iter().product(), 5), values(wd.iter().product(), 6), values(wd[0], 7));
+            let gy = values(s.batch * s.output_len(), 8);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let wide = (forward(&s, &x, &w, &b), backward_params(&s, &x, &gy));
+            let narrow = with_narrow_tiles(|| (forward(&s, &x, &w, &b), backward_params(&s, &x, &gy)));
+            assert_eq!(bits(&wide.0), bits(&narrow.0), "forward {s:?}");
+            assert_eq!(bits(&wide.1.0), bits(&narrow.1.0), "weight gradient {s:?}");
+            assert_eq!(bits(&wide.1.1), bits(&narrow.1.1), "bias gradient {s:?}");
+            if serves(&s).input {
+                let input = backward_input(&s, &w, &gy);
+                assert_eq!(bits(&input), bits(&with_narrow_tiles(|| backward_input(&s, &w, &gy))), "input {s:?}");
+            }
+        }
+    }
 
     #[test]
     fn every_pass_matches_the_im2col_kernels() {

@@ -20,6 +20,10 @@ pub struct Isa {
     /// with its `avx512` feature.
     pub burn_simd: String,
     /// mmrl's own direct conv kernels (`engine::conv::direct`): AVX2 + FMA or the gemm route.
+    /// This names the kernels' numerics: where the CPU has AVX-512F the 16-channel blocks run
+    /// on AVX-512 tiles, which compute every output as the same chain of fused multiply-adds
+    /// and give the AVX2 tiles' bits (tested in `direct.rs` and `tests/update_pinned.rs`), so
+    /// the key stays `avx2+fma` and runs of either tile width share cells.
     pub conv: String,
 }
 
