@@ -80,3 +80,21 @@ pub fn filled_buffer(agent_study: &Study, steps: usize, seed: u64) -> ReplayBuff
     }
     buffer
 }
+
+/// Every `.rs` file under `dir`, recursively, sorted (for the tests that read the sources).
+pub fn sources(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap_or_else(|e| panic!("{}: {e}", d.display())) {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                out.push(path);
+            }
+        }
+    }
+    out.sort();
+    out
+}

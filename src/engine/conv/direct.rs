@@ -698,18 +698,9 @@ mod avx512 {
     }
 }
 
+// Off x86-64 neither tile width runs (`serves` grants nothing there): one set of stubs.
 #[cfg(not(target_arch = "x86_64"))]
-mod avx512 {
-    use super::ConvShape;
-
-    pub unsafe fn forward_item(_: &ConvShape, _: &[f32], _: &[f32], _: &[f32], _: &[usize], _: &mut [f32]) {
-        unreachable!("`wide_tiles` is false off x86-64")
-    }
-
-    pub unsafe fn weight_gradient_item(_: &ConvShape, _: &[f32], _: &[f32], _: &[usize], _: &mut [f32]) {
-        unreachable!("`wide_tiles` is false off x86-64")
-    }
-}
+use avx2 as avx512;
 
 #[cfg(not(target_arch = "x86_64"))]
 mod avx2 {
