@@ -1,11 +1,14 @@
 //! The update's numbers, pinned: every parameter after three HAVE updates (RGB + events at
 //! 32 x 32, `sac-ae`, `fc-concat`, batch 8, a fixed seed) is hashed (SHA-256 of the names and the
-//! values' bits) and compared with the digest recorded for this machine's instruction-set key
-//! (`Isa::key`, what `mmrl report` compares) in `tests/data/update_pinned.json`. A change that
+//! values' bits) and compared with the digest recorded for this machine in
+//! `tests/data/update_pinned.json`: its instruction-set key (`Isa::key`, what `mmrl report`
+//! compares), its CPU family and model, and its cache sizes (gemm sizes its blocks from the
+//! caches, and a different split of a matmul's inner dimension rounds differently, so two CPUs
+//! of one instruction set need not agree in the last bit). A change that
 //! moves one bit of any parameter (a reordered sum, a fused multiply-add split, a different
 //! kernel) fails here, so speed work that must keep the numbers cannot silently change them.
 //!
-//! Keys without a recorded digest are reported (with the digests to record) and checked for
+//! Machines without a recorded digest are reported (with the digests to record) and checked for
 //! determinism and, where the CPU has AVX-512F, for the conv layer's AVX2 and AVX-512 tiles
 //! giving the same parameters end to end.
 
@@ -53,7 +56,29 @@ fn digest_after_updates(schedule: &str) -> String {
     hash.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// The recorded digests: instruction-set key -> schedule -> digest.
+/// This machine as the digests are keyed: the instruction-set key, the CPU's family and model,
+/// and its cache sizes (Linux; "unknown" elsewhere).
+fn machine() -> String {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let field = |name: &str| {
+        cpuinfo
+            .lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
+            .and_then(|l| l.split_once(':'))
+            .map_or("unknown".to_string(), |(_, v)| v.trim().to_string())
+    };
+    let caches: Vec<String> = (0..8)
+        .map_while(|i| {
+            let dir = format!("/sys/devices/system/cpu/cpu0/cache/index{i}");
+            let read = |f: &str| std::fs::read_to_string(format!("{dir}/{f}")).ok().map(|t| t.trim().to_string());
+            Some(format!("L{} {} {}", read("level")?, read("type")?, read("size")?))
+        })
+        .collect();
+    let caches = if caches.is_empty() { "unknown".to_string() } else { caches.join(", ") };
+    format!("{}; cpu family {} model {}; caches {caches}", Isa::detect().key(), field("cpu family"), field("model"))
+}
+
+/// The recorded digests: machine (see [`machine`]) -> schedule -> digest.
 fn recorded() -> BTreeMap<String, BTreeMap<String, String>> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/update_pinned.json");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -62,7 +87,7 @@ fn recorded() -> BTreeMap<String, BTreeMap<String, String>> {
 
 #[test]
 fn three_updates_give_the_recorded_parameters() {
-    let key = Isa::detect().key();
+    let key = machine();
     let recorded = recorded();
     let mut unrecorded = Vec::new();
     for schedule in ["paper", "fused"] {
@@ -76,7 +101,7 @@ fn three_updates_give_the_recorded_parameters() {
             Some(want) => assert_eq!(
                 &digest, want,
                 "{schedule} on `{key}`: the update's numbers changed (every published run of this \
-                 instruction set would no longer reproduce); if that is intended, record the new digest \
+                 machine kind would no longer reproduce); if that is intended, record the new digest \
                  in tests/data/update_pinned.json and say why in the commit"
             ),
             None => unrecorded.push(format!("\"{schedule}\": \"{digest}\"")),
@@ -84,7 +109,7 @@ fn three_updates_give_the_recorded_parameters() {
     }
     if !unrecorded.is_empty() {
         eprintln!(
-            "no digest recorded for `{key}`; to pin this instruction set, add to tests/data/update_pinned.json:\n  \
+            "no digest recorded for `{key}`; to pin this machine kind, add to tests/data/update_pinned.json:\n  \
              \"{key}\": {{ {} }}",
             unrecorded.join(", ")
         );
@@ -97,7 +122,7 @@ fn the_recorded_file_names_known_schedules_and_sha256_digests() {
     let recorded = recorded();
     assert!(!recorded.is_empty(), "no instruction set recorded");
     for (key, digests) in &recorded {
-        assert!(key.starts_with("gemm ") && key.contains(", simd ") && key.contains(", conv "), "{key}");
+        assert!(key.starts_with("gemm ") && key.contains(", conv ") && key.contains("; caches "), "{key}");
         for (schedule, digest) in digests {
             assert!(["paper", "fused"].contains(&schedule.as_str()), "{key}: schedule `{schedule}`");
             assert!(digest.len() == 64 && digest.chars().all(|c| c.is_ascii_hexdigit()), "{key}: {digest}");
