@@ -4,7 +4,9 @@
 # config.toml, summary.json, eval.csv, metrics.csv (the training metrics every 100 steps, ~50 KB
 # for 10k steps: what `mmrl report` draws the modality weights from and scripts/metric-table.sh
 # reads, so a copy back into runs/ rebuilds the whole report) and, for a run adopted with
-# `mmrl run --reuse`, reused-from.txt (no checkpoints, no replay, no event files or logs).
+# `mmrl run --reuse`, reused-from.txt (no checkpoints, no replay, no event files or logs); a study
+# run with `--until-decided` also its sequential.json (the plan and the looks taken), beside the
+# runs in per-run/, so that scripts/republish-reports.sh rebuilds the report's sequential section.
 # Numbers are copied, never edited.
 #   scripts/publish-results.sh runs/calibration docs/results/calibration
 set -euo pipefail
@@ -26,4 +28,5 @@ while IFS= read -r summary; do
   done
   runs=$((runs + 1))
 done < <(find "$src" -name summary.json -not -path '*/checkpoint*' | sort)
+if [ -f "$src/sequential.json" ]; then cp "$src/sequential.json" "$dest/per-run/"; fi
 echo "published $runs run(s) and the report from $src to $dest"
