@@ -124,7 +124,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 } else {
                     crate::stats::Spending::Pocock
                 };
-                sequential::run_until_decided(&file, &selection, placement, max_seeds, stages.as_deref(), spending)
+                sequential::run_until_decided(&file, &selection, &placement, max_seeds, stages.as_deref(), spending)
             } else {
                 run::run_study(&file, &selection, &placement, !no_report)
             }

@@ -43,14 +43,14 @@ fn with_seeds(file: &Path, seeds: usize, study_dir: &Path) -> Result<PathBuf> {
 pub(super) fn run_until_decided(
     file: &Path,
     selection: &RunSelection,
-    placement: Placement,
+    placement: &Placement,
     max_seeds: usize,
     stages: Option<&str>,
     spending: Spending,
 ) -> Result<()> {
     // Every override checked against the file before the first look (each look's derived file is
     // checked again by `run_study`).
-    let request = StudyRequest::check(file, &placement)?;
+    let request = StudyRequest::check(file, placement)?;
     let study = &request.study;
     let stages = match stages {
         Some(text) => parse_stages(text)?,
@@ -82,7 +82,7 @@ pub(super) fn run_until_decided(
         let only = only.join(",");
         let derived = with_seeds(file, n, &study_dir)?;
         eprintln!("until decided: look {} of {}: {n} seeds per arm ({})", k + 1, plan.stages.len(), arms.len());
-        run_study(&derived, &RunSelection { only: Some(&only), index: None, ..*selection }, &placement, false)?;
+        run_study(&derived, &RunSelection { only: Some(&only), index: None, ..*selection }, placement, false)?;
         let (runs, _) = collect(&study_dir).with_context(|| study_dir.display().to_string())?;
         let taken = sequential::take_looks(&runs, &plan, &study.report, first_seed);
         let path = study_dir.join(sequential::FILE);
