@@ -10,6 +10,7 @@ use std::cell::Cell;
 thread_local! {
     static BURN_OPS: Cell<bool> = const { Cell::new(false) };
     static IM2COL: Cell<bool> = const { Cell::new(false) };
+    static NARROW: Cell<bool> = const { Cell::new(false) };
 }
 
 /// Runs `f` with `flag` set on this thread, restoring it afterwards (also after a panic).
@@ -46,6 +47,40 @@ pub fn burn_ops_forced() -> bool {
     BURN_OPS.with(Cell::get)
 }
 
+/// Run `f` with the direct conv kernels on their AVX2 tiles only, on this thread
+/// (`engine::conv::direct::with_narrow_tiles`).
+pub fn with_narrow_tiles<T>(f: impl FnOnce() -> T) -> T {
+    with_flag(&NARROW, f)
+}
+
+/// Whether [`with_narrow_tiles`] is in force on this thread.
+pub fn narrow_tiles_forced() -> bool {
+    NARROW.with(Cell::get)
+}
+
+/// The kernel choices in force on one thread, to carry onto another
+/// (`engine::pool::on_pool` moves work onto rayon's threads).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct KernelChoice {
+    burn_ops: bool,
+    im2col: bool,
+    narrow: bool,
+}
+
+impl KernelChoice {
+    /// The choices in force on this thread.
+    pub fn here() -> Self {
+        Self { burn_ops: burn_ops_forced(), im2col: im2col_forced(), narrow: narrow_tiles_forced() }
+    }
+
+    /// Runs `f` with these choices in force on this thread (those forced here stay forced).
+    pub fn install<T>(self, f: impl FnOnce() -> T) -> T {
+        let f = || if self.narrow { with_narrow_tiles(f) } else { f() };
+        let f = || if self.im2col { with_im2col_convs(f) } else { f() };
+        if self.burn_ops { with_burn_ops(f) } else { f() }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -59,5 +94,15 @@ mod tests {
         assert!(!burn_ops_forced(), "restored by the guard");
         assert!(with_im2col_convs(im2col_forced));
         assert!(!im2col_forced() && !with_im2col_convs(burn_ops_forced));
+    }
+
+    #[test]
+    fn a_choice_carries_to_another_thread() {
+        let choice = with_im2col_convs(|| with_narrow_tiles(KernelChoice::here));
+        let seen =
+            std::thread::spawn(move || choice.install(|| (burn_ops_forced(), im2col_forced(), narrow_tiles_forced())));
+        assert_eq!(seen.join().unwrap(), (false, true, true));
+        assert_eq!(with_burn_ops(KernelChoice::here).install(|| (burn_ops_forced(), im2col_forced())), (true, false));
+        assert_eq!(KernelChoice::here(), KernelChoice { burn_ops: false, im2col: false, narrow: false });
     }
 }

@@ -11,6 +11,8 @@
 //! - [`checkpoint`]: named parameters to and from safetensors files, atomically.
 //! - [`kernel_choice`]: mmrl's flex kernels or burn's ops for conv / GELU (the GPU path, forced
 //!   on the CPU by tests).
+//! - [`pool`]: [`pool::on_pool`], running a piece of work on one of rayon's threads so its
+//!   parallel loops are not handed over one by one.
 
 pub mod checkpoint;
 pub mod conv;
@@ -21,6 +23,7 @@ pub mod init;
 pub mod kernel_choice;
 pub mod layers;
 pub mod net;
+pub mod pool;
 
 pub use checkpoint::{CheckpointError, NamedTensor, load_safetensors, save_safetensors};
 pub use device::{DeviceChoice, DeviceError};

@@ -18,12 +18,15 @@
 //!   `[positions, C_out]` per item); items are summed in `GRADIENT_PARTS` fixed batch parts,
 //!   then the parts in order, so results do not depend on the thread count.
 //!
-//! Where the CPU has AVX-512F ([`wide_tiles`]), each 16-channel block runs on AVX-512 tiles
-//! instead: one 16-lane register per position, up to [`WIDE_TILE`] positions (forward) or patch
-//! entries (weight gradient) per tile. Every output lane is the same chain of fused
-//! multiply-adds in the same order as on the AVX2 tiles, so the bits are the same (tested); on
-//! the 32 px SAC-AE stack the forward passes ran 1.28-1.39x and the weight gradients 1.12-1.27x
-//! faster than on the AVX2 tiles (`conv_direct` bench, `narrow` cases, one sitting).
+//! Where the CPU has AVX-512F ([`wide_tiles`]), the kernels run on AVX-512 tiles instead: blocks
+//! of 32 output channels as two 16-lane registers per position (16 and 8 for what is left), up
+//! to [`WIDE_TILE`] positions (forward) or patch entries (weight gradient) per tile, so each
+//! broadcast input value feeds 32 channels and each weight (or output-gradient) load 12
+//! multiply-adds. Every output lane is the same chain of fused multiply-adds in the same order
+//! as on the AVX2 tiles, so the bits are the same (tested). On the 32 px SAC-AE stack
+//! 16-channel AVX-512 tiles ran the forward passes 1.28-1.39x and the weight gradients
+//! 1.12-1.27x faster than the AVX2 tiles (`conv_direct` bench, `narrow` cases, one sitting);
+//! docs/guides/speed.md has the 32-channel blocks' numbers.
 //!
 //! [`serves`] says which shapes and machines these kernels take; the layer uses im2col + gemm for
 //! the rest. Sums run in a different order than gemm's, so results differ from the im2col route
@@ -74,15 +77,15 @@ pub fn available() -> bool {
     }
 }
 
-/// Whether the 16-channel blocks run as AVX-512 tiles (one 16-lane register per position, up to
-/// [`WIDE_TILE`] positions): where the CPU has AVX-512F, unless [`with_narrow_tiles`] is in
+/// Whether the kernels run on AVX-512 tiles (32- and 16-channel blocks, one 16-lane register
+/// per 16 channels and position, up to [`WIDE_TILE`] positions): where the CPU has AVX-512F, unless [`with_narrow_tiles`] is in
 /// force. Each output value (forward) and each gradient entry (weight gradient) is the same
 /// chain of fused multiply-adds in the same order either way, so both give the same bits
 /// (tested); only the instructions differ.
 pub fn wide_tiles() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx512f") && !NARROW_FORCED.with(|f| f.get())
+        std::arch::is_x86_feature_detected!("avx512f") && !crate::engine::kernel_choice::narrow_tiles_forced()
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -90,22 +93,20 @@ pub fn wide_tiles() -> bool {
     }
 }
 
-thread_local! {
-    static NARROW_FORCED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
 /// Runs `f` with the direct kernels on their AVX2 tiles only, for the conv calls made on this
 /// thread (each call picks its tiles before it fans out to rayon's workers): for tests and
 /// benches that compare the two.
 pub fn with_narrow_tiles<R>(f: impl FnOnce() -> R) -> R {
-    let before = NARROW_FORCED.with(|c| c.replace(true));
-    let out = f();
-    NARROW_FORCED.with(|c| c.set(before));
-    out
+    crate::engine::kernel_choice::with_narrow_tiles(f)
 }
 
 /// Output positions (forward) or patch entries (weight gradient) per AVX-512 tile.
 pub const WIDE_TILE: usize = 12;
+
+/// Output positions per forward tile of a 32-channel block (two registers per position): rows of
+/// 11 ran about 10 % slower as one tile of 11 than as 6 + 5 on SAC-AE's conv3 (min of 300 calls,
+/// one core), so these tiles hold at most 10 (20 accumulators).
+const PAIR_TILE: usize = 10;
 
 /// The passes of `s` the direct kernels take here (none under
 /// [`crate::engine::kernel_choice::with_im2col_convs`]).
@@ -135,20 +136,32 @@ fn transpose_into(a: &[f32], rows: usize, cols: usize, t: &mut [f32]) {
     }
 }
 
-/// The output-channel blocks the kernels step through: 16 wide, the last 8 wide where `C_out`
-/// leaves 8 over. Yields (first channel, registers).
-fn channel_blocks(c_out: usize) -> impl Iterator<Item = (usize, usize)> {
-    let wide = c_out / (2 * LANES);
-    let blocks = (0..wide).map(|b| (b * 2 * LANES, 2));
-    blocks.chain((!c_out.is_multiple_of(2 * LANES)).then_some((wide * 2 * LANES, 1)))
+/// The output-channel blocks the kernels step through: `widest` channels at a time (16 on the
+/// AVX2 tiles, 32 on the AVX-512 tiles), then 16 and 8 for what is left (`C_out` is a multiple
+/// of 8). Yields (first channel, channels).
+fn channel_blocks(c_out: usize, widest: usize) -> impl Iterator<Item = (usize, usize)> {
+    let mut co = 0;
+    std::iter::from_fn(move || {
+        let width = [widest, 2 * LANES, LANES].into_iter().find(|&w| w <= widest && co + w <= c_out)?;
+        co += width;
+        Some((co - width, width))
+    })
 }
+
+/// The widest channel block of this machine's tiles: 32 (two AVX-512 registers) where
+/// [`wide_tiles`], else 16 (two AVX2 registers).
+fn widest_block(wide: bool) -> usize {
+    if wide { 2 * WIDE_LANES } else { 2 * LANES }
+}
+
+/// Lanes of one AVX-512 register.
+const WIDE_LANES: usize = 16;
 
 /// `weight_t` `[C k k, C_out]` regrouped so each channel block's weights are one contiguous
 /// `[C k k, width]` panel, starting at `first channel * C k k`.
-fn channel_panels(weight_t: &[f32], kk: usize, c_out: usize) -> Vec<f32> {
+fn channel_panels(weight_t: &[f32], kk: usize, c_out: usize, widest: usize) -> Vec<f32> {
     let mut panels = vec![0f32; weight_t.len()];
-    for (co, registers) in channel_blocks(c_out) {
-        let width = registers * LANES;
+    for (co, width) in channel_blocks(c_out, widest) {
         let panel = &mut panels[co * kk..][..kk * width];
         for (dst, src) in panel.chunks_exact_mut(width).zip(weight_t.chunks_exact(c_out)) {
             dst.copy_from_slice(&src[co..co + width]);
@@ -187,9 +200,9 @@ fn forward_transposed(s: &ConvShape, x: &[f32], weight_t: &[f32], bias: &[f32]) 
     assert_eq!(weight_t.len(), s.c_out * s.patch_len(), "conv2d weight length");
     assert_eq!(bias.len(), s.c_out, "conv2d bias length");
     let offsets = patch_offsets(s);
-    let panels = channel_panels(weight_t, s.patch_len(), s.c_out);
-    let mut y = vec![0f32; s.batch * s.output_len()];
     let wide = wide_tiles();
+    let panels = channel_panels(weight_t, s.patch_len(), s.c_out, widest_block(wide));
+    let mut y = vec![0f32; s.batch * s.output_len()];
     y.par_chunks_mut(s.output_len()).zip(x.par_chunks(s.input_len())).for_each(|(y_item, x_item)| {
         // SAFETY: `serves` checked AVX2 + FMA (and `wide_tiles` AVX-512F); the lengths are
         // asserted above and in the call.
@@ -326,16 +339,16 @@ mod avx2 {
         assert_eq!(x_item.len(), s.input_len());
         assert_eq!(y_item.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
-        for (co, registers) in super::channel_blocks(s.c_out) {
+        for (co, width) in super::channel_blocks(s.c_out, 2 * LANES) {
             // SAFETY: the caller's contract.
-            unsafe { forward_block(s, x_item, panels, bias, offsets, y_item, co, registers) }
+            unsafe { forward_block(s, x_item, panels, bias, offsets, y_item, co, width / LANES) }
         }
     }
 
     /// One output-channel block (`registers` x 8 channels from `co`) of an item's forward pass.
     ///
     /// # Safety
-    /// As [`forward_item`]; `co` and `registers` come from `channel_blocks`.
+    /// As [`forward_item`]; `co` and `registers` x 8 come from `channel_blocks`.
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn forward_block(
@@ -440,9 +453,9 @@ mod avx2 {
         assert_eq!(gy_t.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
         assert_eq!(gw_t.len(), s.patch_len() * s.c_out);
-        for (co, registers) in super::channel_blocks(s.c_out) {
+        for (co, width) in super::channel_blocks(s.c_out, 2 * LANES) {
             // SAFETY: the caller's contract.
-            unsafe { weight_block(s, x_item, gy_t, offsets, gw_t, co, registers) }
+            unsafe { weight_block(s, x_item, gy_t, offsets, gw_t, co, width / LANES) }
         }
     }
 
@@ -450,7 +463,7 @@ mod avx2 {
     /// gradient.
     ///
     /// # Safety
-    /// As [`weight_gradient_item`]; `co` and `registers` come from `channel_blocks`.
+    /// As [`weight_gradient_item`]; `co` and `registers` x 8 come from `channel_blocks`.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn weight_block(
         s: &ConvShape,
@@ -525,38 +538,50 @@ mod avx2 {
 
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
-    use super::{ConvShape, WIDE_TILE};
+    use super::{ConvShape, LANES, PAIR_TILE, WIDE_LANES, WIDE_TILE};
     use std::arch::x86_64::*;
 
-    /// Lanes of one AVX-512 register: a whole 16-channel block.
-    const WIDE: usize = 16;
-
-    /// Calls `$tile::<T>(args)` with `T` = `$t` (1 to 12) as a constant.
+    /// Calls `$tile::<V, T>(args)` with `V` = `$registers` (1 or 2) and `T` = `$t` (1 to 12) as
+    /// constants.
     macro_rules! dispatch_wide {
-        ($tile:ident, $t:expr, ($($arg:expr),*)) => {
-            match $t {
-                12 => $tile::<12>($($arg),*),
-                11 => $tile::<11>($($arg),*),
-                10 => $tile::<10>($($arg),*),
-                9 => $tile::<9>($($arg),*),
-                8 => $tile::<8>($($arg),*),
-                7 => $tile::<7>($($arg),*),
-                6 => $tile::<6>($($arg),*),
-                5 => $tile::<5>($($arg),*),
-                4 => $tile::<4>($($arg),*),
-                3 => $tile::<3>($($arg),*),
-                2 => $tile::<2>($($arg),*),
-                _ => $tile::<1>($($arg),*),
+        ($tile:ident, $registers:expr, $t:expr, ($($arg:expr),*)) => {
+            match ($registers, $t) {
+                (2, 12) => $tile::<2, 12>($($arg),*),
+                (2, 11) => $tile::<2, 11>($($arg),*),
+                (2, 10) => $tile::<2, 10>($($arg),*),
+                (2, 9) => $tile::<2, 9>($($arg),*),
+                (2, 8) => $tile::<2, 8>($($arg),*),
+                (2, 7) => $tile::<2, 7>($($arg),*),
+                (2, 6) => $tile::<2, 6>($($arg),*),
+                (2, 5) => $tile::<2, 5>($($arg),*),
+                (2, 4) => $tile::<2, 4>($($arg),*),
+                (2, 3) => $tile::<2, 3>($($arg),*),
+                (2, 2) => $tile::<2, 2>($($arg),*),
+                (2, _) => $tile::<2, 1>($($arg),*),
+                (_, 12) => $tile::<1, 12>($($arg),*),
+                (_, 11) => $tile::<1, 11>($($arg),*),
+                (_, 10) => $tile::<1, 10>($($arg),*),
+                (_, 9) => $tile::<1, 9>($($arg),*),
+                (_, 8) => $tile::<1, 8>($($arg),*),
+                (_, 7) => $tile::<1, 7>($($arg),*),
+                (_, 6) => $tile::<1, 6>($($arg),*),
+                (_, 5) => $tile::<1, 5>($($arg),*),
+                (_, 4) => $tile::<1, 4>($($arg),*),
+                (_, 3) => $tile::<1, 3>($($arg),*),
+                (_, 2) => $tile::<1, 2>($($arg),*),
+                (_, _) => $tile::<1, 1>($($arg),*),
             }
         };
     }
 
-    /// [`super::avx2::forward_item`] with each 16-channel block on AVX-512 tiles (an 8-channel
-    /// block left over stays on the AVX2 tile): the same sums, bias first, then the patch in
-    /// `[C k k]` order, one fused multiply-add per entry.
+    /// [`super::avx2::forward_item`] on AVX-512 tiles: 32-channel blocks (two 16-lane registers
+    /// per position), then a 16-channel block (one), an 8-channel block left over on the AVX2
+    /// tile. The same sums, bias first, then the patch in `[C k k]` order, one fused
+    /// multiply-add per entry.
     ///
     /// # Safety
-    /// The CPU has AVX-512F, AVX2 and FMA; the slices have the lengths `s` gives them.
+    /// The CPU has AVX-512F, AVX2 and FMA; the slices have the lengths `s` gives them, `panels`
+    /// built for `channel_blocks(C_out, 32)`.
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub unsafe fn forward_item(
         s: &ConvShape,
@@ -569,28 +594,33 @@ mod avx512 {
         assert_eq!(x_item.len(), s.input_len());
         assert_eq!(y_item.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
-        for (co, registers) in super::channel_blocks(s.c_out) {
-            if registers != 2 {
+        for (co, width) in super::channel_blocks(s.c_out, 2 * WIDE_LANES) {
+            if width == LANES {
                 // SAFETY: the caller's contract covers the AVX2 tile's.
-                unsafe { super::avx2::forward_block(s, x_item, panels, bias, offsets, y_item, co, registers) };
+                unsafe { super::avx2::forward_block(s, x_item, panels, bias, offsets, y_item, co, 1) };
                 continue;
             }
-            let tiles = s.out_w.div_ceil(WIDE_TILE);
+            let registers = width / WIDE_LANES;
+            let tiles = s.out_w.div_ceil(if registers == 2 { PAIR_TILE } else { WIDE_TILE });
             for oy in 0..s.out_h {
                 let mut ox = 0;
                 for tile in 0..tiles {
                     let t = s.out_w / tiles + usize::from(tile < s.out_w % tiles);
+                    let at = (co, oy, ox);
                     // SAFETY: as in the AVX2 tile: reads inside `x_item`, writes inside `y_item`.
-                    unsafe { dispatch_wide!(forward_tile, t, (s, x_item, panels, bias, offsets, y_item, (co, oy, ox))) }
+                    unsafe {
+                        dispatch_wide!(forward_tile, registers, t, (s, x_item, panels, bias, offsets, y_item, at))
+                    }
                     ox += t;
                 }
             }
         }
     }
 
-    /// 16 output channels x `T` positions of one row, accumulated in registers.
+    /// `V x 16` output channels x `T` positions of one row, accumulated in registers.
+    #[allow(clippy::needless_range_loop)]
     #[target_feature(enable = "avx512f")]
-    unsafe fn forward_tile<const T: usize>(
+    unsafe fn forward_tile<const V: usize, const T: usize>(
         s: &ConvShape,
         x_item: &[f32],
         panels: &[f32],
@@ -603,30 +633,42 @@ mod avx512 {
         unsafe {
             let base = x_item.as_ptr().add(oy * s.stride * s.width + ox * s.stride);
             let w = panels.as_ptr().add(co * s.patch_len());
-            let b = _mm512_loadu_ps(bias.as_ptr().add(co));
-            let mut acc = [b; T];
+            let mut acc = [[_mm512_setzero_ps(); T]; V];
+            for (v, row) in acc.iter_mut().enumerate() {
+                let b = _mm512_loadu_ps(bias.as_ptr().add(co + v * WIDE_LANES));
+                row.iter_mut().for_each(|a| *a = b);
+            }
             for (r, &offset) in offsets.iter().enumerate() {
-                let wv = _mm512_loadu_ps(w.add(r * WIDE));
+                let wr = w.add(r * V * WIDE_LANES);
+                let mut wv = [_mm512_setzero_ps(); V];
+                for (v, reg) in wv.iter_mut().enumerate() {
+                    *reg = _mm512_loadu_ps(wr.add(v * WIDE_LANES));
+                }
                 let xp = base.add(offset);
-                for (t, a) in acc.iter_mut().enumerate() {
-                    *a = _mm512_fmadd_ps(wv, _mm512_set1_ps(*xp.add(t * s.stride)), *a);
+                for t in 0..T {
+                    let xv = _mm512_set1_ps(*xp.add(t * s.stride));
+                    for v in 0..V {
+                        acc[v][t] = _mm512_fmadd_ps(wv[v], xv, acc[v][t]);
+                    }
                 }
             }
             let l = s.positions();
             let out = y_item.as_mut_ptr().add(co * l + oy * s.out_w + ox);
-            let mut lanes = [0f32; WIDE];
-            for (t, a) in acc.iter().enumerate() {
-                _mm512_storeu_ps(lanes.as_mut_ptr(), *a);
-                for (lane, value) in lanes.iter().enumerate() {
-                    *out.add(lane * l + t) = *value;
+            let mut lanes = [0f32; WIDE_LANES];
+            for (v, row) in acc.iter().enumerate() {
+                for (t, a) in row.iter().enumerate() {
+                    _mm512_storeu_ps(lanes.as_mut_ptr(), *a);
+                    for (lane, value) in lanes.iter().enumerate() {
+                        *out.add((v * WIDE_LANES + lane) * l + t) = *value;
+                    }
                 }
             }
         }
     }
 
-    /// [`super::avx2::weight_gradient_item`] with each 16-channel block on AVX-512 tiles: each
-    /// gradient entry starts from `gw_t` and adds the positions in order, one fused
-    /// multiply-add each, as there.
+    /// [`super::avx2::weight_gradient_item`] on AVX-512 tiles (32-, then 16-channel blocks; an
+    /// 8-channel block left over on the AVX2 tile): each gradient entry starts from `gw_t` and
+    /// adds the positions in order, one fused multiply-add each, as there.
     ///
     /// # Safety
     /// The CPU has AVX-512F, AVX2 and FMA; the slices have the lengths `s` gives them.
@@ -642,26 +684,28 @@ mod avx512 {
         assert_eq!(gy_t.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
         assert_eq!(gw_t.len(), s.patch_len() * s.c_out);
-        for (co, registers) in super::channel_blocks(s.c_out) {
-            if registers != 2 {
+        for (co, width) in super::channel_blocks(s.c_out, 2 * WIDE_LANES) {
+            if width == LANES {
                 // SAFETY: the caller's contract covers the AVX2 tile's.
-                unsafe { super::avx2::weight_block(s, x_item, gy_t, offsets, gw_t, co, registers) };
+                unsafe { super::avx2::weight_block(s, x_item, gy_t, offsets, gw_t, co, 1) };
                 continue;
             }
+            let registers = width / WIDE_LANES;
             let mut r = 0;
             while r < s.patch_len() {
                 let t = WIDE_TILE.min(s.patch_len() - r);
                 // SAFETY: every position's patch lies inside `x_item`; the tile's entries
                 // inside `gw_t`.
-                unsafe { dispatch_wide!(weight_tile, t, (s, x_item, gy_t, offsets, gw_t, (co, r))) }
+                unsafe { dispatch_wide!(weight_tile, registers, t, (s, x_item, gy_t, offsets, gw_t, (co, r))) }
                 r += t;
             }
         }
     }
 
-    /// 16 output channels x `T` patch entries from `r`, summed over every output position.
+    /// `V x 16` output channels x `T` patch entries from `r`, summed over every output position.
+    #[allow(clippy::needless_range_loop)]
     #[target_feature(enable = "avx512f")]
-    unsafe fn weight_tile<const T: usize>(
+    unsafe fn weight_tile<const V: usize, const T: usize>(
         s: &ConvShape,
         x_item: &[f32],
         gy_t: &[f32],
@@ -672,9 +716,11 @@ mod avx512 {
         // SAFETY: the caller's contract keeps every pointer inside its slice.
         unsafe {
             let g = gw_t.as_mut_ptr().add(r * s.c_out + co);
-            let mut acc = [_mm512_setzero_ps(); T];
-            for (t, a) in acc.iter_mut().enumerate() {
-                *a = _mm512_loadu_ps(g.add(t * s.c_out));
+            let mut acc = [[_mm512_setzero_ps(); T]; V];
+            for (v, row) in acc.iter_mut().enumerate() {
+                for (t, a) in row.iter_mut().enumerate() {
+                    *a = _mm512_loadu_ps(g.add(t * s.c_out + v * WIDE_LANES));
+                }
             }
             let mut xs = [x_item.as_ptr(); T];
             for (t, p) in xs.iter_mut().enumerate() {
@@ -684,15 +730,23 @@ mod avx512 {
             for oy in 0..s.out_h {
                 for ox in 0..s.out_w {
                     let at = oy * s.stride * s.width + ox * s.stride;
-                    let gv = _mm512_loadu_ps(gp);
-                    for (a, x) in acc.iter_mut().zip(&xs) {
-                        *a = _mm512_fmadd_ps(gv, _mm512_set1_ps(*x.add(at)), *a);
+                    let mut gv = [_mm512_setzero_ps(); V];
+                    for (v, reg) in gv.iter_mut().enumerate() {
+                        *reg = _mm512_loadu_ps(gp.add(v * WIDE_LANES));
+                    }
+                    for t in 0..T {
+                        let xv = _mm512_set1_ps(*xs[t].add(at));
+                        for v in 0..V {
+                            acc[v][t] = _mm512_fmadd_ps(gv[v], xv, acc[v][t]);
+                        }
                     }
                     gp = gp.add(s.c_out);
                 }
             }
-            for (t, a) in acc.iter().enumerate() {
-                _mm512_storeu_ps(g.add(t * s.c_out), *a);
+            for (v, row) in acc.iter().enumerate() {
+                for (t, a) in row.iter().enumerate() {
+                    _mm512_storeu_ps(g.add(t * s.c_out + v * WIDE_LANES), *a);
+                }
             }
         }
     }
@@ -749,9 +803,14 @@ mod tests {
             eprintln!("no AVX-512F here: only the AVX2 tiles run");
             return;
         }
-        // Every shape above, plus rows of 14-16 positions (two wide tiles) and 24 / 40 output
-        // channels (a 16-channel block and an 8-channel one left over).
-        let extra = [([2, 8, 18, 18], [16, 8, 3, 3], 1), ([1, 24, 16, 17], [40, 24, 2, 2], 1)];
+        // Every shape above, plus rows of 14-16 positions (two wide tiles) and 40 / 48 / 56
+        // output channels (a 32-channel block with 8, 16 and 16 + 8 left over).
+        let extra = [
+            ([2, 8, 18, 18], [16, 8, 3, 3], 1),
+            ([1, 24, 16, 17], [40, 24, 2, 2], 1),
+            ([2, 16, 11, 14], [48, 16, 3, 3], 1),
+            ([2, 8, 13, 13], [56, 8, 3, 3], 2),
+        ];
         for (xd, wd, stride) in SHAPES.into_iter().chain(extra) {
             let s = ConvShape::new(xd, wd, stride);
             let (x, w, b) = (values(xd.iter().product(), 5), values(wd.iter().product(), 6), values(wd[0], 7));
@@ -767,6 +826,16 @@ mod tests {
                 assert_eq!(bits(&input), bits(&with_narrow_tiles(|| backward_input(&s, &w, &gy))), "input {s:?}");
             }
         }
+    }
+
+    #[test]
+    fn the_channel_blocks_cover_the_channels_widest_first() {
+        let blocks = |c_out, widest| channel_blocks(c_out, widest).collect::<Vec<_>>();
+        assert_eq!(blocks(56, 32), [(0, 32), (32, 16), (48, 8)]);
+        assert_eq!(blocks(64, 32), [(0, 32), (32, 32)]);
+        assert_eq!(blocks(40, 16), [(0, 16), (16, 16), (32, 8)]);
+        assert_eq!(blocks(8, 32), [(0, 8)]);
+        assert_eq!(blocks(0, 16), []);
     }
 
     #[test]

@@ -137,8 +137,21 @@ pub fn run_dir(root: &Path, study: &str, variant: &str, condition: &str, seed: u
 ///
 /// The loop is SAC's (the phases are [`Run`]'s methods): act (uniformly during the warm-up),
 /// step the env into replay, update on a replay batch as the schedule says, and around it
-/// evaluate, checkpoint and report progress.
+/// evaluate, checkpoint and report progress. The loop runs on a thread of rayon's pool
+/// (`engine::pool::on_pool`), so the kernels' parallel loops inside it are not handed over one
+/// by one.
 pub fn train(
+    study: &Study,
+    variant: &ResolvedVariant,
+    condition: &str,
+    seed: u64,
+    opts: &TrainOptions,
+) -> Result<RunSummary, TrainError> {
+    crate::engine::pool::on_pool(|| train_here(study, variant, condition, seed, opts))
+}
+
+/// [`train`] on the calling thread.
+fn train_here(
     study: &Study,
     variant: &ResolvedVariant,
     condition: &str,

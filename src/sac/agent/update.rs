@@ -68,8 +68,14 @@ impl Agent {
     ///   actor reads the maps computed before that step.
     ///
     /// Every `target_update_every` updates the soft target updates follow.
-    /// The batch is consumed: its observation stacks move into tensors without a copy.
-    pub fn update(&mut self, mut batch: Batch) -> UpdateMetrics {
+    /// The batch is consumed: its observation stacks move into tensors without a copy. Runs on
+    /// a thread of rayon's pool (`engine::pool::on_pool`; in place when called there).
+    pub fn update(&mut self, batch: Batch) -> UpdateMetrics {
+        crate::engine::pool::on_pool(|| self.update_here(batch))
+    }
+
+    /// [`Agent::update`] on the calling thread.
+    fn update_here(&mut self, mut batch: Batch) -> UpdateMetrics {
         crate::replay::augment::augment(&mut batch, &self.specs, &self.cfg.augment, &mut self.noise);
         let mut metrics = UpdateMetrics::new();
         let step = self.step_inputs(batch);
