@@ -20,9 +20,9 @@
 //!
 //! Where the CPU has AVX-512F ([`wide_tiles`]), the kernels run on AVX-512 tiles instead: blocks
 //! of 32 output channels as two 16-lane registers per position (16 and 8 for what is left), up
-//! to [`WIDE_TILE`] positions (forward) or patch entries (weight gradient) per tile, so each
-//! broadcast input value feeds 32 channels and each weight (or output-gradient) load 12
-//! multiply-adds. Every output lane is the same chain of fused multiply-adds in the same order
+//! to 10 positions (forward; 12 for a 16-channel block) or [`WIDE_TILE`] patch entries (weight
+//! gradient) per tile, so each broadcast input value feeds 32 channels and each weight (or
+//! output-gradient) load 10-12 multiply-adds. Every output lane is the same chain of fused multiply-adds in the same order
 //! as on the AVX2 tiles, so the bits are the same (tested). On the 32 px SAC-AE stack
 //! 16-channel AVX-512 tiles ran the forward passes 1.28-1.39x and the weight gradients
 //! 1.12-1.27x faster than the AVX2 tiles (`conv_direct` bench, `narrow` cases, one sitting);
@@ -78,8 +78,8 @@ pub fn available() -> bool {
 }
 
 /// Whether the kernels run on AVX-512 tiles (32- and 16-channel blocks, one 16-lane register
-/// per 16 channels and position, up to [`WIDE_TILE`] positions): where the CPU has AVX-512F, unless [`with_narrow_tiles`] is in
-/// force. Each output value (forward) and each gradient entry (weight gradient) is the same
+/// per 16 channels and position): where the CPU has AVX-512F, unless [`with_narrow_tiles`] is
+/// in force. Each output value (forward) and each gradient entry (weight gradient) is the same
 /// chain of fused multiply-adds in the same order either way, so both give the same bits
 /// (tested); only the instructions differ.
 pub fn wide_tiles() -> bool {
