@@ -96,9 +96,7 @@ pub fn wide_tiles() -> bool {
 /// Runs `f` with the direct kernels on their AVX2 tiles only, for the conv calls made on this
 /// thread (each call picks its tiles before it fans out to rayon's workers): for tests and
 /// benches that compare the two.
-pub fn with_narrow_tiles<R>(f: impl FnOnce() -> R) -> R {
-    crate::engine::kernel_choice::with_narrow_tiles(f)
-}
+pub use crate::engine::kernel_choice::with_narrow_tiles;
 
 /// Output positions (forward) or patch entries (weight gradient) per AVX-512 tile.
 pub const WIDE_TILE: usize = 12;
@@ -156,6 +154,18 @@ fn widest_block(wide: bool) -> usize {
 
 /// Lanes of one AVX-512 register.
 const WIDE_LANES: usize = 16;
+
+/// A row of `width` output positions as tiles of at most `most`, near-equal (13 in sixes ->
+/// 5, 4, 4 rather than 6, 6, 1: a narrow tile does as many weight loads for fewer
+/// multiply-adds). Yields (first column, positions).
+fn row_tiles(width: usize, most: usize) -> impl Iterator<Item = (usize, usize)> {
+    let tiles = width.div_ceil(most);
+    (0..tiles).scan(0, move |ox, tile| {
+        let t = width / tiles + usize::from(tile < width % tiles);
+        *ox += t;
+        Some((*ox - t, t))
+    })
+}
 
 /// `weight_t` `[C k k, C_out]` regrouped so each channel block's weights are one contiguous
 /// `[C k k, width]` panel, starting at `first channel * C k k`.
@@ -339,7 +349,7 @@ mod avx2 {
         assert_eq!(x_item.len(), s.input_len());
         assert_eq!(y_item.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
-        for (co, width) in super::channel_blocks(s.c_out, 2 * LANES) {
+        for (co, width) in super::channel_blocks(s.c_out, super::widest_block(false)) {
             // SAFETY: the caller's contract.
             unsafe { forward_block(s, x_item, panels, bias, offsets, y_item, co, width / LANES) }
         }
@@ -361,18 +371,12 @@ mod avx2 {
         co: usize,
         registers: usize,
     ) {
-        // Rows split into near-equal tiles (13 -> 5, 4, 4 rather than 6, 6, 1): a narrow
-        // tile does as many weight loads for fewer multiply-adds.
-        let tiles = s.out_w.div_ceil(TILE);
         for oy in 0..s.out_h {
-            let mut ox = 0;
-            for tile in 0..tiles {
-                let t = s.out_w / tiles + usize::from(tile < s.out_w % tiles);
+            for (ox, t) in super::row_tiles(s.out_w, TILE) {
                 let at = Position { co, oy, ox };
                 // SAFETY: the tile's reads stay inside `x_item` (the patch of the last
                 // position ends inside the map) and its writes inside `y_item`.
                 unsafe { dispatch_tile!(forward_tile, registers, t, (s, x_item, panels, bias, offsets, y_item, at)) }
-                ox += t;
             }
         }
     }
@@ -453,7 +457,7 @@ mod avx2 {
         assert_eq!(gy_t.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
         assert_eq!(gw_t.len(), s.patch_len() * s.c_out);
-        for (co, width) in super::channel_blocks(s.c_out, 2 * LANES) {
+        for (co, width) in super::channel_blocks(s.c_out, super::widest_block(false)) {
             // SAFETY: the caller's contract.
             unsafe { weight_block(s, x_item, gy_t, offsets, gw_t, co, width / LANES) }
         }
@@ -594,24 +598,21 @@ mod avx512 {
         assert_eq!(x_item.len(), s.input_len());
         assert_eq!(y_item.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
-        for (co, width) in super::channel_blocks(s.c_out, 2 * WIDE_LANES) {
+        for (co, width) in super::channel_blocks(s.c_out, super::widest_block(true)) {
             if width == LANES {
                 // SAFETY: the caller's contract covers the AVX2 tile's.
                 unsafe { super::avx2::forward_block(s, x_item, panels, bias, offsets, y_item, co, 1) };
                 continue;
             }
             let registers = width / WIDE_LANES;
-            let tiles = s.out_w.div_ceil(if registers == 2 { PAIR_TILE } else { WIDE_TILE });
+            let most = if registers == 2 { PAIR_TILE } else { WIDE_TILE };
             for oy in 0..s.out_h {
-                let mut ox = 0;
-                for tile in 0..tiles {
-                    let t = s.out_w / tiles + usize::from(tile < s.out_w % tiles);
+                for (ox, t) in super::row_tiles(s.out_w, most) {
                     let at = (co, oy, ox);
                     // SAFETY: as in the AVX2 tile: reads inside `x_item`, writes inside `y_item`.
                     unsafe {
                         dispatch_wide!(forward_tile, registers, t, (s, x_item, panels, bias, offsets, y_item, at))
                     }
-                    ox += t;
                 }
             }
         }
@@ -684,7 +685,7 @@ mod avx512 {
         assert_eq!(gy_t.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
         assert_eq!(gw_t.len(), s.patch_len() * s.c_out);
-        for (co, width) in super::channel_blocks(s.c_out, 2 * WIDE_LANES) {
+        for (co, width) in super::channel_blocks(s.c_out, super::widest_block(true)) {
             if width == LANES {
                 // SAFETY: the caller's contract covers the AVX2 tile's.
                 unsafe { super::avx2::weight_block(s, x_item, gy_t, offsets, gw_t, co, 1) };
@@ -826,6 +827,14 @@ mod tests {
                 assert_eq!(bits(&input), bits(&with_narrow_tiles(|| backward_input(&s, &w, &gy))), "input {s:?}");
             }
         }
+    }
+
+    #[test]
+    fn the_row_tiles_are_near_equal_and_cover_the_row() {
+        let tiles = |width, most| row_tiles(width, most).collect::<Vec<_>>();
+        assert_eq!(tiles(13, 6), [(0, 5), (5, 4), (9, 4)]);
+        assert_eq!(tiles(11, 10), [(0, 6), (6, 5)]);
+        assert_eq!(tiles(9, 12), [(0, 9)]);
     }
 
     #[test]
