@@ -2,7 +2,9 @@
 //! `docs/results/*/per-run/` is compared with what today's code resolves from the study file of
 //! the same `[study] name` (in `examples/`) for that variant, condition, seed and step budget:
 //! every key the published config names must have the same value today. A default that changes
-//! under a published study fails here until the study file pins the old value.
+//! under a published study fails here until the study file pins the old value. The `[study]` keys
+//! that only shape the matrix (`reuse::MATRIX_ONLY_STUDY_KEYS`: a run trained by `mmrl run
+//! --until-decided` records its look's seed count, not the study file's) are not compared.
 //!
 //! Keys added after a run was published are absent from its config and are not checked: what
 //! the run had there was the default of its day, which these files do not record (the study
@@ -10,6 +12,7 @@
 
 use mmrl::config::{Study, load_study};
 use mmrl::experiment::resolved_config;
+use mmrl::experiment::study::reuse::MATRIX_ONLY_STUDY_KEYS;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -59,6 +62,16 @@ fn named_keys_agree(path: &str, published: &toml::Value, today: &toml::Value, ou
     }
 }
 
+/// `config` without the `[study]` keys that do not reach training.
+fn training_keys(mut config: toml::Value) -> toml::Value {
+    if let Some(study) = config.get_mut("study").and_then(toml::Value::as_table_mut) {
+        for key in MATRIX_ONLY_STUDY_KEYS {
+            study.remove(key);
+        }
+    }
+    config
+}
+
 #[test]
 fn every_published_run_config_resolves_unchanged_from_its_study_file() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -96,7 +109,7 @@ fn every_published_run_config_resolves_unchanged_from_its_study_file() {
         let today = resolved_config(v, &condition, seed, steps);
         let today: toml::Value = today.split_once('\n').unwrap().1.parse().unwrap();
         let mut found = Vec::new();
-        named_keys_agree("", &toml::Value::Table(body.clone()), &today, &mut found);
+        named_keys_agree("", &training_keys(toml::Value::Table(body.clone())), &training_keys(today), &mut found);
         if !found.is_empty() {
             differing.push(format!("{rel}: differs from {} today: {}", study.path.display(), found.join("; ")));
         }

@@ -20,8 +20,9 @@
 use crate::experiment::train::RunSummary;
 use std::path::{Path, PathBuf};
 
-/// The `[study]` keys that do not reach a run's training.
-const MATRIX_ONLY_STUDY_KEYS: [&str; 5] = ["name", "conditions", "seeds", "first_seed", "output"];
+/// The `[study]` keys that do not reach a run's training: they shape the matrix or place its
+/// files (a sequential look's derived study file differs from its study file in `seeds` alone).
+pub const MATRIX_ONLY_STUDY_KEYS: [&str; 5] = ["name", "conditions", "seeds", "first_seed", "output"];
 
 /// The files of a finished run that an adoption copies as they are (`config.toml` is this
 /// study's).
