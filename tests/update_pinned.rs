@@ -1,5 +1,7 @@
 //! The update's numbers, pinned: every parameter after three HAVE updates (RGB + events at
-//! 32 x 32, `sac-ae`, `fc-concat`, batch 8, a fixed seed) is hashed (SHA-256 of the names and the
+//! 32 x 32, `sac-ae`, `fc-concat`, batch 8, a fixed seed, each schedule; and `paper` with the
+//! paper's `conv4` at 64 x 64, whose stride-2 layers and large maps take the conv layer's
+//! im2col + gemm route rather than the direct kernels) is hashed (SHA-256 of the names and the
 //! values' bits) and compared with the digest recorded for this machine in
 //! `tests/data/update_pinned.json`: its instruction-set key (`Isa::key`, what `mmrl report`
 //! compares), its CPU family and model, and its cache sizes (gemm sizes its blocks from the
@@ -26,20 +28,24 @@ use std::path::Path;
 mod common;
 use common::filled_buffer;
 
-fn study(schedule: &str) -> Study {
+/// The pinned cases: (name in the digest file, schedule, encoder, side).
+const CASES: [(&str, &str, &str, usize); 3] =
+    [("paper", "paper", "sac-ae", 32), ("fused", "fused", "sac-ae", 32), ("paper conv4 64px", "paper", "conv4", 64)];
+
+fn study(schedule: &str, encoder: &str, side: usize) -> Study {
     let text = format!(
         "[study]\nname = \"pinned\"\nseeds = 1\n[env]\nkind = \"synthetic\"\n\
-         [[modality]]\nkind = \"rgb\"\nheight = 32\nwidth = 32\n\
-         [[modality]]\nkind = \"events\"\nheight = 32\nwidth = 32\n\
-         [encoder]\nkind = \"sac-ae\"\n[fusion]\nkind = \"fc-concat\"\n[value]\nkind = \"have\"\n\
+         [[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
+         [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
+         [encoder]\nkind = \"{encoder}\"\n[fusion]\nkind = \"fc-concat\"\n[value]\nkind = \"have\"\n\
          [sac]\nbatch_size = 8\nreplay_capacity = 1000\nschedule = \"{schedule}\"\n"
     );
     parse_study(Path::new("pinned.toml"), &text).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// SHA-256 (hex) of every parameter's name and values after three updates of `schedule`.
-fn digest_after_updates(schedule: &str) -> String {
-    let s = study(schedule);
+/// SHA-256 (hex) of every parameter's name and values after three updates of a [`CASES`] entry.
+fn digest_after_updates((_, schedule, encoder, side): (&str, &str, &str, usize)) -> String {
+    let s = study(schedule, encoder, side);
     let mut agent = Agent::new(&s.variants[0], 0, &cpu()).unwrap();
     let buffer = filled_buffer(&s, 60, 1);
     let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -90,11 +96,12 @@ fn three_updates_give_the_recorded_parameters() {
     let key = machine();
     let recorded = recorded();
     let mut unrecorded = Vec::new();
-    for schedule in ["paper", "fused"] {
-        let digest = digest_after_updates(schedule);
-        assert_eq!(digest, digest_after_updates(schedule), "{schedule}: the same seed gave other parameters");
+    for case in CASES {
+        let schedule = case.0;
+        let digest = digest_after_updates(case);
+        assert_eq!(digest, digest_after_updates(case), "{schedule}: the same seed gave other parameters");
         if wide_tiles() {
-            let narrow = with_narrow_tiles(|| digest_after_updates(schedule));
+            let narrow = with_narrow_tiles(|| digest_after_updates(case));
             assert_eq!(digest, narrow, "{schedule}: the conv layer's AVX-512 and AVX2 tiles disagree");
         }
         match recorded.get(&key).and_then(|d| d.get(schedule)) {
@@ -124,7 +131,7 @@ fn the_recorded_file_names_known_schedules_and_sha256_digests() {
     for (key, digests) in &recorded {
         assert!(key.starts_with("gemm ") && key.contains(", conv ") && key.contains("; caches "), "{key}");
         for (schedule, digest) in digests {
-            assert!(["paper", "fused"].contains(&schedule.as_str()), "{key}: schedule `{schedule}`");
+            assert!(CASES.iter().any(|c| c.0 == schedule), "{key}: case `{schedule}`");
             assert!(digest.len() == 64 && digest.chars().all(|c| c.is_ascii_hexdigit()), "{key}: {digest}");
         }
     }

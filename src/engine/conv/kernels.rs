@@ -7,6 +7,10 @@
 //! Items are grouped so that every gemm has at least [`GEMM_COLUMNS`] columns (small late-layer
 //! maps would otherwise re-pack the weight per item), groups run on rayon's threads, and every
 //! reduction over the batch runs in a fixed order: results do not depend on the thread count.
+//! Strided layers read and sum through each item's row phases ([`Phases`]), so im2col and col2im
+//! are contiguous copies and adds (compiled for AVX2 where the CPU has it) at every stride, with
+//! the same values and the same order of additions as one strided access at a time (tested bit
+//! for bit).
 
 use gemm::{Parallelism, gemm};
 use rayon::prelude::*;
@@ -92,67 +96,184 @@ impl ConvShape {
     }
 }
 
-/// `dst[t] = src[t * stride]`; strides 1, 2 and 3 get loops the compiler vectorises.
-#[inline]
-fn gather(dst: &mut [f32], src: &[f32], stride: usize) {
-    fn fixed<const S: usize>(dst: &mut [f32], src: &[f32]) {
-        for (d, v) in dst.iter_mut().zip(src.chunks(S)) {
-            *d = v[0];
-        }
+/// An item `[C, H, W]` with every input row split into its `stride` phases: phase `p` of row
+/// `r` holds `x[c, r, u * stride + p]` for `u = 0, 1, ...` as one contiguous run of
+/// `W.div_ceil(stride)` values (the last ones unused where `W` is not a multiple of `stride`).
+/// So patch entry `j` of `ow` outputs with stride `s` reads the contiguous run from `u = j / s`
+/// of phase `j % s`: im2col and col2im become contiguous copies and adds, however strided the
+/// convolution. At stride 1 the phases are the item itself, in place.
+struct Phases<'a> {
+    data: &'a [f32],
+    stride: usize,
+    height: usize,
+    run: usize,
+}
+
+impl Phases<'_> {
+    /// Values the phase layout of one item of `s` takes (`C H stride run`; `C H W` at stride 1).
+    fn len(s: &ConvShape) -> usize {
+        s.c_in * s.height * s.stride * s.width.div_ceil(s.stride)
     }
-    match stride {
-        1 => dst.copy_from_slice(&src[..dst.len()]),
-        2 => fixed::<2>(dst, src),
-        3 => fixed::<3>(dst, src),
-        _ => dst.iter_mut().zip(src.iter().step_by(stride)).for_each(|(d, v)| *d = *v),
+
+    /// Where the run that patch entry (`c`, input row `r`, column `j`) reads starts.
+    #[inline]
+    fn start(&self, c: usize, r: usize, j: usize) -> usize {
+        ((c * self.height + r) * self.stride + j % self.stride) * self.run + j / self.stride
     }
 }
 
-/// `dst[t * stride] += src[t]`.
-#[inline]
-fn scatter_add(dst: &mut [f32], src: &[f32], stride: usize) {
-    fn fixed<const S: usize>(dst: &mut [f32], src: &[f32]) {
-        for (d, v) in dst.chunks_mut(S).zip(src) {
-            d[0] += *v;
+/// The phases of item `x`: `x` itself at stride 1, else `x` split into `scratch`
+/// ([`Phases::len`] values).
+#[inline(always)]
+fn phases<'a>(s: &ConvShape, x: &'a [f32], scratch: &'a mut [f32]) -> Phases<'a> {
+    let run = s.width.div_ceil(s.stride);
+    if s.stride == 1 {
+        return Phases { data: x, stride: 1, height: s.height, run };
+    }
+    for (row, phased) in x.chunks_exact(s.width).zip(scratch.chunks_exact_mut(s.stride * run)) {
+        for (p, dst) in phased.chunks_exact_mut(run).enumerate() {
+            for (d, v) in dst.iter_mut().zip(row[p..].iter().step_by(s.stride)) {
+                *d = *v;
+            }
         }
     }
-    match stride {
-        1 => dst.iter_mut().zip(src).for_each(|(d, v)| *d += *v),
-        2 => fixed::<2>(dst, src),
-        3 => fixed::<3>(dst, src),
-        _ => dst.iter_mut().step_by(stride).zip(src).for_each(|(d, v)| *d += *v),
+    Phases { data: scratch, stride: s.stride, height: s.height, run }
+}
+
+/// `dst = src` for the short runs of an output row (6 to 30 values on conv4 at 64 px), in
+/// blocks of 8 with an overlapping last block rather than through a `memcpy` call per run.
+#[inline(always)]
+fn copy_run(dst: &mut [f32], src: &[f32]) {
+    const BLOCK: usize = 8;
+    let n = dst.len();
+    let src = &src[..n];
+    if n < BLOCK {
+        dst.iter_mut().zip(src).for_each(|(d, v)| *d = *v);
+        return;
+    }
+    let block = |dst: &mut [f32], src: &[f32], at: usize| {
+        let d: &mut [f32; BLOCK] = (&mut dst[at..at + BLOCK]).try_into().expect("a block");
+        *d = src[at..at + BLOCK].try_into().expect("a block");
+    };
+    let mut at = 0;
+    while at + BLOCK <= n {
+        block(dst, src, at);
+        at += BLOCK;
+    }
+    if at < n {
+        block(dst, src, n - BLOCK);
     }
 }
 
-/// Writes item `x`'s patches into columns `offset..offset + oh * ow` of `cols` (rows `columns` long).
-fn im2col(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: usize) {
-    let (k, ow, plane) = (s.kernel, s.out_w, s.height * s.width);
+/// A buffer for one item's phases: empty at stride 1, where the item is read in place.
+fn phase_scratch(s: &ConvShape) -> Vec<f32> {
+    vec![0f32; if s.stride == 1 { 0 } else { Phases::len(s) }]
+}
+
+/// Writes item `x`'s patches into columns `offset..offset + oh * ow` of `cols` (rows `columns`
+/// long); `scratch` holds [`Phases::len`] values (unused at stride 1).
+fn im2col(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: usize, scratch: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if super::direct::available() {
+        // SAFETY: AVX2 and FMA were detected just now.
+        return unsafe { on_avx2::im2col(s, x, cols, columns, offset, scratch) };
+    }
+    im2col_here(s, x, cols, columns, offset, scratch)
+}
+
+/// [`im2col`] in the caller's instruction set.
+#[inline(always)]
+fn im2col_here(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: usize, scratch: &mut [f32]) {
+    let (k, ow) = (s.kernel, s.out_w);
+    let phased = phases(s, x, scratch);
     for c in 0..s.c_in {
         for i in 0..k {
             for j in 0..k {
                 let row = &mut cols[((c * k + i) * k + j) * columns + offset..][..s.positions()];
                 for (y, dst) in row.chunks_exact_mut(ow).enumerate() {
-                    let src = &x[c * plane + (y * s.stride + i) * s.width + j..];
-                    gather(dst, src, s.stride);
+                    copy_run(dst, &phased.data[phased.start(c, y * s.stride + i, j)..][..ow]);
                 }
             }
         }
     }
 }
 
-/// Adds columns `offset..offset + oh * ow` of `cols` back onto the input positions they came from.
-fn col2im_add(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &mut [f32]) {
-    let (k, ow, plane) = (s.kernel, s.out_w, s.height * s.width);
+/// Item `gx`'s input gradient from columns `offset..offset + oh * ow` of `cols`: each input
+/// position gets the columns that read it added in the order `(c, i, j, y)`, starting from the
+/// zeros `gx` holds on entry. At stride > 1 the sums run in `scratch` ([`Phases::len`] values,
+/// zeroed here) and are then copied into `gx`: the same additions in the same order.
+fn col2im(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &mut [f32], scratch: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if super::direct::available() {
+        // SAFETY: AVX2 and FMA were detected just now.
+        return unsafe { on_avx2::col2im(s, cols, columns, offset, gx, scratch) };
+    }
+    col2im_here(s, cols, columns, offset, gx, scratch)
+}
+
+/// [`col2im`] in the caller's instruction set.
+#[inline(always)]
+fn col2im_here(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &mut [f32], scratch: &mut [f32]) {
+    let (k, ow, run) = (s.kernel, s.out_w, s.width.div_ceil(s.stride));
+    let sums: &mut [f32] = if s.stride == 1 { gx } else { &mut scratch[..Phases::len(s)] };
+    if s.stride > 1 {
+        sums.fill(0.0);
+    }
+    let at = Phases { data: &[], stride: s.stride, height: s.height, run };
     for c in 0..s.c_in {
         for i in 0..k {
             for j in 0..k {
                 let row = &cols[((c * k + i) * k + j) * columns + offset..][..s.positions()];
                 for (y, src) in row.chunks_exact(ow).enumerate() {
-                    let dst = &mut gx[c * plane + (y * s.stride + i) * s.width + j..];
-                    scatter_add(dst, src, s.stride);
+                    let dst = &mut sums[at.start(c, y * s.stride + i, j)..][..ow];
+                    dst.iter_mut().zip(src).for_each(|(d, v)| *d += *v);
                 }
             }
         }
+    }
+    if s.stride > 1 {
+        for (row, phased) in gx.chunks_exact_mut(s.width).zip(scratch.chunks_exact(s.stride * run)) {
+            for (p, src) in phased.chunks_exact(run).enumerate() {
+                for (d, v) in row[p..].iter_mut().step_by(s.stride).zip(src) {
+                    *d = *v;
+                }
+            }
+        }
+    }
+}
+
+/// [`im2col`] and [`col2im`] compiled for AVX2: the same copies and the same additions (one
+/// `f32` add per element, in the same order), with 8-lane registers instead of SSE's 4.
+#[cfg(target_arch = "x86_64")]
+mod on_avx2 {
+    use super::ConvShape;
+
+    /// # Safety
+    /// The CPU has AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn im2col(
+        s: &ConvShape,
+        x: &[f32],
+        cols: &mut [f32],
+        columns: usize,
+        offset: usize,
+        scratch: &mut [f32],
+    ) {
+        super::im2col_here(s, x, cols, columns, offset, scratch)
+    }
+
+    /// # Safety
+    /// The CPU has AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn col2im(
+        s: &ConvShape,
+        cols: &[f32],
+        columns: usize,
+        offset: usize,
+        gx: &mut [f32],
+        scratch: &mut [f32],
+    ) {
+        super::col2im_here(s, cols, columns, offset, gx, scratch)
     }
 }
 
@@ -233,11 +354,11 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let mut y = vec![0f32; s.batch * s.output_len()];
     y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
-        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
-        |(cols, scratch), (y_group, x_group)| {
+        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l], phase_scratch(s)),
+        |(cols, scratch, phased), (y_group, x_group)| {
             let n = x_group.len() / s.input_len() * l;
             for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
-                im2col(s, x_item, cols, n, g * l);
+                im2col(s, x_item, cols, n, g * l, phased);
             }
             let out: &mut [f32] = if n == l { y_group } else { scratch };
             for (row, b) in out.chunks_exact_mut(n).zip(bias) {
@@ -259,14 +380,14 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let mut gx = vec![0f32; s.batch * s.input_len()];
     gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
-        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]),
-        |(cols, scratch), (gx_group, gy_group)| {
+        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l], phase_scratch(s)),
+        |(cols, scratch, phased), (gx_group, gy_group)| {
             let n = gy_group.len() / s.output_len() * l;
             let gy_matrix = items_as_matrix(s, gy_group, scratch);
             // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
             matmul([kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
             for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
-                col2im_add(s, cols, n, g * l, gx_item);
+                col2im(s, cols, n, g * l, gx_item, phased);
             }
         },
     );
@@ -285,6 +406,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
         .map(|part| {
             let (mut gw, mut gb) = (vec![0f32; s.c_out * kk], vec![0f32; s.c_out]);
             let (mut cols, mut scratch) = (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]);
+            let mut phased = phase_scratch(s);
             for grp in part * groups / parts..(part + 1) * groups / parts {
                 let first = grp * group;
                 let items = group.min(s.batch - first);
@@ -292,7 +414,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
                 let x_group = &x[first * s.input_len()..][..items * s.input_len()];
                 let gy_group = &gy[first * s.output_len()..][..items * s.output_len()];
                 for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
-                    im2col(s, x_item, &mut cols, n, g * l);
+                    im2col(s, x_item, &mut cols, n, g * l, &mut phased);
                 }
                 let gy_matrix = items_as_matrix(s, gy_group, &mut scratch);
                 // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
@@ -407,6 +529,72 @@ mod tests {
                 let want: f32 = r.chunks(s.positions()).skip(co).step_by(s.c_out).flatten().sum();
                 assert!((g - want).abs() < 1e-3 * (1.0 + want.abs()), "db[{co}] {g} vs {want}");
             }
+        }
+    }
+
+    /// im2col and col2im by the definition: one strided read or add at a time, in the
+    /// `(c, i, j, y, x)` order the kernels keep.
+    fn im2col_reference(s: &ConvShape, x: &[f32]) -> Vec<f32> {
+        let (k, l) = (s.kernel, s.positions());
+        let mut cols = vec![0f32; s.patch_len() * l];
+        for c in 0..s.c_in {
+            for i in 0..k {
+                for j in 0..k {
+                    for y in 0..s.out_h {
+                        for t in 0..s.out_w {
+                            cols[((c * k + i) * k + j) * l + y * s.out_w + t] =
+                                x[(c * s.height + y * s.stride + i) * s.width + t * s.stride + j];
+                        }
+                    }
+                }
+            }
+        }
+        cols
+    }
+
+    fn col2im_reference(s: &ConvShape, cols: &[f32]) -> Vec<f32> {
+        let (k, l) = (s.kernel, s.positions());
+        let mut gx = vec![0f32; s.input_len()];
+        for c in 0..s.c_in {
+            for i in 0..k {
+                for j in 0..k {
+                    for y in 0..s.out_h {
+                        for t in 0..s.out_w {
+                            gx[(c * s.height + y * s.stride + i) * s.width + t * s.stride + j] +=
+                                cols[((c * k + i) * k + j) * l + y * s.out_w + t];
+                        }
+                    }
+                }
+            }
+        }
+        gx
+    }
+
+    /// The phase layout changes where values are read from and summed, not which values or in
+    /// what order: bit for bit the definition, for strides 1 to 4 and widths that are and are
+    /// not multiples of the stride.
+    #[test]
+    fn im2col_and_col2im_are_the_definition_bit_for_bit() {
+        for (xd, wd, stride) in [
+            ([1, 2, 9, 11], [1, 2, 3, 3], 1),
+            ([1, 3, 12, 12], [1, 3, 5, 5], 2),
+            ([1, 2, 13, 10], [1, 2, 3, 3], 2),
+            ([1, 2, 14, 17], [1, 2, 4, 4], 3),
+            ([1, 1, 9, 9], [1, 1, 1, 1], 4),
+        ] {
+            let s = ConvShape::new(xd, wd, stride);
+            let x = values(s.input_len(), 7);
+            let mut cols = vec![f32::NAN; s.patch_len() * s.positions()];
+            im2col(&s, &x, &mut cols, s.positions(), 0, &mut phase_scratch(&s));
+            let want = im2col_reference(&s, &x);
+            assert!(cols.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "im2col {s:?}");
+            // Values of mixed magnitudes, so that the order of the additions shows in the bits.
+            let g: Vec<f32> =
+                values(cols.len(), 8).iter().enumerate().map(|(i, v)| v * 10f32.powi(i as i32 % 7 - 3)).collect();
+            let mut gx = vec![0f32; s.input_len()];
+            col2im(&s, &g, s.positions(), 0, &mut gx, &mut phase_scratch(&s));
+            let want = col2im_reference(&s, &g);
+            assert!(gx.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "col2im {s:?}");
         }
     }
 
