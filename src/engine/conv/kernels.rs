@@ -12,6 +12,7 @@
 //! the same values and the same order of additions as one strided access at a time (tested bit
 //! for bit).
 
+use super::scratch::Scratch;
 use gemm::{Parallelism, gemm};
 use rayon::prelude::*;
 
@@ -166,8 +167,8 @@ fn copy_run(dst: &mut [f32], src: &[f32]) {
 }
 
 /// A buffer for one item's phases: empty at stride 1, where the item is read in place.
-fn phase_scratch(s: &ConvShape) -> Vec<f32> {
-    vec![0f32; if s.stride == 1 { 0 } else { Phases::len(s) }]
+fn phase_scratch(s: &ConvShape) -> Scratch {
+    Scratch::take(if s.stride == 1 { 0 } else { Phases::len(s) })
 }
 
 /// Writes item `x`'s patches into columns `offset..offset + oh * ow` of `cols` (rows `columns`
@@ -354,7 +355,7 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let mut y = vec![0f32; s.batch * s.output_len()];
     y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
-        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l], phase_scratch(s)),
+        || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
         |(cols, scratch, phased), (y_group, x_group)| {
             let n = x_group.len() / s.input_len() * l;
             for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
@@ -380,7 +381,7 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let mut gx = vec![0f32; s.batch * s.input_len()];
     gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
-        || (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l], phase_scratch(s)),
+        || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
         |(cols, scratch, phased), (gx_group, gy_group)| {
             let n = gy_group.len() / s.output_len() * l;
             let gy_matrix = items_as_matrix(s, gy_group, scratch);
@@ -405,7 +406,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
         .into_par_iter()
         .map(|part| {
             let (mut gw, mut gb) = (vec![0f32; s.c_out * kk], vec![0f32; s.c_out]);
-            let (mut cols, mut scratch) = (vec![0f32; kk * group * l], vec![0f32; s.c_out * group * l]);
+            let (mut cols, mut scratch) = (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l));
             let mut phased = phase_scratch(s);
             for grp in part * groups / parts..(part + 1) * groups / parts {
                 let first = grp * group;

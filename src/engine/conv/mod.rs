@@ -2,16 +2,18 @@
 //!
 //! On the CPU (burn's flex backend, with or without autodiff) the forward pass and both gradients
 //! are direct AVX2 kernels ([`direct`]) where they serve the shape (the encoders' small maps) and
-//! im2col + gemm ([`kernels`]) otherwise, one autodiff node per layer ([`autodiff`]). burn flex's
-//! own conv2d computes the weight gradient as a convolution whose kernel is the whole output map
-//! and the input gradient as a transposed convolution; on conv4's layers at 128 px these ran at
-//! 10-30 GFLOP/s here, the gemm route at several times that (docs/guides/speed.md). On any other
+//! im2col + gemm ([`kernels`], its buffers reused per thread by [`scratch`]) otherwise, one
+//! autodiff node per layer ([`autodiff`]). burn flex's own conv2d computes the weight gradient as
+//! a convolution whose kernel is the whole output map and the input gradient as a transposed
+//! convolution; on conv4's layers at 128 px these ran at 10-30 GFLOP/s here, the gemm route at
+//! several times that (docs/guides/speed.md). On any other
 //! backend (wgpu, CUDA) or dtype, and under [`crate::engine::kernel_choice::with_burn_ops`], the
 //! layer calls burn's `conv2d`, so results there are burn's.
 
 pub mod autodiff;
 pub mod direct;
 pub mod kernels;
+pub mod scratch;
 
 use crate::engine::flex::{TrackedTensor, all_f32};
 use crate::engine::kernel_choice::burn_ops_forced;
