@@ -133,7 +133,7 @@ fn phases<'a>(s: &ConvShape, x: &'a [f32], scratch: &'a mut [f32]) -> Phases<'a>
     }
     for (row, phased) in x.chunks_exact(s.width).zip(scratch.chunks_exact_mut(s.stride * run)) {
         for (p, dst) in phased.chunks_exact_mut(run).enumerate() {
-            for (d, v) in dst.iter_mut().zip(row[p..].iter().step_by(s.stride)) {
+            for (d, v) in dst.iter_mut().zip(row.iter().skip(p).step_by(s.stride)) {
                 *d = *v;
             }
         }
@@ -235,7 +235,7 @@ fn col2im_here(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &
     if s.stride > 1 {
         for (row, phased) in gx.chunks_exact_mut(s.width).zip(scratch.chunks_exact(s.stride * run)) {
             for (p, src) in phased.chunks_exact(run).enumerate() {
-                for (d, v) in row[p..].iter_mut().step_by(s.stride).zip(src) {
+                for (d, v) in row.iter_mut().skip(p).step_by(s.stride).zip(src) {
                     *d = *v;
                 }
             }
@@ -573,7 +573,7 @@ mod tests {
 
     /// The phase layout changes where values are read from and summed, not which values or in
     /// what order: bit for bit the definition, for strides 1 to 4 and widths that are and are
-    /// not multiples of the stride.
+    /// not multiples of the stride, and rows narrower than the stride.
     #[test]
     fn im2col_and_col2im_are_the_definition_bit_for_bit() {
         for (xd, wd, stride) in [
@@ -582,6 +582,8 @@ mod tests {
             ([1, 2, 13, 10], [1, 2, 3, 3], 2),
             ([1, 2, 14, 17], [1, 2, 4, 4], 3),
             ([1, 1, 9, 9], [1, 1, 1, 1], 4),
+            ([1, 2, 1, 1], [1, 2, 1, 1], 3),
+            ([1, 1, 4, 2], [1, 1, 1, 1], 3),
         ] {
             let s = ConvShape::new(xd, wd, stride);
             let x = values(s.input_len(), 7);
