@@ -7,7 +7,7 @@
 //! Items are grouped so that every gemm has at least [`GEMM_COLUMNS`] columns (small late-layer
 //! maps would otherwise re-pack the weight per item), groups run on rayon's threads, and every
 //! reduction over the batch runs in a fixed order: results do not depend on the thread count.
-//! Strided layers read and sum through each item's row phases ([`Phases`]), so im2col and col2im
+//! Strided layers read and sum through each item's row phases (`Phases`), so im2col and col2im
 //! are contiguous copies and adds (compiled for AVX2 where the CPU has it) at every stride, with
 //! the same values and the same order of additions as one strided access at a time (tested bit
 //! for bit).
