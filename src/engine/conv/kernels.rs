@@ -110,7 +110,12 @@ struct Phases<'a> {
     run: usize,
 }
 
-impl Phases<'_> {
+impl<'a> Phases<'a> {
+    /// `data` read as one item of `s` in the phase layout (the item itself at stride 1).
+    fn of(s: &ConvShape, data: &'a [f32]) -> Self {
+        Phases { data, stride: s.stride, height: s.height, run: s.width.div_ceil(s.stride) }
+    }
+
     /// Values the phase layout of one item of `s` takes (`C H stride run`; `C H W` at stride 1).
     fn len(s: &ConvShape) -> usize {
         s.c_in * s.height * s.stride * s.width.div_ceil(s.stride)
@@ -127,10 +132,10 @@ impl Phases<'_> {
 /// ([`Phases::len`] values).
 #[inline(always)]
 fn phases<'a>(s: &ConvShape, x: &'a [f32], scratch: &'a mut [f32]) -> Phases<'a> {
-    let run = s.width.div_ceil(s.stride);
     if s.stride == 1 {
-        return Phases { data: x, stride: 1, height: s.height, run };
+        return Phases::of(s, x);
     }
+    let run = s.width.div_ceil(s.stride);
     for (row, phased) in x.chunks_exact(s.width).zip(scratch.chunks_exact_mut(s.stride * run)) {
         for (p, dst) in phased.chunks_exact_mut(run).enumerate() {
             for (d, v) in dst.iter_mut().zip(row.iter().skip(p).step_by(s.stride)) {
@@ -138,10 +143,10 @@ fn phases<'a>(s: &ConvShape, x: &'a [f32], scratch: &'a mut [f32]) -> Phases<'a>
             }
         }
     }
-    Phases { data: scratch, stride: s.stride, height: s.height, run }
+    Phases::of(s, scratch)
 }
 
-/// `dst = src` for the short runs of an output row (6 to 30 values on conv4 at 64 px), in
+/// `dst = src` for the short runs of an output row (2 to 30 values on conv4 at 64 px), in
 /// blocks of 8 with an overlapping last block rather than through a `memcpy` call per run.
 #[inline(always)]
 fn copy_run(dst: &mut [f32], src: &[f32]) {
@@ -215,12 +220,13 @@ fn col2im(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &mut [
 /// [`col2im`] in the caller's instruction set.
 #[inline(always)]
 fn col2im_here(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &mut [f32], scratch: &mut [f32]) {
-    let (k, ow, run) = (s.kernel, s.out_w, s.width.div_ceil(s.stride));
+    let (k, ow) = (s.kernel, s.out_w);
     let sums: &mut [f32] = if s.stride == 1 { gx } else { &mut scratch[..Phases::len(s)] };
     if s.stride > 1 {
         sums.fill(0.0);
     }
-    let at = Phases { data: &[], stride: s.stride, height: s.height, run };
+    let at = Phases::of(s, &[]);
+    let run = at.run;
     for c in 0..s.c_in {
         for i in 0..k {
             for j in 0..k {

@@ -24,8 +24,12 @@ pub struct Scratch {
 
 impl Scratch {
     /// A buffer of `len` values: the smallest free one that holds them, else the largest free
-    /// one grown (new values zero), else a new one.
+    /// one grown (new values zero), else a new one; none for `len` 0.
     pub fn take(len: usize) -> Self {
+        if len == 0 {
+            // Nothing to hold (the phases at stride 1): leave the free buffers to others.
+            return Self { buffer: Vec::new(), len };
+        }
         let mut buffer = FREE
             .try_with(|free| {
                 let mut free = free.borrow_mut();
@@ -87,6 +91,16 @@ mod tests {
         assert_eq!(again.as_ptr(), at, "the free 1000-value buffer serves a 600-value request");
         let both = Scratch::take(600);
         assert_ne!(both.as_ptr(), again.as_ptr(), "two live scratches never share a buffer");
+    }
+
+    #[test]
+    fn an_empty_request_leaves_the_free_buffers_alone() {
+        let first = Scratch::take(100);
+        let at = first.as_ptr();
+        drop(first);
+        assert!(Scratch::take(0).is_empty());
+        let _empty = Scratch::take(0);
+        assert_eq!(Scratch::take(50).as_ptr(), at, "the free buffer is still there");
     }
 
     #[test]
