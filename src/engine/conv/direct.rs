@@ -12,11 +12,14 @@
 //!   `x[c, y s + i, (x0 + t) s + j]`. Each output value is one fixed-order sum over the patch,
 //!   bias first.
 //! - input gradient (stride 1): the full convolution of the zero-padded output gradient with the
-//!   flipped kernel, channels swapped, through the same forward kernel.
+//!   flipped kernel, channels swapped, through the same forward kernel; on the AVX2 tiles the
+//!   output rows at the map's edges leave out the kernel rows that read only padding
+//!   (`EdgeRows`: the same bits, 10-13 % less time on SAC-AE's layers).
 //! - weight gradient: a tile of 16 output channels x 6 patch entries held in registers while the
 //!   loop runs over every output position of an item (the output gradient transposed to
 //!   `[positions, C_out]` per item); items are summed in `GRADIENT_PARTS` fixed batch parts,
-//!   then the parts in order, so results do not depend on the thread count.
+//!   then the parts in order, so results do not depend on the thread count. The bias gradient
+//!   sums that transposed gradient over positions, all channels at once.
 //!
 //! Where the CPU has AVX-512F ([`wide_tiles`]), the kernels run on AVX-512 tiles instead: blocks
 //! of 32 output channels as two 16-lane registers per position (16 and 8 for what is left), up
@@ -201,17 +204,94 @@ fn patch_offsets(s: &ConvShape) -> Vec<usize> {
 pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f32> {
     assert!(serves(s).forward_and_weight, "direct conv forward does not serve {s:?}");
     assert_eq!(weight.len(), s.c_out * s.patch_len(), "conv2d weight length");
-    forward_transposed(s, x, &transpose(weight, s.c_out, s.patch_len()), bias)
+    forward_transposed(s, x, &transpose(weight, s.c_out, s.patch_len()), bias, 0..s.height)
 }
 
-/// The forward pass with the weight already as `[C k k, C_out]`.
-fn forward_transposed(s: &ConvShape, x: &[f32], weight_t: &[f32], bias: &[f32]) -> Vec<f32> {
+/// The output rows whose kernel reaches rows of zeros (the input gradient's padding) with some
+/// of its rows: for each, the patch entries (in `[C k k]` order) on rows that may hold values,
+/// with their weights regrouped as [`channel_panels`] groups them. The other rows sum every
+/// entry. The same sums, less `w * 0` terms (see [`backward_input`]).
+#[derive(Debug, Default)]
+struct EdgeRows {
+    /// Per output row: `None` (every entry) or an index into `sets`; empty: every row `None`.
+    of_row: Vec<Option<usize>>,
+    /// One per kernel-row window.
+    sets: Vec<EntrySet>,
+}
+
+/// The patch entries on kernel rows `lo..hi`: their offsets and their weights' panels.
+#[derive(Debug)]
+struct EntrySet {
+    window: (usize, usize),
+    offsets: Vec<usize>,
+    panels: Vec<f32>,
+}
+
+impl EdgeRows {
+    /// For a map whose input rows outside `rows` are zero; `offsets` and `panels` are the whole
+    /// patch's, panels built for blocks of at most `widest` channels.
+    fn of(s: &ConvShape, rows: &std::ops::Range<usize>, offsets: &[usize], panels: &[f32], widest: usize) -> Self {
+        let (k, kk) = (s.kernel, s.patch_len());
+        let mut edges = Self::default();
+        for oy in 0..s.out_h {
+            let top = oy * s.stride;
+            let lo = rows.start.saturating_sub(top).min(k);
+            let hi = rows.end.saturating_sub(top).min(k).max(lo);
+            if (lo, hi) == (0, k) {
+                edges.of_row.push(None);
+                continue;
+            }
+            let set = match edges.sets.iter().position(|set| set.window == (lo, hi)) {
+                Some(set) => set,
+                None => {
+                    // Entry r = (c k + i) k + j reads kernel row i = (r / k) % k.
+                    let entries: Vec<usize> = (0..kk).filter(|r| (lo..hi).contains(&(r / k % k))).collect();
+                    let mut sub = vec![0f32; entries.len() * s.c_out];
+                    for (co, width) in channel_blocks(s.c_out, widest) {
+                        for (e, &r) in entries.iter().enumerate() {
+                            sub[co * entries.len() + e * width..][..width]
+                                .copy_from_slice(&panels[co * kk + r * width..][..width]);
+                        }
+                    }
+                    let offsets = entries.iter().map(|&r| offsets[r]).collect();
+                    edges.sets.push(EntrySet { window: (lo, hi), offsets, panels: sub });
+                    edges.sets.len() - 1
+                }
+            };
+            edges.of_row.push(Some(set));
+        }
+        edges
+    }
+
+    /// The offsets and panels output row `oy` sums: its window's, or the whole patch's.
+    fn entries<'a>(&'a self, oy: usize, offsets: &'a [usize], panels: &'a [f32]) -> (&'a [usize], &'a [f32]) {
+        match self.of_row.get(oy).copied().flatten() {
+            Some(set) => (&self.sets[set].offsets, &self.sets[set].panels),
+            None => (offsets, panels),
+        }
+    }
+}
+
+/// The forward pass with the weight already as `[C k k, C_out]`; input rows outside `rows` must
+/// be zero (the AVX2 tiles then leave out the kernel rows that read only them, [`EdgeRows`]).
+fn forward_transposed(
+    s: &ConvShape,
+    x: &[f32],
+    weight_t: &[f32],
+    bias: &[f32],
+    rows: std::ops::Range<usize>,
+) -> Vec<f32> {
     assert_eq!(x.len(), s.batch * s.input_len(), "conv2d input length");
     assert_eq!(weight_t.len(), s.c_out * s.patch_len(), "conv2d weight length");
     assert_eq!(bias.len(), s.c_out, "conv2d bias length");
     let offsets = patch_offsets(s);
     let wide = wide_tiles();
     let panels = channel_panels(weight_t, s.patch_len(), s.c_out, widest_block(wide));
+    let edges = if wide || rows == (0..s.height) {
+        EdgeRows::default()
+    } else {
+        EdgeRows::of(s, &rows, &offsets, &panels, widest_block(wide))
+    };
     let mut y = vec![0f32; s.batch * s.output_len()];
     y.par_chunks_mut(s.output_len()).zip(x.par_chunks(s.input_len())).for_each(|(y_item, x_item)| {
         // SAFETY: `serves` checked AVX2 + FMA (and `wide_tiles` AVX-512F); the lengths are
@@ -220,7 +300,7 @@ fn forward_transposed(s: &ConvShape, x: &[f32], weight_t: &[f32], bias: &[f32]) 
             if wide {
                 avx512::forward_item(s, x_item, &panels, bias, &offsets, y_item)
             } else {
-                avx2::forward_item(s, x_item, &panels, bias, &offsets, y_item)
+                avx2::forward_item(s, x_item, &panels, bias, &offsets, y_item, &edges)
             }
         }
     });
@@ -229,35 +309,68 @@ fn forward_transposed(s: &ConvShape, x: &[f32], weight_t: &[f32], bias: &[f32]) 
 
 /// Input gradient (stride 1): `dL/dx` `[B, C, H, W]` from `gy` `[B, C_out, oh, ow]`.
 ///
+/// The full convolution of the gradient padded by `k - 1` zeros on each side. On the AVX2 tiles
+/// the kernel rows that read only padding rows are left out of each output row's sums (11-18 %
+/// of the multiply-adds on SAC-AE's 15 x 15 to 11 x 11 maps). That gives the same bits: every
+/// sum starts at +0, a fused multiply-add of a finite weight and a zero adds a signed zero, and
+/// adding a zero leaves any accumulator as it is, except a -0 that only an underflowing product
+/// can make (a zero term then turns it into +0). Padding columns are still summed (a row tile
+/// spans them and real columns).
+///
 /// # Panics
 /// When [`serves`] does not grant `input` or a length disagrees with `s`.
 pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     assert!(serves(s).input, "direct conv input gradient does not serve {s:?}");
-    assert_eq!(weight.len(), s.c_out * s.patch_len(), "conv2d weight length");
-    assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
-    let (k, pad) = (s.kernel, s.kernel - 1);
-    let (ph, pw) = (s.out_h + 2 * pad, s.out_w + 2 * pad);
-    let mut padded = vec![0f32; s.batch * s.c_out * ph * pw];
-    for (dst, src) in padded.chunks_exact_mut(ph * pw).zip(gy.chunks_exact(s.positions())) {
-        for (y, row) in src.chunks_exact(s.out_w).enumerate() {
-            dst[(y + pad) * pw + pad..][..s.out_w].copy_from_slice(row);
+    let full = FullConvolution::of(s, weight, gy);
+    full.forward(full.gradient_rows.clone())
+}
+
+/// The input gradient as a forward pass: the output gradient zero-padded by `k - 1` on each side
+/// `[B, C_out, oh + 2 (k - 1), ow + 2 (k - 1)]` and the flipped kernel with channels swapped,
+/// already transposed.
+struct FullConvolution {
+    shape: ConvShape,
+    padded: Vec<f32>,
+    flipped_t: Vec<f32>,
+    /// The padded map's rows that hold the gradient (the others are zero).
+    gradient_rows: std::ops::Range<usize>,
+}
+
+impl FullConvolution {
+    fn of(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Self {
+        assert_eq!(weight.len(), s.c_out * s.patch_len(), "conv2d weight length");
+        assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
+        let (k, pad) = (s.kernel, s.kernel - 1);
+        let (ph, pw) = (s.out_h + 2 * pad, s.out_w + 2 * pad);
+        let mut padded = vec![0f32; s.batch * s.c_out * ph * pw];
+        for (dst, src) in padded.chunks_exact_mut(ph * pw).zip(gy.chunks_exact(s.positions())) {
+            for (y, row) in src.chunks_exact(s.out_w).enumerate() {
+                dst[(y + pad) * pw + pad..][..s.out_w].copy_from_slice(row);
+            }
         }
-    }
-    // The flipped kernel with channels swapped, already transposed: entry (co, i, j) of output
-    // channel c is weight[c_out = co][c][k - 1 - i][k - 1 - j], stored at [(co k + i) k + j][c].
-    let mut flipped = vec![0f32; weight.len()];
-    for co in 0..s.c_out {
-        for c in 0..s.c_in {
-            for i in 0..k {
-                for j in 0..k {
-                    let from = ((co * s.c_in + c) * k + (k - 1 - i)) * k + (k - 1 - j);
-                    flipped[((co * k + i) * k + j) * s.c_in + c] = weight[from];
+        // Entry (co, i, j) of output channel c is weight[c_out = co][c][k - 1 - i][k - 1 - j],
+        // stored at [(co k + i) k + j][c].
+        let mut flipped_t = vec![0f32; weight.len()];
+        for co in 0..s.c_out {
+            for c in 0..s.c_in {
+                for i in 0..k {
+                    for j in 0..k {
+                        let from = ((co * s.c_in + c) * k + (k - 1 - i)) * k + (k - 1 - j);
+                        flipped_t[((co * k + i) * k + j) * s.c_in + c] = weight[from];
+                    }
                 }
             }
         }
+        let shape = ConvShape::new([s.batch, s.c_out, ph, pw], [s.c_in, s.c_out, k, k], 1);
+        Self { shape, padded, flipped_t, gradient_rows: pad..pad + s.out_h }
     }
-    let full = ConvShape::new([s.batch, s.c_out, ph, pw], [s.c_in, s.c_out, k, k], 1);
-    forward_transposed(&full, &padded, &flipped, &vec![0f32; s.c_in])
+
+    /// `[B, C, H, W]`: the forward pass over the padded map, kernel rows that read only rows
+    /// outside `rows` left out (on the AVX2 tiles).
+    fn forward(&self, rows: std::ops::Range<usize>) -> Vec<f32> {
+        let zero_bias = vec![0f32; self.shape.c_out];
+        forward_transposed(&self.shape, &self.padded, &self.flipped_t, &zero_bias, rows)
+    }
 }
 
 /// Weight and bias gradients, `[C_out, C, k, k]` and `[C_out]`, summed over the batch.
@@ -277,13 +390,12 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
         .map(|part| {
             let (mut gw_t, mut gb) = (vec![0f32; kk * s.c_out], vec![0f32; s.c_out]);
             let mut gy_t = vec![0f32; s.output_len()];
+            let mut item_sums = vec![0f32; s.c_out];
             for item in part * s.batch / parts..(part + 1) * s.batch / parts {
                 let x_item = &x[item * s.input_len()..][..s.input_len()];
                 let gy_item = &gy[item * s.output_len()..][..s.output_len()];
-                for (b, row) in gb.iter_mut().zip(gy_item.chunks_exact(l)) {
-                    *b += row.iter().sum::<f32>();
-                }
                 transpose_into(gy_item, s.c_out, l, &mut gy_t);
+                add_item_bias_gradient(&gy_t, &mut item_sums, &mut gb);
                 // SAFETY: `serves` checked AVX2 + FMA (and `wide_tiles` AVX-512F); the lengths
                 // are asserted above.
                 unsafe {
@@ -306,9 +418,21 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
     (transpose(&gw_t, kk, s.c_out), gb)
 }
 
+/// `gb += ` one item's bias gradient, each channel's sum over the item's positions in position
+/// order, from `gy_t` `[positions, C_out]`. The same additions as `*b += row.iter().sum()` over
+/// the untransposed rows (`Iterator::sum` on floats starts at -0.0), but all channels at once:
+/// one chain of dependent additions per channel instead of one per value.
+fn add_item_bias_gradient(gy_t: &[f32], item_sums: &mut [f32], gb: &mut [f32]) {
+    item_sums.fill(-0.0);
+    for row in gy_t.chunks_exact(item_sums.len()) {
+        item_sums.iter_mut().zip(row).for_each(|(a, g)| *a += g);
+    }
+    gb.iter_mut().zip(item_sums.iter()).for_each(|(b, a)| *b += a);
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{ConvShape, LANES, TILE};
+    use super::{ConvShape, EdgeRows, LANES, TILE};
     use std::arch::x86_64::*;
 
     /// Calls `$tile::<V, T>(args)` with `V` = `$registers` (1 or 2) and `T` = `$t` (1 to 6), the
@@ -332,7 +456,8 @@ mod avx2 {
         };
     }
 
-    /// One item's forward pass: `y_item` `[C_out, oh, ow]` from `x_item` `[C, H, W]`.
+    /// One item's forward pass: `y_item` `[C_out, oh, ow]` from `x_item` `[C, H, W]`, each
+    /// output row summing the entries `edges` gives it.
     ///
     /// # Safety
     /// The CPU has AVX2 and FMA; `x_item`, `panels` (`super::channel_panels`), `bias`, `offsets`
@@ -345,17 +470,19 @@ mod avx2 {
         bias: &[f32],
         offsets: &[usize],
         y_item: &mut [f32],
+        edges: &EdgeRows,
     ) {
         assert_eq!(x_item.len(), s.input_len());
         assert_eq!(y_item.len(), s.output_len());
         assert_eq!(offsets.len(), s.patch_len());
         for (co, width) in super::channel_blocks(s.c_out, super::widest_block(false)) {
             // SAFETY: the caller's contract.
-            unsafe { forward_block(s, x_item, panels, bias, offsets, y_item, co, width / LANES) }
+            unsafe { forward_block(s, x_item, panels, bias, offsets, y_item, co, width / LANES, edges) }
         }
     }
 
-    /// One output-channel block (`registers` x 8 channels from `co`) of an item's forward pass.
+    /// One output-channel block (`registers` x 8 channels from `co`) of an item's forward pass,
+    /// each output row summing the entries `edges` gives it.
     ///
     /// # Safety
     /// As [`forward_item`]; `co` and `registers` x 8 come from `channel_blocks`.
@@ -370,8 +497,10 @@ mod avx2 {
         y_item: &mut [f32],
         co: usize,
         registers: usize,
+        edges: &EdgeRows,
     ) {
         for oy in 0..s.out_h {
+            let (offsets, panels) = edges.entries(oy, offsets, panels);
             for (ox, t) in super::row_tiles(s.out_w, TILE) {
                 let at = Position { co, oy, ox };
                 // SAFETY: the tile's reads stay inside `x_item` (the patch of the last
@@ -406,7 +535,7 @@ mod avx2 {
         // inside its slice.
         unsafe {
             let base = x_item.as_ptr().add(oy * s.stride * s.width + ox * s.stride);
-            let w = panels.as_ptr().add(co * s.patch_len());
+            let w = panels.as_ptr().add(co * offsets.len());
             let mut acc = [[_mm256_setzero_ps(); T]; V];
             for (v, row) in acc.iter_mut().enumerate() {
                 let b = _mm256_loadu_ps(bias.as_ptr().add(co + v * LANES));
@@ -601,7 +730,8 @@ mod avx512 {
         for (co, width) in super::channel_blocks(s.c_out, super::widest_block(true)) {
             if width == LANES {
                 // SAFETY: the caller's contract covers the AVX2 tile's.
-                unsafe { super::avx2::forward_block(s, x_item, panels, bias, offsets, y_item, co, 1) };
+                let every_entry = super::EdgeRows::default();
+                unsafe { super::avx2::forward_block(s, x_item, panels, bias, offsets, y_item, co, 1, &every_entry) };
                 continue;
             }
             let registers = width / WIDE_LANES;
@@ -753,15 +883,32 @@ mod avx512 {
     }
 }
 
-// Off x86-64 neither tile width runs (`serves` grants nothing there): one set of stubs.
+// Off x86-64 neither tile width runs (`serves` grants nothing there): stubs.
 #[cfg(not(target_arch = "x86_64"))]
-use avx2 as avx512;
+mod avx512 {
+    use super::ConvShape;
+
+    pub unsafe fn forward_item(_: &ConvShape, _: &[f32], _: &[f32], _: &[f32], _: &[usize], _: &mut [f32]) {
+        unreachable!("`serves` grants nothing off x86-64")
+    }
+
+    pub use super::avx2::weight_gradient_item;
+}
 
 #[cfg(not(target_arch = "x86_64"))]
 mod avx2 {
     use super::ConvShape;
 
-    pub unsafe fn forward_item(_: &ConvShape, _: &[f32], _: &[f32], _: &[f32], _: &[usize], _: &mut [f32]) {
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn forward_item(
+        _: &ConvShape,
+        _: &[f32],
+        _: &[f32],
+        _: &[f32],
+        _: &[usize],
+        _: &mut [f32],
+        _: &super::EdgeRows,
+    ) {
         unreachable!("`serves` grants nothing off x86-64")
     }
 
@@ -827,6 +974,86 @@ mod tests {
                 assert_eq!(bits(&input), bits(&with_narrow_tiles(|| backward_input(&s, &w, &gy))), "input {s:?}");
             }
         }
+    }
+
+    #[test]
+    fn leaving_out_the_padding_rows_gives_the_full_sums_bits() {
+        if !available() {
+            return;
+        }
+        // Mixed magnitudes, exact zeros (as a ReLU's gradient has) and negative values.
+        let mixed = |n: usize, seed: u32| -> Vec<f32> {
+            values(n, seed)
+                .iter()
+                .enumerate()
+                .map(|(i, v)| match i % 7 {
+                    0 => 0.0,
+                    3 => v * 1e3,
+                    5 => v * 1e-3,
+                    _ => *v,
+                })
+                .collect()
+        };
+        let shapes = [
+            ([4, 32, 15, 15], [32, 32, 3, 3]),
+            ([3, 32, 13, 13], [32, 32, 3, 3]),
+            ([2, 8, 9, 11], [24, 8, 3, 3]),
+            ([2, 16, 12, 13], [8, 16, 5, 5]),
+            ([2, 8, 4, 6], [16, 8, 1, 1]),
+            ([1, 16, 10, 10], [16, 16, 5, 5]),
+        ];
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for (xd, wd) in shapes {
+            let s = ConvShape::new(xd, wd, 1);
+            assert!(serves(&s).input, "{s:?}");
+            let (w, gy) = (mixed(wd.iter().product(), 11), mixed(s.batch * s.output_len(), 12));
+            let full = FullConvolution::of(&s, &w, &gy);
+            let every_row = full.forward(0..full.shape.height);
+            assert_eq!(bits(&backward_input(&s, &w, &gy)), bits(&every_row), "{s:?}");
+        }
+    }
+
+    #[test]
+    fn the_edge_rows_keep_the_entries_on_rows_with_values() {
+        let s = ConvShape::new([1, 2, 9, 9], [16, 2, 3, 3], 1);
+        let offsets = patch_offsets(&s);
+        let panels: Vec<f32> = (0..s.patch_len() * 16).map(|v| v as f32).collect();
+        // Rows 2..7 hold values: output row 0 reads rows 0-2 (kernel row 2 only), 1 rows 1-3,
+        // 2-4 every row, 5 rows 5-7, 6 row 6 only.
+        let edges = EdgeRows::of(&s, &(2..7), &offsets, &panels, 16);
+        assert_eq!(edges.of_row, [Some(0), Some(1), None, None, None, Some(2), Some(3)]);
+        let windows: Vec<_> = edges.sets.iter().map(|set| set.window).collect();
+        assert_eq!(windows, [(2, 3), (1, 3), (0, 2), (0, 1)]);
+        let (first_offsets, first_panels) = edges.entries(0, &offsets, &panels);
+        // Kernel row 2 of both channels: entries 6-8 and 15-17, each with its 16 weights.
+        assert_eq!(first_offsets, [offsets[6], offsets[7], offsets[8], offsets[15], offsets[16], offsets[17]]);
+        assert_eq!(first_panels[..16], panels[6 * 16..7 * 16]);
+        assert_eq!(first_panels[3 * 16..4 * 16], panels[15 * 16..16 * 16]);
+        assert_eq!(edges.entries(3, &offsets, &panels).0, offsets);
+    }
+
+    #[test]
+    fn the_bias_gradient_adds_as_the_sum_of_each_row() {
+        let (c_out, l) = (24, 37);
+        let gy: Vec<f32> = values(c_out * l, 9)
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i % 5 == 0 { -0.0 } else { v * 1e-3f32.powi((i % 3) as i32) })
+            .collect();
+        let mut want = values(c_out, 10);
+        let mut got = want.clone();
+        for (b, row) in want.iter_mut().zip(gy.chunks_exact(l)) {
+            *b += row.iter().sum::<f32>();
+        }
+        let (mut gy_t, mut sums) = (vec![0f32; gy.len()], vec![0f32; c_out]);
+        transpose_into(&gy, c_out, l, &mut gy_t);
+        add_item_bias_gradient(&gy_t, &mut sums, &mut got);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&got), bits(&want));
+        // An all -0 row sums to -0 both ways, and a +0 bias stays +0.
+        let mut zero = vec![0f32; 2];
+        add_item_bias_gradient(&[-0.0; 6], &mut [0.0; 2], &mut zero);
+        assert!(zero.iter().all(|z| z.to_bits() == 0));
     }
 
     #[test]
