@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Rebuild every published study report (docs/results/<study>/report.md, report.csv,
 # comparisons.csv, plots/) from its committed per-run files with today's `mmrl report`; nothing
-# is retrained. A study whose README names a study file with a `[report]` section takes it
-# from there (`--study`).
+# is retrained. A study whose README names the study file its runs came from (by the runs'
+# `[study] name`) takes its `[report]` section from there (`--study`).
 #
 #   scripts/republish-reports.sh [path/to/mmrl]     (default: target/release/mmrl)
 #
@@ -19,8 +19,13 @@ for dir in docs/results/*/; do
   mkdir -p "$work/$study"
   cp -r "$dir/per-run/." "$work/$study/"
   args=()
+  # The study file is the one the README names whose `[study] name` is the runs' (a study re-run
+  # under another directory name, e.g. mini-decide-avx2, keeps its file's name in its runs).
+  config=$(find "$dir/per-run" -name config.toml -print -quit)
+  name=$(awk '/^\[study\]/{s=1;next} /^\[/{s=0} s && /^name = /{gsub(/"/,"",$3); print $3; exit}' "$config")
+  name=${name:-$study}
   file=$(grep -oE "examples/[a-z/_-]+\.toml" "$dir/README.md" 2>/dev/null | while read -r f; do
-    [ -f "$f" ] && grep -q "^name = \"$study\"" "$f" && echo "$f"; done | head -1 || true)
+    [ -f "$f" ] && grep -q "^name = \"$name\"" "$f" && echo "$f"; done | head -1 || true)
   [ -n "$file" ] && args+=(--study "$file")
   echo "== $study ${file:+(from $file)}"
   "$mmrl" report "$work/$study" "${args[@]}" >/dev/null
