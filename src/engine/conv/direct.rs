@@ -19,7 +19,8 @@
 //!   loop runs over every output position of an item (the output gradient transposed to
 //!   `[positions, C_out]` per item); items are summed in `GRADIENT_PARTS` fixed batch parts,
 //!   then the parts in order, so results do not depend on the thread count. The bias gradient
-//!   sums that transposed gradient over positions, all channels at once.
+//!   sums that transposed gradient over positions, all channels at once; the transposes move
+//!   8 x 8 blocks in registers.
 //!
 //! Where the CPU has AVX-512F ([`wide_tiles`]), the kernels run on AVX-512 tiles instead: blocks
 //! of 32 output channels as two 16-lane registers per position (16 and 8 for what is left), up
@@ -127,11 +128,21 @@ fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
     t
 }
 
-/// `t = a^T`: `[rows, cols]` -> `[cols, rows]` into a buffer of the same length.
+/// `t = a^T`: `[rows, cols]` -> `[cols, rows]` into a buffer of the same length: 8 x 8 blocks
+/// in AVX registers where the CPU has AVX2, the edges (and other CPUs) one value at a time.
 fn transpose_into(a: &[f32], rows: usize, cols: usize, t: &mut [f32]) {
     assert_eq!(a.len(), t.len(), "transpose lengths");
+    assert_eq!(a.len(), rows * cols, "transpose shape");
+    let (mut block_rows, mut block_cols) = (0, 0);
+    #[cfg(target_arch = "x86_64")]
+    if available() {
+        (block_rows, block_cols) = (rows / LANES * LANES, cols / LANES * LANES);
+        // SAFETY: AVX2 checked; the blocks lie inside both `rows x cols` buffers.
+        unsafe { avx2::transpose_blocks(a, rows, cols, t, block_rows, block_cols) };
+    }
     for (r, row) in a.chunks_exact(cols).enumerate() {
-        for (c, v) in row.iter().enumerate() {
+        let from = if r < block_rows { block_cols } else { 0 };
+        for (c, v) in row.iter().enumerate().skip(from) {
             t[c * rows + r] = *v;
         }
     }
@@ -454,6 +465,65 @@ mod avx2 {
                 (_, _) => $tile::<1, 1>($($arg),*),
             }
         };
+    }
+
+    /// `t[c rows + r] = a[r cols + c]` for `r < block_rows`, `c < block_cols` (multiples of 8),
+    /// one 8 x 8 block at a time in registers.
+    ///
+    /// # Safety
+    /// The CPU has AVX2; `a` and `t` hold `rows x cols` values, `block_rows <= rows`,
+    /// `block_cols <= cols`.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn transpose_blocks(
+        a: &[f32],
+        rows: usize,
+        cols: usize,
+        t: &mut [f32],
+        block_rows: usize,
+        block_cols: usize,
+    ) {
+        assert!(a.len() >= rows * cols && t.len() >= rows * cols && block_rows <= rows && block_cols <= cols);
+        // SAFETY: every load reads a[r cols + c .. + 8] with r < block_rows, c + 8 <= block_cols,
+        // every store t[c rows + r .. + 8] with c < block_cols, r + 8 <= block_rows.
+        unsafe {
+            for r0 in (0..block_rows).step_by(LANES) {
+                for c0 in (0..block_cols).step_by(LANES) {
+                    let src = a.as_ptr().add(r0 * cols + c0);
+                    // No closure here: it would not inherit this function's AVX2 (see the tiles).
+                    let mut r = [_mm256_setzero_ps(); LANES];
+                    for (i, v) in r.iter_mut().enumerate() {
+                        *v = _mm256_loadu_ps(src.add(i * cols));
+                    }
+                    let [r0v, r1, r2, r3, r4, r5, r6, r7] = r;
+                    let (t0, t1) = (_mm256_unpacklo_ps(r0v, r1), _mm256_unpackhi_ps(r0v, r1));
+                    let (t2, t3) = (_mm256_unpacklo_ps(r2, r3), _mm256_unpackhi_ps(r2, r3));
+                    let (t4, t5) = (_mm256_unpacklo_ps(r4, r5), _mm256_unpackhi_ps(r4, r5));
+                    let (t6, t7) = (_mm256_unpacklo_ps(r6, r7), _mm256_unpackhi_ps(r6, r7));
+                    let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+                    let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+                    let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+                    let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+                    let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+                    let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+                    let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+                    let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+                    let out = [
+                        _mm256_permute2f128_ps::<0x20>(u0, u4),
+                        _mm256_permute2f128_ps::<0x20>(u1, u5),
+                        _mm256_permute2f128_ps::<0x20>(u2, u6),
+                        _mm256_permute2f128_ps::<0x20>(u3, u7),
+                        _mm256_permute2f128_ps::<0x31>(u0, u4),
+                        _mm256_permute2f128_ps::<0x31>(u1, u5),
+                        _mm256_permute2f128_ps::<0x31>(u2, u6),
+                        _mm256_permute2f128_ps::<0x31>(u3, u7),
+                    ];
+                    let dst = t.as_mut_ptr().add(c0 * rows + r0);
+                    for (i, v) in out.iter().enumerate() {
+                        _mm256_storeu_ps(dst.add(i * rows), *v);
+                    }
+                }
+            }
+        }
     }
 
     /// One item's forward pass: `y_item` `[C_out, oh, ow]` from `x_item` `[C, H, W]`, each
@@ -1054,6 +1124,20 @@ mod tests {
         let mut zero = vec![0f32; 2];
         add_item_bias_gradient(&[-0.0; 6], &mut [0.0; 2], &mut zero);
         assert!(zero.iter().all(|z| z.to_bits() == 0));
+    }
+
+    #[test]
+    fn the_transpose_moves_every_value_once() {
+        for (rows, cols) in [(32, 225), (8, 8), (16, 81), (13, 29), (5, 3), (24, 7), (40, 16), (1, 9)] {
+            let a = values(rows * cols, 13);
+            let mut t = vec![f32::NAN; a.len()];
+            transpose_into(&a, rows, cols, &mut t);
+            for r in 0..rows {
+                for c in 0..cols {
+                    assert_eq!(t[c * rows + r].to_bits(), a[r * cols + c].to_bits(), "{rows} x {cols} at ({r}, {c})");
+                }
+            }
+        }
     }
 
     #[test]
