@@ -2,10 +2,11 @@
 """The README's Results table, printed from the published studies' comparisons.csv (numbers are
 copied from `mmrl report`'s output, never typed).
 
-    python3 scripts/claims-table.py [final|auc] [screen|decide]
+    python3 scripts/claims-table.py [final|auc] [screen|decide|decide-avx2]
 
 `screen` (the default): the 3-seed studies of every claim; `decide`: the one-instruction-set
-studies that add seeds until a pair is decided (examples/mini/decide*.toml).
+studies that add seeds until a pair is decided (examples/mini/decide*.toml, AVX-512);
+`decide-avx2`: the same study re-run on the AVX2 CPU (docs/results/mini-decide-avx2/).
 
 Each claim names its study, the two arms and the condition; a row whose arms the report
 compares the other way round is flipped (difference negated, interval swapped, P(X > Y) -> 1 - P).
@@ -33,6 +34,12 @@ DECIDE = [
     ("H vs the direct mean (Table A1)", "mini-decide-refusion", "HAVE", "direct-mean"),
 ]
 
+# The decisive study again, on the AVX2 CPU (its own cells: never mixed with the AVX-512 ones).
+DECIDE_AVX2 = [
+    ("HAVE vs GVE", "mini-decide-avx2", "HAVE", "GVE"),
+    ("HAVE vs LVE", "mini-decide-avx2", "HAVE", "LVE"),
+]
+
 FLIP = {"ahead": "behind", "behind": "ahead"}
 
 
@@ -47,7 +54,7 @@ def main():
     measure = {"final": "D (m)", "auc": "D (m) AUC"}[sys.argv[1] if len(sys.argv) > 1 else "final"]
     print(f"| claim | condition | X - Y, {measure} [95 % CI] | Welch p | P(X > Y) | n | verdict | seeds per arm for 80 % power (more core-h) |")
     print("|---|---|---|---|---|---|---|---|")
-    claims = {"screen": CLAIMS, "decide": DECIDE}[sys.argv[2] if len(sys.argv) > 2 else "screen"]
+    claims = {"screen": CLAIMS, "decide": DECIDE, "decide-avx2": DECIDE_AVX2}[sys.argv[2] if len(sys.argv) > 2 else "screen"]
     for claim, study, x, y in claims:
         path = f"docs/results/{study}/comparisons.csv"
         try:
