@@ -24,6 +24,8 @@ const SCALES: [(&str, usize, &str, usize, usize, usize); 2] =
     [("32px sac-ae batch 32", 32, "sac-ae", 32, 150, 50), ("64px conv4 batch 128", 64, "conv4", 128, 48, 32)];
 
 fn study(side: usize, encoder: &str, batch: usize, steps: usize, init_steps: usize) -> Study {
+    // The replay must hold a batch (the config check refuses less), also where a run is shorter.
+    let capacity = steps.max(batch);
     let text = format!(
         "[study]\nname = \"train-loop\"\nseeds = 1\nsteps = {steps}\neval_every = {steps}\n\
          eval_episodes = 1\nfinal_eval_episodes = 1\ncheckpoint_every = {steps}\n\
@@ -31,7 +33,7 @@ fn study(side: usize, encoder: &str, batch: usize, steps: usize, init_steps: usi
          [[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
          [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
          [encoder]\nkind = \"{encoder}\"\n[fusion]\nkind = \"fc-concat\"\n[value]\nkind = \"have\"\n\
-         [sac]\nbatch_size = {batch}\ninit_steps = {init_steps}\nreplay_capacity = {steps}\n"
+         [sac]\nbatch_size = {batch}\ninit_steps = {init_steps}\nreplay_capacity = {capacity}\n"
     );
     parse_study(Path::new("train_loop.toml"), &text).expect("the bench's study parses")
 }

@@ -4,8 +4,11 @@
 //! - [`init`]: seeded initialisers (orthogonal, delta-orthogonal) so runs are reproducible.
 //! - [`conv`]: the encoders' conv layer (im2col + gemm on the CPU, forward and gradients).
 //! - [`flex`]: contiguous f32 views of burn flex tensors for the CPU kernels.
+//! - [`fused_adam`]: burn's Adam as one loop per parameter tensor on the CPU, the same bits and
+//!   the same optimiser records.
 //! - [`gelu`]: GELU (erf form) as one vectorised autodiff node on the CPU.
 //! - [`layers`]: Linear / Conv2d / LayerNorm constructors with the paper's init, activations, MLP.
+//! - [`malloc`]: glibc's malloc told to keep freed update buffers for reuse (fewer page faults).
 //! - [`net`]: [`Net`], the one wrapper that makes any burn module trainable behind `Box<dyn ...>`
 //!   (own Adam, soft update toward an online twin, named parameters).
 //! - [`checkpoint`]: named parameters to and from safetensors files, atomically.
@@ -18,10 +21,12 @@ pub mod checkpoint;
 pub mod conv;
 pub mod device;
 pub mod flex;
+pub mod fused_adam;
 pub mod gelu;
 pub mod init;
 pub mod kernel_choice;
 pub mod layers;
+pub mod malloc;
 pub mod net;
 pub mod pool;
 

@@ -10,8 +10,9 @@
 //! return `Box::new(Net::new(module, adam))` from `build`.
 
 use super::checkpoint::{CheckpointError, NamedTensor};
+use super::fused_adam::FusedAdam;
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Gradients, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 use std::any::Any;
@@ -36,8 +37,10 @@ impl Default for AdamSettings {
 }
 
 impl AdamSettings {
+    /// burn's Adam with these settings, its CPU step fused into one loop per parameter tensor
+    /// (same bits, same records: `engine::fused_adam`).
     fn optimizer(&self) -> ModuleOptimizer {
-        AdamConfig::new().with_beta_1(self.beta1).with_beta_2(self.beta2).with_epsilon(self.epsilon).init()
+        ModuleOptimizer::from(FusedAdam::new(self.beta1, self.beta2, self.epsilon))
     }
 }
 
