@@ -14,6 +14,7 @@
 //! - [`checkpoint`]: named parameters to and from safetensors files, atomically.
 //! - [`kernel_choice`]: mmrl's flex kernels or burn's ops for conv / GELU (the GPU path, forced
 //!   on the CPU by tests).
+//! - [`soft_mix`]: a target network's soft update in one pass per parameter on the CPU, same bits.
 //! - [`pool`]: [`pool::on_pool`], running a piece of work on one of rayon's threads so its
 //!   parallel loops are not handed over one by one.
 
@@ -29,6 +30,7 @@ pub mod layers;
 pub mod malloc;
 pub mod net;
 pub mod pool;
+pub mod soft_mix;
 
 pub use checkpoint::{CheckpointError, NamedTensor, load_safetensors, save_safetensors};
 pub use device::{DeviceChoice, DeviceError};

@@ -11,6 +11,7 @@
 
 use super::checkpoint::{CheckpointError, NamedTensor};
 use super::fused_adam::FusedAdam;
+use super::soft_mix::soft_mix;
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Gradients, Tensor, TensorData};
@@ -410,9 +411,8 @@ impl<I: Iterator<Item = Tensor<1>>> ModuleMapper for SoftUpdate<I> {
         let tau = self.tau;
         param.map(|t| {
             let tracked = t.is_require_grad();
-            let shape = t.shape();
             // On the inner backend, so the result is a fresh leaf outside any autodiff graph.
-            let mixed = t.inner().mul_scalar(1.0 - tau) + online.inner().reshape(shape).mul_scalar(tau);
+            let mixed = soft_mix(t.inner(), online.inner(), tau);
             let new = Tensor::from_inner(mixed);
             if tracked { new.require_grad() } else { new }
         })
