@@ -159,14 +159,14 @@ impl<const D: usize> FlexStep<D> {
             }
         };
         let first_step = time == 1;
-        fused_update(
-            param.storage_mut::<f32>(),
+        let n = grad.len();
+        let buffers = AdamBuffers {
+            param: &mut param.storage_mut::<f32>()[..n],
             grad,
-            first.storage_mut::<f32>(),
-            second.storage_mut::<f32>(),
-            f,
-            first_step,
-        );
+            first: &mut first.storage_mut::<f32>()[..n],
+            second: &mut second.storage_mut::<f32>()[..n],
+        };
+        fused_update(buffers, f, first_step);
         let tensor = |t: FlexTensor| Tensor::<D>::from_primitive::<Flex>(t);
         (tensor(param), AdaptiveMomentumState::new(time, tensor(first), tensor(second)))
     }
@@ -184,29 +184,29 @@ fn writable(mut t: FlexTensor) -> FlexTensor {
     t
 }
 
+/// One step's buffers: the parameter, its gradient and the two moments, all of one length.
+struct AdamBuffers<'a> {
+    param: &'a mut [f32],
+    grad: &'a [f32],
+    first: &'a mut [f32],
+    second: &'a mut [f32],
+}
+
 /// One Adam step over every element, in burn-optim 0.22.1's operation order:
 /// `m = m * b1 + g * (1 - b1)`, `v = v * b2 + (g * g) * (1 - b2)` (skipped on the first step,
 /// whose moments the caller has set to `g * (1 - b1)` and `(g * g) * (1 - b2)`), then
 /// `p = p - ((m * combined) / (sqrt(v) + epsilon)) * lr`. Every operation is a correctly
 /// rounded IEEE one, so the vector width (AVX where the CPU has it) does not change a bit.
-fn fused_update(
-    param: &mut [f32],
-    grad: &[f32],
-    first: &mut [f32],
-    second: &mut [f32],
-    f: StepFactors,
-    first_step: bool,
-) {
-    let n = param.len();
-    assert!(grad.len() == n && first.len() >= n && second.len() >= n, "Adam buffers of one size");
-    let (first, second) = (&mut first[..n], &mut second[..n]);
+fn fused_update(b: AdamBuffers, f: StepFactors, first_step: bool) {
+    let n = b.param.len();
+    assert!(b.grad.len() == n && b.first.len() == n && b.second.len() == n, "Adam buffers of one size");
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: AVX was detected just above.
-        unsafe { fused_update_avx(param, grad, first, second, f, first_step) };
+        unsafe { fused_update_avx(b, f, first_step) };
         return;
     }
-    fused_update_portable(param, grad, first, second, f, first_step);
+    fused_update_portable(b, f, first_step);
 }
 
 /// [`fused_update`] compiled for AVX (8 lanes for the square roots and divisions).
@@ -215,28 +215,15 @@ fn fused_update(
 /// The CPU must have AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn fused_update_avx(
-    param: &mut [f32],
-    grad: &[f32],
-    first: &mut [f32],
-    second: &mut [f32],
-    f: StepFactors,
-    first_step: bool,
-) {
-    fused_update_portable(param, grad, first, second, f, first_step);
+unsafe fn fused_update_avx(b: AdamBuffers, f: StepFactors, first_step: bool) {
+    fused_update_portable(b, f, first_step);
 }
 
-/// The loop of [`fused_update`] (all four slices of one length), inlined into each caller so
-/// that it is compiled for the caller's target features.
+/// The loop of [`fused_update`], inlined into each caller so that it is compiled for the
+/// caller's target features.
 #[inline(always)]
-fn fused_update_portable(
-    param: &mut [f32],
-    grad: &[f32],
-    first: &mut [f32],
-    second: &mut [f32],
-    f: StepFactors,
-    first_step: bool,
-) {
+fn fused_update_portable(b: AdamBuffers, f: StepFactors, first_step: bool) {
+    let AdamBuffers { param, grad, first, second } = b;
     let n = param.len();
     let (grad, first, second) = (&grad[..n], &mut first[..n], &mut second[..n]);
     if !first_step {
@@ -308,8 +295,9 @@ mod tests {
         for first_step in [false, true] {
             let (mut pa, mut ma, mut va) = (p0.clone(), m0.clone(), v0.clone());
             let (mut pb, mut mb, mut vb) = (p0.clone(), m0.clone(), v0.clone());
-            fused_update(&mut pa, &g, &mut ma, &mut va, f, first_step);
-            fused_update_portable(&mut pb, &g, &mut mb, &mut vb, f, first_step);
+            fused_update(AdamBuffers { param: &mut pa, grad: &g, first: &mut ma, second: &mut va }, f, first_step);
+            let portable = AdamBuffers { param: &mut pb, grad: &g, first: &mut mb, second: &mut vb };
+            fused_update_portable(portable, f, first_step);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&pa), bits(&pb), "parameters (first step: {first_step})");
             assert_eq!((bits(&ma), bits(&va)), (bits(&mb), bits(&vb)), "moments (first step: {first_step})");
