@@ -8,7 +8,6 @@
 //!   the same optimiser records.
 //! - [`gelu`]: GELU (erf form) as one vectorised autodiff node on the CPU.
 //! - [`layers`]: Linear / Conv2d / LayerNorm constructors with the paper's init, activations, MLP.
-//! - [`malloc`]: glibc's malloc told to keep freed update buffers for reuse (fewer page faults).
 //! - [`net`]: [`Net`], the one wrapper that makes any burn module trainable behind `Box<dyn ...>`
 //!   (own Adam, soft update toward an online twin, named parameters).
 //! - [`checkpoint`]: named parameters to and from safetensors files, atomically.
@@ -27,7 +26,6 @@ pub mod gelu;
 pub mod init;
 pub mod kernel_choice;
 pub mod layers;
-pub mod malloc;
 pub mod net;
 pub mod pool;
 pub mod soft_mix;

@@ -104,10 +104,8 @@ fn scalar<const D: usize>(t: Tensor<D>) -> f64 {
 }
 
 impl Agent {
-    /// Build every network of `variant` from `seed` on `device`. The first agent of a process
-    /// also tells glibc's malloc to keep freed update buffers (`engine::malloc`).
+    /// Build every network of `variant` from `seed` on `device`.
     pub fn new(variant: &ResolvedVariant, seed: u64, device: &Device) -> Result<Self, InvalidConfig> {
-        crate::engine::malloc::keep_freed_memory();
         let cfg = variant.config.sac.clone();
         let root = BuildContext { device: device.clone(), rng: InitRng::new(seed), adam: cfg.adam };
         let specs = variant.env.modalities.clone();

@@ -36,6 +36,7 @@ def load(path):
     return totals
 
 
-tables = [load(f) for f in sys.argv[1:]]
-for group in tables[0]:
-    print("| " + group + " | " + " | ".join("%.1f %%" % t[group] for t in tables) + " |")
+if __name__ == "__main__":
+    tables = [load(f) for f in sys.argv[1:]]
+    for group in tables[0]:
+        print("| " + group + " | " + " | ".join("%.1f %%" % t[group] for t in tables) + " |")
