@@ -24,6 +24,17 @@ pub fn flex_tensor<const D: usize>(values: Vec<f32>, shape: [usize; D]) -> FlexT
     FlexTensor::from_data(TensorData::new(values, shape))
 }
 
+/// `t` (contiguous `f32`) as a uniquely held tensor at offset 0, so its storage can be written in
+/// place: `t` itself where it already is, else a copy of its values.
+pub fn writable(t: FlexTensor) -> FlexTensor {
+    let n = t.layout().shape().num_elements();
+    if t.is_unique() && t.layout().contiguous_offsets() == Some((0, n)) {
+        return t;
+    }
+    let values = t.as_slice::<f32>().expect("contiguous f32 tensor").to_vec();
+    FlexTensor::from_data(TensorData::new(values, t.layout().shape().clone()))
+}
+
 /// Whether every tensor is `f32` (the kernels' only type).
 pub fn all_f32(tensors: &[&FlexTensor]) -> bool {
     tensors.iter().all(|t| t.dtype() == DType::F32)

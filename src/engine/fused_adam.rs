@@ -13,11 +13,12 @@
 //! `f32` (a GPU backend) or [`with_burn_ops`](super::kernel_choice::with_burn_ops) is in force,
 //! the step is burn's Adam itself.
 
+use super::flex::{all_f32, writable};
 use super::kernel_choice::burn_ops_forced;
 use burn::backend::Flex;
 use burn::backend::flex::FlexTensor;
 use burn::optim::{Adam, AdamConfig, AdamState, AdaptiveMomentumState, LearningRate, Optimizer};
-use burn::tensor::{DType, Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 
 /// Adam (no weight decay, no AMSGrad) whose CPU step is one fused loop; see the module docs.
 #[derive(Clone)]
@@ -104,7 +105,7 @@ impl Optimizer for FusedAdam {
 
 /// A step's tensors as flex `f32` buffers: the parameter, its gradient and (after the first
 /// step) the two moments with their step count.
-struct FlexStep<const D: usize> {
+struct FlexStep {
     param: FlexTensor,
     grad: FlexTensor,
     moments: Option<FlexMoments>,
@@ -120,13 +121,17 @@ struct FlexMoments {
 /// What [`FlexStep::take`] hands back when the fused loop cannot take the step.
 type Untaken<const D: usize> = Box<(Tensor<D>, Tensor<D>, Option<AdamState<D>>)>;
 
-impl<const D: usize> FlexStep<D> {
+impl FlexStep {
     /// The flex tensors behind `tensor`, `grad` and `state`, or the inputs back unchanged when
     /// any of them is not a contiguous flex `f32` tensor of the parameter's size (or the state
     /// is AMSGrad's).
-    fn take(tensor: Tensor<D>, grad: Tensor<D>, state: Option<AdamState<D>>) -> Result<Self, Untaken<D>> {
+    fn take<const D: usize>(
+        tensor: Tensor<D>,
+        grad: Tensor<D>,
+        state: Option<AdamState<D>>,
+    ) -> Result<Self, Untaken<D>> {
         let n = tensor.shape().num_elements();
-        let usable = |t: &FlexTensor| t.dtype() == DType::F32 && t.as_slice::<f32>().is_some_and(|s| s.len() == n);
+        let usable = |t: &FlexTensor| all_f32(&[t]) && t.as_slice::<f32>().is_some_and(|s| s.len() == n);
         let flex = |t: &Tensor<D>| t.clone().try_into_primitive::<Flex>().ok().filter(usable);
         let (Some(param), Some(g)) = (flex(&tensor), flex(&grad)) else {
             return Err(Box::new((tensor, grad, state)));
@@ -145,7 +150,7 @@ impl<const D: usize> FlexStep<D> {
     }
 
     /// The step: the updated parameter and momentum state (step count `time`).
-    fn run(self, f: StepFactors, time: usize) -> (Tensor<D>, AdaptiveMomentumState<D>) {
+    fn run<const D: usize>(self, f: StepFactors, time: usize) -> (Tensor<D>, AdaptiveMomentumState<D>) {
         let shape = self.param.layout().shape().clone();
         let grad = self.grad.as_slice::<f32>().expect("checked in take");
         let mut param = writable(self.param);
@@ -170,18 +175,6 @@ impl<const D: usize> FlexStep<D> {
         let tensor = |t: FlexTensor| Tensor::<D>::from_primitive::<Flex>(t);
         (tensor(param), AdaptiveMomentumState::new(time, tensor(first), tensor(second)))
     }
-}
-
-/// `t` as a uniquely held contiguous tensor at offset 0 (copied when shared or offset).
-fn writable(mut t: FlexTensor) -> FlexTensor {
-    let n = t.layout().shape().num_elements();
-    if t.is_unique() && t.layout().contiguous_offsets() == Some((0, n)) {
-        return t;
-    }
-    let values = t.as_slice::<f32>().expect("checked in take").to_vec();
-    let shape = t.layout().shape().clone();
-    t = FlexTensor::from_data(TensorData::new(values, shape));
-    t
 }
 
 /// One step's buffers: the parameter, its gradient and the two moments, all of one length.

@@ -5,13 +5,14 @@
 //! flex `f32` tensors this does the same two products and one sum per element, with the same
 //! `f32` factors (`(1 - tau) as f32`, `tau as f32`: burn converts each `f64` scalar to the tensor's
 //! type), so the result is the same bits; it writes into the target's buffer where no one else
-//! holds it. Elsewhere (a GPU backend, [`with_burn_ops`](super::kernel_choice::with_burn_ops))
+//! holds it (else into a copy). Elsewhere (a GPU backend, [`with_burn_ops`](super::kernel_choice::with_burn_ops))
 //! it is burn's expression itself.
 
+use super::flex::{all_f32, writable};
 use super::kernel_choice::burn_ops_forced;
 use burn::backend::Flex;
 use burn::backend::flex::FlexTensor;
-use burn::tensor::{DType, Tensor, TensorData};
+use burn::tensor::Tensor;
 
 /// `target * (1 - tau) + online * tau`, on the inner (non-autodiff) backend: `target` of any
 /// shape, `online` its values flattened (`[n]`, same order). Returns a tensor of `target`'s shape.
@@ -21,7 +22,8 @@ pub fn soft_mix<const D: usize>(target: Tensor<D>, online: Tensor<1>, tau: f64) 
     if !burn_ops_forced()
         && let (Ok(t), Ok(o)) =
             (target.clone().try_into_primitive::<Flex>(), online.clone().try_into_primitive::<Flex>())
-        && [&t, &o].iter().all(|x| x.dtype() == DType::F32 && x.as_slice::<f32>().is_some())
+        && all_f32(&[&t, &o])
+        && [&t, &o].iter().all(|x| x.as_slice::<f32>().is_some())
     {
         drop((target, online));
         return Tensor::from_primitive::<Flex>(mix_flex(t, &o, tau));
@@ -29,21 +31,16 @@ pub fn soft_mix<const D: usize>(target: Tensor<D>, online: Tensor<1>, tau: f64) 
     target.mul_scalar(1.0 - tau) + online.reshape(shape).mul_scalar(tau)
 }
 
-/// The one pass on flex buffers (both contiguous `f32`), into `target`'s buffer when it is
-/// uniquely held at offset 0.
-fn mix_flex(mut target: FlexTensor, online: &FlexTensor, tau: f64) -> FlexTensor {
+/// The one pass on flex buffers (both contiguous `f32`), into `target`'s buffer (a copy of it
+/// where it is shared: [`writable`]).
+fn mix_flex(target: FlexTensor, online: &FlexTensor, tau: f64) -> FlexTensor {
     let (keep, take) = ((1.0 - tau) as f32, tau as f32);
     let o = online.as_slice::<f32>().expect("contiguous f32");
-    let n = o.len();
-    if target.is_unique() && target.layout().contiguous_offsets() == Some((0, n)) {
-        for (t, &o) in target.storage_mut::<f32>()[..n].iter_mut().zip(o) {
-            *t = *t * keep + o * take;
-        }
-        return target;
+    let mut target = writable(target);
+    for (t, &o) in target.storage_mut::<f32>()[..o.len()].iter_mut().zip(o) {
+        *t = *t * keep + o * take;
     }
-    let t = target.as_slice::<f32>().expect("contiguous f32");
-    let mixed: Vec<f32> = t.iter().zip(o).map(|(&t, &o)| t * keep + o * take).collect();
-    FlexTensor::from_data(TensorData::new(mixed, target.layout().shape().clone()))
+    target
 }
 
 #[cfg(test)]
