@@ -53,7 +53,9 @@ fn an_identical_run_is_adopted_and_equals_training_it_again() {
     // Every run records where its numbers came from.
     let summary: serde_json::Value = serde_json::from_str(&read(&source.join("summary.json"))).unwrap();
     let p = &summary["provenance"];
-    for field in ["mmrl_version", "git_commit", "git_dirty", "binary_sha256", "rustc", "cpu_model", "host", "started"] {
+    for field in
+        ["mmrl_version", "git_commit", "git_dirty", "binary_sha256", "rustc", "cpu_model", "cpu_id", "host", "started"]
+    {
         assert!(p[field].as_str().is_some_and(|v| !v.is_empty()), "{field}: {summary}");
     }
     assert_eq!(p["binary_sha256"].as_str().unwrap().len(), 64, "{summary}");

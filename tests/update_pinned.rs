@@ -17,7 +17,7 @@
 use mmrl::config::{Study, parse_study};
 use mmrl::engine::conv::direct::{wide_tiles, with_narrow_tiles};
 use mmrl::engine::device::cpu;
-use mmrl::experiment::provenance::Isa;
+use mmrl::experiment::provenance::{Isa, cpu_id};
 use mmrl::sac::Agent;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -63,25 +63,9 @@ fn digest_after_updates((_, schedule, encoder, side): (&str, &str, &str, usize))
 }
 
 /// This machine as the digests are keyed: the instruction-set key, the CPU's family and model,
-/// and its cache sizes (Linux; "unknown" elsewhere).
+/// and its cache sizes (`provenance::cpu_id`, what every run's `summary.json` records).
 fn machine() -> String {
-    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let field = |name: &str| {
-        cpuinfo
-            .lines()
-            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
-            .and_then(|l| l.split_once(':'))
-            .map_or("unknown".to_string(), |(_, v)| v.trim().to_string())
-    };
-    let caches: Vec<String> = (0..8)
-        .map_while(|i| {
-            let dir = format!("/sys/devices/system/cpu/cpu0/cache/index{i}");
-            let read = |f: &str| std::fs::read_to_string(format!("{dir}/{f}")).ok().map(|t| t.trim().to_string());
-            Some(format!("L{} {} {}", read("level")?, read("type")?, read("size")?))
-        })
-        .collect();
-    let caches = if caches.is_empty() { "unknown".to_string() } else { caches.join(", ") };
-    format!("{}; cpu family {} model {}; caches {caches}", Isa::detect().key(), field("cpu family"), field("model"))
+    format!("{}; cpu {}", Isa::detect().key(), cpu_id())
 }
 
 /// The recorded digests: machine (see [`machine`]) -> schedule -> digest.

@@ -32,7 +32,8 @@ pub struct RunRecord {
     pub commit: Option<String>,
     /// The instruction-set key ([`crate::experiment::provenance::Isa::key`]).
     pub isa: Option<String>,
-    /// The CPU model.
+    /// The CPU: its model name, with family and model where the run recorded them
+    /// (`AMD EPYC (family 25 model 1)`).
     pub cpu: Option<String>,
     /// What the run trained apart from its seed ([`crate::experiment::reuse::config_digest`] of its
     /// `config.toml`); `None` where that file is missing or not a run config.
@@ -121,7 +122,7 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                     core_seconds: s.seconds * s.threads.unwrap_or(1) as f64,
                     commit: p.map(|p| p.commit_label()),
                     isa: p.map(|p| p.isa.key()),
-                    cpu: p.map(|p| p.cpu_model.clone()),
+                    cpu: p.map(|p| p.cpu_label()),
                     config: std::fs::read_to_string(run.join("config.toml"))
                         .ok()
                         .and_then(|t| crate::experiment::reuse::config_digest(&t)),

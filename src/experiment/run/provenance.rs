@@ -1,5 +1,5 @@
 //! Where a run's numbers came from: the build (mmrl version, git commit and dirty flag, the
-//! binary's SHA-256, rustc), the machine (CPU model, host, threads) and the instruction-set level
+//! binary's SHA-256, rustc), the machine (CPU model, family / model / caches, host, threads) and the instruction-set level
 //! each kernel family dispatched to, with the run's start and end times. Recorded in every
 //! `summary.json` and as a comment at the end of `config.toml`.
 //!
@@ -77,8 +77,13 @@ pub struct Provenance {
     pub binary_sha256: String,
     /// `rustc --version` of the build.
     pub rustc: String,
-    /// The CPU's model name (`/proc/cpuinfo`).
+    /// The CPU's model name (`/proc/cpuinfo`; in a VM often only the vendor's family name, e.g.
+    /// "AMD EPYC").
     pub cpu_model: String,
+    /// The CPU's family, model and caches ([`cpu_id`]): what tells apart two CPUs of one model
+    /// name (empty in runs recorded before it existed).
+    #[serde(default)]
+    pub cpu_id: String,
     /// The instruction-set level of each kernel family.
     pub isa: Isa,
     /// Worker threads (rayon's pool).
@@ -110,6 +115,7 @@ impl Provenance {
             binary_sha256: binary_sha256(),
             rustc: env!("MMRL_RUSTC").into(),
             cpu_model: cpu_model(),
+            cpu_id: cpu_id(),
             isa: Isa::detect(),
             threads: rayon::current_num_threads(),
             host: host_name(),
@@ -131,17 +137,28 @@ impl Provenance {
         if self.git_dirty == "true" { format!("{short}+dirty") } else { short }
     }
 
+    /// The CPU for a report's table: the model name, then family and model where recorded
+    /// (`AMD EPYC (family 25 model 1)`; runs from before [`Provenance::cpu_id`] existed give
+    /// the name alone).
+    pub fn cpu_label(&self) -> String {
+        match self.cpu_id.split(';').next().map(str::trim).filter(|f| !f.is_empty()) {
+            Some(family_model) => format!("{} ({family_model})", self.cpu_model),
+            None => self.cpu_model.clone(),
+        }
+    }
+
     /// The comment block appended to a run's `config.toml` (every line starts with
     /// [`CONFIG_MARKER`], so readers can strip it: [`without_provenance`]).
     pub fn config_comment(&self) -> String {
         format!(
             "{CONFIG_MARKER} mmrl {} commit {} rustc {}\n{CONFIG_MARKER} binary sha256 {}\n\
-             {CONFIG_MARKER} cpu {} ({}), {} thread(s), host {}, started {}\n",
+             {CONFIG_MARKER} cpu {} ({}; {}), {} thread(s), host {}, started {}\n",
             self.mmrl_version,
             self.commit_label(),
             self.rustc,
             self.binary_sha256,
             self.cpu_model,
+            self.cpu_id,
             self.isa.key(),
             self.threads,
             self.host,
@@ -184,6 +201,31 @@ fn cpu_model() -> String {
                 .map(|(_, v)| v.trim().to_string())
         })
         .unwrap_or_else(|| "unknown".into())
+}
+
+/// This CPU's family and model (`/proc/cpuinfo`) and cpu0's caches (sysfs), as
+/// `family 25 model 1; caches L1 Data 32K, L1 Instruction 32K, L2 Unified 512K, L3 Unified 32768K`
+/// ("unknown" for what cannot be read). gemm sizes its blocks from the caches, so two CPUs of one
+/// instruction-set level but other caches need not agree in the last bit; `tests/update_pinned.rs`
+/// keys its digests by this.
+pub fn cpu_id() -> String {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let field = |name: &str| {
+        cpuinfo
+            .lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
+            .and_then(|l| l.split_once(':'))
+            .map_or("unknown".to_string(), |(_, v)| v.trim().to_string())
+    };
+    let caches: Vec<String> = (0..8)
+        .map_while(|i| {
+            let dir = format!("/sys/devices/system/cpu/cpu0/cache/index{i}");
+            let read = |f: &str| std::fs::read_to_string(format!("{dir}/{f}")).ok().map(|t| t.trim().to_string());
+            Some(format!("L{} {} {}", read("level")?, read("type")?, read("size")?))
+        })
+        .collect();
+    let caches = if caches.is_empty() { "unknown".to_string() } else { caches.join(", ") };
+    format!("family {} model {}; caches {caches}", field("cpu family"), field("model"))
 }
 
 fn host_name() -> String {
@@ -236,5 +278,29 @@ mod tests {
         assert_eq!(without_provenance(&written), config);
         assert!(!p.git_commit.is_empty() && p.threads >= 1);
         assert!(p.binary_sha256.len() == 64 || p.binary_sha256 == "unknown");
+    }
+
+    #[test]
+    fn the_cpu_label_adds_family_and_model_where_recorded() {
+        let mut p = Provenance::now(1);
+        p.cpu_model = "AMD EPYC".into();
+        p.cpu_id = "family 25 model 1; caches L1 Data 32K, L2 Unified 512K".into();
+        assert_eq!(p.cpu_label(), "AMD EPYC (family 25 model 1)");
+        p.cpu_id = String::new();
+        assert_eq!(p.cpu_label(), "AMD EPYC");
+        // A summary written before the field existed reads back with it empty.
+        let mut json = serde_json::to_value(&p).unwrap();
+        json.as_object_mut().unwrap().remove("cpu_id");
+        let old: Provenance = serde_json::from_value(json).unwrap();
+        assert_eq!(old.cpu_id, "");
+    }
+
+    #[test]
+    fn the_cpu_id_names_family_model_and_caches() {
+        let id = cpu_id();
+        assert!(id.starts_with("family ") && id.contains(" model ") && id.contains("; caches "), "{id}");
+        if std::path::Path::new("/sys/devices/system/cpu/cpu0/cache/index0/size").exists() {
+            assert!(id.contains("L1 "), "{id}");
+        }
     }
 }
