@@ -101,6 +101,14 @@ def comparison_rows(measure, study, x, y):
         yield r, d, lo, hi, poi, verdict, nx, ny
 
 
+def seeds_needed(r):
+    """Seeds per arm for 80 % power, with the core-hours they add."""
+    seeds = r["seeds_80_power"] or "> 10000"
+    if r["extra_core_hours"]:
+        seeds += f" (+{float(r['extra_core_hours']):.1f})"
+    return seeds
+
+
 def main_sequential(measure):
     print(f"| claim | condition | CPU | X - Y, {measure} [95 % CI] | P(X > Y) | n | verdict (sequential rule; fixed-sample for a study without looks) | seeds per arm for 80 % power (more core-h) |")
     print("|---|---|---|---|---|---|---|---|")
@@ -110,9 +118,7 @@ def main_sequential(measure):
                 state = sequential_state(study, r["condition"], x, y)
                 if state is None:
                     state = f"{verdict} (fixed-sample, {nx} v {ny}, p {float(r['welch_p']):.3f})"
-                seeds = r["seeds_80_power"] or "> 10000"
-                if r["extra_core_hours"]:
-                    seeds += f" (+{float(r['extra_core_hours']):.1f})"
+                seeds = seeds_needed(r)
                 print(f"| {claim} | {r['condition']} | {cpu} | {d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {poi:.2f} | {nx} v {ny} | {state} | {seeds} |")
 
 
@@ -124,22 +130,8 @@ def main():
     print("|---|---|---|---|---|---|---|---|")
     claims = {"screen": CLAIMS, "decide": DECIDE, "decide-avx2": DECIDE_AVX2}[sys.argv[2] if len(sys.argv) > 2 else "screen"]
     for claim, study, x, y in claims:
-        path = f"docs/results/{study}/comparisons.csv"
-        try:
-            rows = [r for r in csv.DictReader(open(path)) if r["measure"] == measure]
-        except FileNotFoundError:
-            continue  # not published yet
-        for r in rows:
-            if {r["x"], r["y"]} != {x, y}:
-                continue
-            d, lo, hi = float(r["difference"]), float(r["ci_low"]), float(r["ci_high"])
-            poi, verdict, nx, ny = float(r["p_improvement"]), r["verdict"], r["n_x"], r["n_y"]
-            if r["x"] != x:
-                d, lo, hi, poi, verdict, nx, ny = -d, -hi, -lo, 1 - poi, flipped_verdict(verdict), ny, nx
-                verdict = verdict.replace(f"n = {ny} vs {nx}", f"n = {nx} vs {ny}")
-            seeds = r["seeds_80_power"] or "> 10000"
-            if r["extra_core_hours"]:
-                seeds += f" (+{float(r['extra_core_hours']):.1f})"
+        for r, d, lo, hi, poi, verdict, nx, ny in comparison_rows(measure, study, x, y):
+            seeds = seeds_needed(r)
             if verdict in ("ahead", "behind"):
                 seeds = "decided"
             p = float(r["welch_p"])
