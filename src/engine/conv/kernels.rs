@@ -7,6 +7,11 @@
 //! Items are grouped so that every gemm has at least [`GEMM_COLUMNS`] columns (small late-layer
 //! maps would otherwise re-pack the weight per item), groups run on rayon's threads, and every
 //! reduction over the batch runs in a fixed order: results do not depend on the thread count.
+//! Where there are fewer groups (or gradient parts) than threads (conv4's 2 x 2 last layer at
+//! 64 px is one group of the whole batch), gemm splits each call's output tiles over the threads
+//! itself ([`gemm_parallelism`]): every output is still one sum in gemm's order (its blocks of
+//! the inner dimension follow from that dimension and the L1 cache alone), so the bits are the
+//! same as on one thread (`tests/update_pinned.rs`).
 //! Strided layers read and sum through each item's row phases (`Phases`), so im2col and col2im
 //! are contiguous copies and adds (compiled for AVX2 where the CPU has it) at every stride, with
 //! the same values and the same order of additions as one strided access at a time (tested bit
@@ -284,10 +289,18 @@ mod on_avx2 {
     }
 }
 
+/// How each gemm call of a pass with `tasks` independent groups (or gradient parts) runs: on
+/// the calling thread where the tasks already fill rayon's threads, else split over them by
+/// gemm (which divides the output's tiles, never the inner dimension: the same sums).
+pub fn gemm_parallelism(tasks: usize) -> Parallelism {
+    if tasks < rayon::current_num_threads() { Parallelism::Rayon(0) } else { Parallelism::None }
+}
+
 /// `dst[m x n] = (accumulate ? dst : 0) + lhs[m x k] * rhs[k x n]`, each given by (row, column)
-/// strides, on the calling thread.
+/// strides, on the calling thread or split over rayon's threads by gemm (`parallelism`).
 #[allow(clippy::too_many_arguments)]
 fn matmul(
+    parallelism: Parallelism,
     [m, n, k]: [usize; 3],
     dst: &mut [f32],
     dst_rs: usize,
@@ -325,7 +338,7 @@ fn matmul(
             false,
             false,
             false,
-            Parallelism::None,
+            parallelism,
         );
     }
 }
@@ -359,6 +372,7 @@ fn matrix_to_items(s: &ConvShape, matrix: &[f32], items: &mut [f32]) {
 pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f32> {
     check_lengths(s, x, weight, bias);
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
+    let parallelism = gemm_parallelism(s.batch.div_ceil(group));
     let mut y = vec![0f32; s.batch * s.output_len()];
     y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
         || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
@@ -371,7 +385,7 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
             for (row, b) in out.chunks_exact_mut(n).zip(bias) {
                 row.fill(*b);
             }
-            matmul([s.c_out, n, kk], out, n, true, weight, [kk, 1], cols, [n, 1]);
+            matmul(parallelism, [s.c_out, n, kk], out, n, true, weight, [kk, 1], cols, [n, 1]);
             if n != l {
                 matrix_to_items(s, scratch, y_group);
             }
@@ -385,6 +399,7 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     assert_eq!(weight.len(), s.c_out * s.patch_len(), "conv2d weight length");
     assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
+    let parallelism = gemm_parallelism(s.batch.div_ceil(group));
     let mut gx = vec![0f32; s.batch * s.input_len()];
     gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
         || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
@@ -392,7 +407,7 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
             let n = gy_group.len() / s.output_len() * l;
             let gy_matrix = items_as_matrix(s, gy_group, scratch);
             // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
-            matmul([kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
+            matmul(parallelism, [kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
             for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
                 col2im(s, cols, n, g * l, gx_item, phased);
             }
@@ -408,6 +423,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let groups = s.batch.div_ceil(group);
     let parts = groups.clamp(1, GRADIENT_PARTS);
+    let parallelism = gemm_parallelism(parts);
     let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..parts)
         .into_par_iter()
         .map(|part| {
@@ -425,7 +441,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
                 }
                 let gy_matrix = items_as_matrix(s, gy_group, &mut scratch);
                 // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
-                matmul([s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], &cols, [1, n]);
+                matmul(parallelism, [s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], &cols, [1, n]);
                 for (b, row) in gb.iter_mut().zip(gy_matrix.chunks_exact(n)) {
                     *b += row.iter().sum::<f32>();
                 }
@@ -611,5 +627,50 @@ mod tests {
     #[should_panic(expected = "does not fit")]
     fn a_kernel_larger_than_the_map_is_refused() {
         ConvShape::new([1, 1, 2, 2], [1, 1, 3, 3], 1);
+    }
+
+    /// Values whose products and sums round (unlike [`values`]' multiples of 1/500).
+    fn rough_values(n: usize, seed: u64) -> Vec<f32> {
+        let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (0..n)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn one_group_split_by_gemm_over_threads_gives_the_bits_of_one_thread() {
+        // conv4's last layer at 64 px, smaller: 2 x 2 outputs, so the whole batch is one group
+        // and gemm splits each call over the threads; inner dimensions above gemm's 512-long
+        // blocks (576 patch entries), below them (C_out 48), and a call small enough for gemm's
+        // small-matrix path (C_out 16, batch 6).
+        for (x, w) in [([40, 64, 6, 6], [48, 64, 3, 3]), ([6, 64, 5, 5], [16, 64, 3, 3])] {
+            let s = ConvShape::new(x, w, 2);
+            assert_eq!(s.batch.div_ceil(s.group()), 1, "{s:?} should be one group");
+            let (xv, wv, bv) = (
+                rough_values(s.batch * s.input_len(), 1),
+                rough_values(s.c_out * s.patch_len(), 2),
+                rough_values(s.c_out, 3),
+            );
+            let gy = rough_values(s.batch * s.output_len(), 4);
+            let run = |threads| {
+                rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+                    assert_eq!(matches!(gemm_parallelism(1), Parallelism::Rayon(_)), threads > 1);
+                    (forward(&s, &xv, &wv, &bv), backward_input(&s, &wv, &gy), backward_params(&s, &xv, &gy))
+                })
+            };
+            let one = run(1);
+            for threads in [2, 3, 4] {
+                let many = run(threads);
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&one.0), bits(&many.0), "forward, {threads} threads");
+                assert_eq!(bits(&one.1), bits(&many.1), "input gradient, {threads} threads");
+                assert_eq!(bits(&one.2.0), bits(&many.2.0), "weight gradient, {threads} threads");
+                assert_eq!(bits(&one.2.1), bits(&many.2.1), "bias gradient, {threads} threads");
+            }
+            close(&one.0, &naive(&s, &xv, &wv, &bv), 1e-3);
+        }
     }
 }
