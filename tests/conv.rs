@@ -1,12 +1,15 @@
 //! The encoders' conv layer (`mmrl::engine::conv`) against burn's own `conv2d` on random shapes:
 //! the same outputs and the same gradients for the input, the weight and the bias, through
-//! burn's autodiff (loss = sum(y * r) with a random r), on the autodiff and the plain CPU device.
+//! burn's autodiff (loss = sum(y * r) with a random r), on the autodiff and the plain CPU device;
+//! and the layer's fused `relu(conv(x))` node against burn's `relu` on the layer's own conv, bit
+//! for bit (values and the three gradients).
 
 use burn::backend::Flex;
+use burn::tensor::activation::relu;
 use burn::tensor::module::conv2d as burn_conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor, TensorData};
-use mmrl::engine::conv::conv2d;
+use mmrl::engine::conv::{conv2d, conv2d_relu};
 use mmrl::engine::device::cpu;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -89,6 +92,55 @@ proptest! {
         assert_close("dw", values(w.grad(&g_ours).unwrap()), values(w.grad(&g_theirs).unwrap()));
         assert_close("db", values(b.grad(&g_ours).unwrap()), values(b.grad(&g_theirs).unwrap()));
     }
+}
+
+fn bits(v: Vec<f32>) -> Vec<u32> {
+    v.into_iter().map(f32::to_bits).collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(40))]
+
+    #[test]
+    fn the_fused_relu_is_burns_relu_bit_for_bit(case in cases(), zeros in 0usize..3) {
+        let device = cpu();
+        let mut rng = ChaCha8Rng::seed_from_u64(case.seed);
+        let mut x = random([case.batch, case.c_in, case.height, case.width], &mut rng, &device);
+        let w = random([case.c_out, case.c_in, case.kernel, case.kernel], &mut rng, &device).require_grad();
+        let mut b = random([case.c_out], &mut rng, &device);
+        if zeros > 0 {
+            // Outputs of exactly +0 and -0 (a zero input and a zero / negative-zero bias), where a
+            // mask that tested `>= 0` or kept the sign of zero would differ.
+            x = x.zeros_like();
+            b = if zeros == 1 { b.zeros_like() } else { b.zeros_like().neg() };
+        }
+        let (x, b) = (x.require_grad(), b.require_grad());
+        let r = random([case.batch, case.c_out, case.out_side(case.height), case.out_side(case.width)], &mut rng, &device);
+
+        let fused = conv2d_relu(x.clone(), w.clone(), b.clone(), case.stride);
+        let separate = relu(conv2d(x.clone(), w.clone(), b.clone(), case.stride));
+        prop_assert_eq!(bits(values(fused.clone())), bits(values(separate.clone())));
+
+        let g_fused = (fused * r.clone()).sum().backward();
+        let g_separate = (separate * r).sum().backward();
+        prop_assert_eq!(bits(values(x.grad(&g_fused).unwrap())), bits(values(x.grad(&g_separate).unwrap())));
+        prop_assert_eq!(bits(values(w.grad(&g_fused).unwrap())), bits(values(w.grad(&g_separate).unwrap())));
+        prop_assert_eq!(bits(values(b.grad(&g_fused).unwrap())), bits(values(b.grad(&g_separate).unwrap())));
+    }
+}
+
+#[test]
+fn the_fused_relu_passes_nan_and_works_without_autodiff() {
+    let device = Device::flex();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let x = random([3, 2, 8, 8], &mut rng, &device);
+    let w = random([4, 2, 3, 3], &mut rng, &device);
+    let b = Tensor::<1>::from_data(TensorData::new(vec![0.0f32, f32::NAN, -0.0, 0.5], [4]), &device);
+    let fused = values(conv2d_relu(x.clone(), w.clone(), b.clone(), 1));
+    let separate = values(relu(conv2d(x, w, b, 1)));
+    assert_eq!(bits(fused.clone()), bits(separate));
+    assert!(fused.iter().any(|v| v.is_nan()) && fused.iter().all(|v| v.is_nan() || *v >= 0.0));
+    assert!(fused.iter().all(|v| v.to_bits() != (-0.0f32).to_bits()), "no negative zero survives");
 }
 
 #[test]

@@ -7,7 +7,7 @@ use crate::engine::layers::conv_output_size;
 use crate::plugin::parameters;
 use crate::plugin::{BuildContext, EncodedSpec, EncoderModule, FrameShape, InvalidConfig, LatentHead, ModalitySpec};
 use burn::module::Module;
-use burn::tensor::{Tensor, activation::relu};
+use burn::tensor::Tensor;
 
 /// One conv layer of a stack: output channels, kernel side, stride.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -99,7 +99,7 @@ impl EncoderModule for ConvEncoder {
         &self.spec
     }
     fn features(&self, obs: Tensor<4>) -> Tensor<4> {
-        self.convs.iter().fold(obs, |x, conv| relu(conv.forward(x)))
+        self.convs.iter().fold(obs, |x, conv| conv.forward_relu(x))
     }
     fn project(&self, map: Tensor<4>) -> Tensor<2> {
         self.head.forward(map)

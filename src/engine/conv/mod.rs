@@ -17,10 +17,11 @@ pub mod scratch;
 
 use crate::engine::flex::{TrackedTensor, all_f32};
 use crate::engine::kernel_choice::burn_ops_forced;
-use autodiff::{conv2d_tracked, forward_flex};
+use autodiff::{Activation, conv2d_tracked, forward_flex};
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Flex};
 use burn::module::{Module, Param};
+use burn::tensor::activation::relu;
 use burn::tensor::module::conv2d as burn_conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor};
@@ -54,6 +55,14 @@ impl Conv2dLayer {
         conv2d(x, self.weight.val(), self.bias.val(), self.stride)
     }
 
+    /// `relu(conv(x) + bias)`, the encoders' layer: on the CPU one graph node whose ReLU runs in
+    /// place on the fresh output and masks the gradient (burn's ReLU values, no separate pass or
+    /// buffer); elsewhere `relu(self.forward(x))` itself.
+    /// `[B, C, H, W] -> [B, C_out, (H - k) / stride + 1, (W - k) / stride + 1]`.
+    pub fn forward_relu(&self, x: Tensor<4>) -> Tensor<4> {
+        conv2d_then(x, self.weight.val(), self.bias.val(), self.stride, Activation::Relu)
+    }
+
     /// The device the parameters live on.
     pub fn device(&self) -> Device {
         self.weight.val().device()
@@ -63,8 +72,24 @@ impl Conv2dLayer {
 /// `conv(x, weight) + bias`, unpadded: `[B, C, H, W]` x `[C_out, C, k, k]` + `[C_out]` ->
 /// `[B, C_out, oh, ow]`.
 pub fn conv2d(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -> Tensor<4> {
+    conv2d_then(x, weight, bias, stride, Activation::None)
+}
+
+/// `relu(conv(x, weight) + bias)`, shapes as [`conv2d`]: one node on the CPU
+/// ([`Conv2dLayer::forward_relu`]).
+pub fn conv2d_relu(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -> Tensor<4> {
+    conv2d_then(x, weight, bias, stride, Activation::Relu)
+}
+
+/// The convolution, then `activation`, on this backend's path: the layer's kernels on flex
+/// `f32` (with or without autodiff), burn's `conv2d` (and `relu`) elsewhere.
+fn conv2d_then(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize, activation: Activation) -> Tensor<4> {
+    let burns = |x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>| {
+        let y = burn_conv2d(x, weight, Some(bias), ConvOptions::new([stride, stride], [0, 0], [1, 1], 1));
+        if activation == Activation::Relu { relu(y) } else { y }
+    };
     if burn_ops_forced() {
-        return burn_conv2d(x, weight, Some(bias), ConvOptions::new([stride, stride], [0, 0], [1, 1], 1));
+        return burns(x, weight, bias);
     }
     if let (Ok(xt), Ok(wt), Ok(bt)) = (
         x.clone().try_into_primitive::<Autodiff<Flex>>(),
@@ -72,7 +97,7 @@ pub fn conv2d(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -
         bias.clone().try_into_primitive::<Autodiff<Flex>>(),
     ) && all_f32(&[xt.primitive(), wt.primitive(), bt.primitive()])
     {
-        let y: TrackedTensor = conv2d_tracked(xt, wt, bt, stride);
+        let y: TrackedTensor = conv2d_tracked(xt, wt, bt, stride, activation);
         return Tensor::from_primitive::<Autodiff<Flex>>(y);
     }
     if let (Ok(xt), Ok(wt), Ok(bt)) = (
@@ -81,8 +106,8 @@ pub fn conv2d(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -
         bias.clone().try_into_primitive::<Flex>(),
     ) && all_f32(&[&xt, &wt, &bt])
     {
-        let y: FlexTensor = forward_flex(&xt, &wt, &bt, stride);
+        let y: FlexTensor = forward_flex(&xt, &wt, &bt, stride, activation);
         return Tensor::from_primitive::<Flex>(y);
     }
-    burn_conv2d(x, weight, Some(bias), ConvOptions::new([stride, stride], [0, 0], [1, 1], 1))
+    burns(x, weight, bias)
 }
