@@ -36,13 +36,12 @@ fn passes(v: f32) -> bool {
     v.is_nan() || v > 0.0
 }
 
-/// `y = relu(y)` in place, in parallel.
+/// `y = relu(y)` in place, in parallel. Every value is written (a select, not a branch), so the
+/// loop vectorises and the signs' pattern costs no mispredicted branches.
 fn relu_in_place(y: &mut [f32]) {
     y.par_chunks_mut(CHUNK).for_each(|chunk| {
         for v in chunk {
-            if !passes(*v) {
-                *v = 0.0;
-            }
+            *v = if passes(*v) { *v } else { 0.0 };
         }
     });
 }
@@ -54,9 +53,7 @@ fn relu_gradient(gy: FlexTensor, y: &FlexTensor) -> FlexTensor {
     let y = values(y);
     gy.storage_mut::<f32>()[..y.len()].par_chunks_mut(CHUNK).zip(y.par_chunks(CHUNK)).for_each(|(g, y)| {
         for (g, y) in g.iter_mut().zip(y) {
-            if !passes(*y) {
-                *g = 0.0;
-            }
+            *g = if passes(*y) { *g } else { 0.0 };
         }
     });
     gy
