@@ -110,10 +110,12 @@ impl Backward<Flex, 3> for ConvBackward {
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let [node_x, node_weight, node_bias] = ops.parents;
         let ConvState { x, weight, relu_output, shape } = ops.state;
-        let gy = grads.consume::<Flex>(&ops.node);
+        // The consumed gradient is dropped at the end of this statement, so a contiguous one is
+        // held here alone and the ReLU mask can write it in place.
+        let gy = contiguous(&grads.consume::<Flex>(&ops.node));
         let gy = match &relu_output {
-            Some(y) => relu_gradient(contiguous(&gy), y),
-            None => contiguous(&gy),
+            Some(y) => relu_gradient(gy, y),
+            None => gy,
         };
         let served = direct::serves(&shape);
         if let Some(node) = node_x {
