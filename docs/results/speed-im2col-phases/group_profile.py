@@ -20,14 +20,11 @@ GROUPS = [
 ]
 
 
-def load(path):
+def grouped(samples):
+    """Sums (share, symbol) pairs by owner: the first group whose pattern the symbol matches."""
     totals = {g: 0.0 for g, _ in GROUPS}
     totals["everything else"] = 0.0
-    for line in open(path):
-        m = re.match(r"\s*([\d.]+)%\s+(.*)", line)
-        if not m:
-            continue
-        share, symbol = float(m.group(1)), m.group(2)
+    for share, symbol in samples:
         for group, pattern in GROUPS:
             if re.search(pattern, symbol):
                 totals[group] += share
@@ -37,6 +34,16 @@ def load(path):
     return totals
 
 
-tables = [load(f) for f in sys.argv[1:]]
-for group in tables[0]:
-    print("| " + group + " | " + " | ".join("%.1f %%" % t[group] for t in tables) + " |")
+def load(path):
+    samples = []
+    for line in open(path):
+        m = re.match(r"\s*([\d.]+)%\s+(.*)", line)
+        if m:
+            samples.append((float(m.group(1)), m.group(2)))
+    return grouped(samples)
+
+
+if __name__ == "__main__":
+    tables = [load(f) for f in sys.argv[1:]]
+    for group in tables[0]:
+        print("| " + group + " | " + " | ".join("%.1f %%" % t[group] for t in tables) + " |")
