@@ -37,6 +37,7 @@
 //! in the last bits (tests compare both against the definition).
 
 use super::kernels::ConvShape;
+use super::zeroed::zeroed;
 use crate::engine::kernel_choice::im2col_forced;
 use rayon::prelude::*;
 
@@ -303,7 +304,7 @@ fn forward_transposed(
     } else {
         EdgeRows::of(s, &rows, &offsets, &panels, widest_block(wide))
     };
-    let mut y = vec![0f32; s.batch * s.output_len()];
+    let mut y = zeroed(s.batch * s.output_len());
     y.par_chunks_mut(s.output_len()).zip(x.par_chunks(s.input_len())).for_each(|(y_item, x_item)| {
         // SAFETY: `serves` checked AVX2 + FMA (and `wide_tiles` AVX-512F); the lengths are
         // asserted above and in the call.
@@ -353,12 +354,12 @@ impl FullConvolution {
         assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
         let (k, pad) = (s.kernel, s.kernel - 1);
         let (ph, pw) = (s.out_h + 2 * pad, s.out_w + 2 * pad);
-        let mut padded = vec![0f32; s.batch * s.c_out * ph * pw];
-        for (dst, src) in padded.chunks_exact_mut(ph * pw).zip(gy.chunks_exact(s.positions())) {
+        let mut padded = zeroed(s.batch * s.c_out * ph * pw);
+        padded.par_chunks_exact_mut(ph * pw).zip(gy.par_chunks_exact(s.positions())).for_each(|(dst, src)| {
             for (y, row) in src.chunks_exact(s.out_w).enumerate() {
                 dst[(y + pad) * pw + pad..][..s.out_w].copy_from_slice(row);
             }
-        }
+        });
         // Entry (co, i, j) of output channel c is weight[c_out = co][c][k - 1 - i][k - 1 - j],
         // stored at [(co k + i) k + j][c].
         let mut flipped_t = vec![0f32; weight.len()];

@@ -18,6 +18,7 @@
 //! for bit).
 
 use super::scratch::Scratch;
+use super::zeroed::zeroed;
 use gemm::{Parallelism, gemm};
 use rayon::prelude::*;
 
@@ -373,7 +374,7 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
     check_lengths(s, x, weight, bias);
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let parallelism = gemm_parallelism(s.batch.div_ceil(group));
-    let mut y = vec![0f32; s.batch * s.output_len()];
+    let mut y = zeroed(s.batch * s.output_len());
     y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
         || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
         |(cols, scratch, phased), (y_group, x_group)| {
@@ -400,7 +401,7 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let parallelism = gemm_parallelism(s.batch.div_ceil(group));
-    let mut gx = vec![0f32; s.batch * s.input_len()];
+    let mut gx = zeroed(s.batch * s.input_len());
     gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
         || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
         |(cols, scratch, phased), (gx_group, gy_group)| {

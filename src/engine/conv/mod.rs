@@ -2,7 +2,8 @@
 //!
 //! On the CPU (burn's flex backend, with or without autodiff) the forward pass and both gradients
 //! are direct AVX2 kernels ([`direct`]) where they serve the shape (the encoders' small maps) and
-//! im2col + gemm ([`kernels`], its buffers reused per thread by [`scratch`]) otherwise, one
+//! im2col + gemm ([`kernels`], its buffers reused per thread by [`scratch`]) otherwise, their
+//! output buffers zero-filled on every thread ([`zeroed`]), one
 //! autodiff node per layer ([`autodiff`]). burn flex's own conv2d computes the weight gradient as
 //! a convolution whose kernel is the whole output map and the input gradient as a transposed
 //! convolution; on conv4's layers at 128 px these ran at 10-30 GFLOP/s here, the gemm route at
@@ -14,6 +15,7 @@ pub mod autodiff;
 pub mod direct;
 pub mod kernels;
 pub mod scratch;
+pub mod zeroed;
 
 use crate::engine::flex::{TrackedTensor, all_f32};
 use crate::engine::kernel_choice::burn_ops_forced;
