@@ -409,8 +409,19 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
             let gy_matrix = items_as_matrix(s, gy_group, scratch);
             // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
             matmul(parallelism, [kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
-            for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
-                col2im(s, cols, n, g * l, gx_item, phased);
+            if matches!(parallelism, Parallelism::Rayon(_)) {
+                // Fewer groups than threads (conv4's 2 x 2 last layer at 64 px is one group of the
+                // whole batch): each item's col2im reads the shared patch matrix and writes only
+                // its own gradient, with the same additions, so the items go to every thread.
+                let cols: &[f32] = cols;
+                gx_group.par_chunks_exact_mut(s.input_len()).enumerate().for_each_init(
+                    || phase_scratch(s),
+                    |phased, (g, gx_item)| col2im(s, cols, n, g * l, gx_item, phased),
+                );
+            } else {
+                for (g, gx_item) in gx_group.chunks_exact_mut(s.input_len()).enumerate() {
+                    col2im(s, cols, n, g * l, gx_item, phased);
+                }
             }
         },
     );
