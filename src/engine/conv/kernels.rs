@@ -21,6 +21,7 @@ use super::scratch::Scratch;
 use super::zeroed::zeroed;
 use gemm::{Parallelism, gemm};
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// The fewest gemm columns (batch items x output positions) one call gets, where the batch allows.
 pub const GEMM_COLUMNS: usize = 512;
@@ -141,15 +142,21 @@ fn phases<'a>(s: &ConvShape, x: &'a [f32], scratch: &'a mut [f32]) -> Phases<'a>
     if s.stride == 1 {
         return Phases::of(s, x);
     }
+    split_phases(s, x, scratch);
+    Phases::of(s, scratch)
+}
+
+/// Writes item `x` `[C, H, W]` in the phase layout into `dst` ([`Phases::len`] values; stride > 1).
+#[inline(always)]
+fn split_phases(s: &ConvShape, x: &[f32], dst: &mut [f32]) {
     let run = s.width.div_ceil(s.stride);
-    for (row, phased) in x.chunks_exact(s.width).zip(scratch.chunks_exact_mut(s.stride * run)) {
+    for (row, phased) in x.chunks_exact(s.width).zip(dst.chunks_exact_mut(s.stride * run)) {
         for (p, dst) in phased.chunks_exact_mut(run).enumerate() {
             for (d, v) in dst.iter_mut().zip(row.iter().skip(p).step_by(s.stride)) {
                 *d = *v;
             }
         }
     }
-    Phases::of(s, scratch)
 }
 
 /// `dst = src` for the short runs of an output row (2 to 30 values on conv4 at 64 px), in
@@ -196,18 +203,80 @@ fn im2col(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: us
 /// [`im2col`] in the caller's instruction set.
 #[inline(always)]
 fn im2col_here(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: usize, scratch: &mut [f32]) {
-    let (k, ow) = (s.kernel, s.out_w);
     let phased = phases(s, x, scratch);
-    for c in 0..s.c_in {
+    channel_patches_here(s, &phased, 0..s.c_in, cols, columns, offset);
+}
+
+/// Writes the patch rows of input channels `channels` of one item (given by its phases) into
+/// columns `offset..offset + oh * ow` of `rows`, which starts at the first of those rows (rows
+/// `columns` long).
+#[inline(always)]
+fn channel_patches_here(
+    s: &ConvShape,
+    phased: &Phases,
+    channels: Range<usize>,
+    rows: &mut [f32],
+    columns: usize,
+    offset: usize,
+) {
+    let (k, ow, first) = (s.kernel, s.out_w, channels.start);
+    for c in channels {
         for i in 0..k {
             for j in 0..k {
-                let row = &mut cols[((c * k + i) * k + j) * columns + offset..][..s.positions()];
+                let row = &mut rows[(((c - first) * k + i) * k + j) * columns + offset..][..s.positions()];
                 for (y, dst) in row.chunks_exact_mut(ow).enumerate() {
                     copy_run(dst, &phased.data[phased.start(c, y * s.stride + i, j)..][..ow]);
                 }
             }
         }
     }
+}
+
+/// The patch matrix `cols` (`[C k k, n]`, rows `n` long) of a group of items `x_group`
+/// `[items, C, H, W]`, item `g` in columns `g * oh * ow..`: item after item on the calling thread,
+/// or, where the group is the pass's only work (`spread`), with the items' phases split and the
+/// matrix filled one input channel per task on rayon's threads. The same copies either way.
+fn im2col_group(s: &ConvShape, x_group: &[f32], cols: &mut [f32], n: usize, spread: bool, scratch: &mut [f32]) {
+    let l = s.positions();
+    if !spread {
+        for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
+            im2col(s, x_item, cols, n, g * l, scratch);
+        }
+        return;
+    }
+    let (items, k2) = (x_group.len() / s.input_len(), s.kernel * s.kernel);
+    let item_len = if s.stride == 1 { s.input_len() } else { Phases::len(s) };
+    let mut split = Scratch::take(if s.stride == 1 { 0 } else { items * item_len });
+    if s.stride > 1 {
+        split
+            .par_chunks_exact_mut(item_len)
+            .zip(x_group.par_chunks_exact(s.input_len()))
+            .for_each(|(dst, x_item)| split_phases(s, x_item, dst));
+    }
+    let source: &[f32] = if s.stride == 1 { x_group } else { &split };
+    cols[..s.patch_len() * n].par_chunks_exact_mut(k2 * n).enumerate().for_each(|(c, rows)| {
+        for g in 0..items {
+            let phased = Phases::of(s, &source[g * item_len..][..item_len]);
+            channel_patches(s, &phased, c..c + 1, rows, n, g * l);
+        }
+    });
+}
+
+/// [`channel_patches_here`], compiled for AVX2 where the CPU has it.
+fn channel_patches(
+    s: &ConvShape,
+    phased: &Phases,
+    channels: Range<usize>,
+    rows: &mut [f32],
+    columns: usize,
+    offset: usize,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if super::direct::available() {
+        // SAFETY: AVX2 and FMA were detected just now.
+        return unsafe { on_avx2::channel_patches(s, phased, channels, rows, columns, offset) };
+    }
+    channel_patches_here(s, phased, channels, rows, columns, offset)
 }
 
 /// Item `gx`'s input gradient from columns `offset..offset + oh * ow` of `cols`: each input
@@ -259,7 +328,8 @@ fn col2im_here(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &
 /// `f32` add per element, in the same order), with 8-lane registers instead of SSE's 4.
 #[cfg(target_arch = "x86_64")]
 mod on_avx2 {
-    use super::ConvShape;
+    use super::{ConvShape, Phases};
+    use std::ops::Range;
 
     /// # Safety
     /// The CPU has AVX2 and FMA.
@@ -273,6 +343,20 @@ mod on_avx2 {
         scratch: &mut [f32],
     ) {
         super::im2col_here(s, x, cols, columns, offset, scratch)
+    }
+
+    /// # Safety
+    /// The CPU has AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn channel_patches(
+        s: &ConvShape,
+        phased: &Phases,
+        channels: Range<usize>,
+        rows: &mut [f32],
+        columns: usize,
+        offset: usize,
+    ) {
+        super::channel_patches_here(s, phased, channels, rows, columns, offset)
     }
 
     /// # Safety
@@ -345,27 +429,40 @@ fn matmul(
 }
 
 /// One group's output-side items `[items, C_out, oh * ow]` as a `[C_out, items * oh * ow]`
-/// matrix: the items themselves when there is one, else gathered into `scratch`.
-fn items_as_matrix<'a>(s: &ConvShape, items: &'a [f32], scratch: &'a mut [f32]) -> &'a [f32] {
+/// matrix: the items themselves when there is one, else gathered into `scratch` (one matrix
+/// row per task on rayon's threads where `spread`).
+fn items_as_matrix<'a>(s: &ConvShape, items: &'a [f32], scratch: &'a mut [f32], spread: bool) -> &'a [f32] {
     let (l, n) = (s.positions(), items.len() / s.output_len() * s.positions());
     if n == l {
         return items;
     }
-    for (g, item) in items.chunks_exact(s.output_len()).enumerate() {
-        for (co, row) in item.chunks_exact(l).enumerate() {
-            scratch[co * n + g * l..][..l].copy_from_slice(row);
+    let gather = |co: usize, row: &mut [f32]| {
+        for (dst, item) in row.chunks_exact_mut(l).zip(items.chunks_exact(s.output_len())) {
+            dst.copy_from_slice(&item[co * l..][..l]);
         }
+    };
+    let matrix = &mut scratch[..s.c_out * n];
+    if spread {
+        matrix.par_chunks_exact_mut(n).enumerate().for_each(|(co, row)| gather(co, row));
+    } else {
+        matrix.chunks_exact_mut(n).enumerate().for_each(|(co, row)| gather(co, row));
     }
-    scratch
+    matrix
 }
 
-/// The inverse of [`items_as_matrix`]: a `[C_out, items * oh * ow]` matrix back into items.
-fn matrix_to_items(s: &ConvShape, matrix: &[f32], items: &mut [f32]) {
+/// The inverse of [`items_as_matrix`]: a `[C_out, items * oh * ow]` matrix back into items (one
+/// item per task on rayon's threads where `spread`).
+fn matrix_to_items(s: &ConvShape, matrix: &[f32], items: &mut [f32], spread: bool) {
     let (l, n) = (s.positions(), items.len() / s.output_len() * s.positions());
-    for (g, item) in items.chunks_exact_mut(s.output_len()).enumerate() {
+    let scatter = |g: usize, item: &mut [f32]| {
         for (co, row) in item.chunks_exact_mut(l).enumerate() {
             row.copy_from_slice(&matrix[co * n + g * l..][..l]);
         }
+    };
+    if spread {
+        items.par_chunks_exact_mut(s.output_len()).enumerate().for_each(|(g, item)| scatter(g, item));
+    } else {
+        items.chunks_exact_mut(s.output_len()).enumerate().for_each(|(g, item)| scatter(g, item));
     }
 }
 
@@ -374,21 +471,20 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
     check_lengths(s, x, weight, bias);
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let parallelism = gemm_parallelism(s.batch.div_ceil(group));
+    let spread = matches!(parallelism, Parallelism::Rayon(_));
     let mut y = zeroed(s.batch * s.output_len());
     y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
         || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
         |(cols, scratch, phased), (y_group, x_group)| {
             let n = x_group.len() / s.input_len() * l;
-            for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
-                im2col(s, x_item, cols, n, g * l, phased);
-            }
             let out: &mut [f32] = if n == l { y_group } else { scratch };
             for (row, b) in out.chunks_exact_mut(n).zip(bias) {
                 row.fill(*b);
             }
+            im2col_group(s, x_group, cols, n, spread, phased);
             matmul(parallelism, [s.c_out, n, kk], out, n, true, weight, [kk, 1], cols, [n, 1]);
             if n != l {
-                matrix_to_items(s, scratch, y_group);
+                matrix_to_items(s, scratch, y_group, spread);
             }
         },
     );
@@ -401,15 +497,16 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let parallelism = gemm_parallelism(s.batch.div_ceil(group));
+    let spread = matches!(parallelism, Parallelism::Rayon(_));
     let mut gx = zeroed(s.batch * s.input_len());
     gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
         || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
         |(cols, scratch, phased), (gx_group, gy_group)| {
             let n = gy_group.len() / s.output_len() * l;
-            let gy_matrix = items_as_matrix(s, gy_group, scratch);
+            let gy_matrix = items_as_matrix(s, gy_group, scratch, spread);
             // cols [kk, n] = weight^T [kk, C_out] * gy [C_out, n]
             matmul(parallelism, [kk, n, s.c_out], cols, n, false, weight, [1, kk], gy_matrix, [n, 1]);
-            if matches!(parallelism, Parallelism::Rayon(_)) {
+            if spread {
                 // Fewer groups than threads (conv4's 2 x 2 last layer at 64 px is one group of the
                 // whole batch): each item's col2im reads the shared patch matrix and writes only
                 // its own gradient, with the same additions, so the items go to every thread.
@@ -436,6 +533,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
     let groups = s.batch.div_ceil(group);
     let parts = groups.clamp(1, GRADIENT_PARTS);
     let parallelism = gemm_parallelism(parts);
+    let spread = matches!(parallelism, Parallelism::Rayon(_));
     let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..parts)
         .into_par_iter()
         .map(|part| {
@@ -448,10 +546,8 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
                 let n = items * l;
                 let x_group = &x[first * s.input_len()..][..items * s.input_len()];
                 let gy_group = &gy[first * s.output_len()..][..items * s.output_len()];
-                for (g, x_item) in x_group.chunks_exact(s.input_len()).enumerate() {
-                    im2col(s, x_item, &mut cols, n, g * l, &mut phased);
-                }
-                let gy_matrix = items_as_matrix(s, gy_group, &mut scratch);
+                im2col_group(s, x_group, &mut cols, n, spread, &mut phased);
+                let gy_matrix = items_as_matrix(s, gy_group, &mut scratch, spread);
                 // gw [C_out, kk] += gy [C_out, n] * cols^T [n, kk]
                 matmul(parallelism, [s.c_out, kk, n], &mut gw, kk, true, gy_matrix, [n, 1], &cols, [1, n]);
                 for (b, row) in gb.iter_mut().zip(gy_matrix.chunks_exact(n)) {
@@ -635,6 +731,28 @@ mod tests {
         }
     }
 
+    /// A group's patch matrix filled one channel per task (the items' phases split first) holds
+    /// the same bits as item after item, at strides 1 to 3.
+    #[test]
+    fn a_spread_group_patch_matrix_is_item_after_item() {
+        for (xd, wd, stride) in
+            [([5, 3, 6, 7], [2, 3, 3, 3], 1), ([7, 4, 9, 9], [2, 4, 3, 3], 2), ([3, 2, 11, 10], [1, 2, 2, 2], 3)]
+        {
+            let s = ConvShape::new(xd, wd, stride);
+            let x = values(s.batch * s.input_len(), 9);
+            let n = s.batch * s.positions();
+            let mut want = vec![f32::NAN; s.patch_len() * n];
+            for (g, item) in x.chunks_exact(s.input_len()).enumerate() {
+                im2col(&s, item, &mut want, n, g * s.positions(), &mut phase_scratch(&s));
+            }
+            let mut got = vec![f32::NAN; s.patch_len() * n];
+            rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap().install(|| {
+                im2col_group(&s, &x, &mut got, n, true, &mut phase_scratch(&s));
+            });
+            assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "{s:?}");
+        }
+    }
+
     #[test]
     #[should_panic(expected = "does not fit")]
     fn a_kernel_larger_than_the_map_is_refused() {
@@ -658,8 +776,11 @@ mod tests {
         // and gemm splits each call over the threads; inner dimensions above gemm's 512-long
         // blocks (576 patch entries), below them (C_out 48), and a call small enough for gemm's
         // small-matrix path (C_out 16, batch 6).
-        for (x, w) in [([40, 64, 6, 6], [48, 64, 3, 3]), ([6, 64, 5, 5], [16, 64, 3, 3])] {
-            let s = ConvShape::new(x, w, 2);
+        // And at stride 1, where the items are read in place.
+        for (x, w, stride) in
+            [([40, 64, 6, 6], [48, 64, 3, 3], 2), ([6, 64, 5, 5], [16, 64, 3, 3], 2), ([40, 8, 4, 4], [16, 8, 3, 3], 1)]
+        {
+            let s = ConvShape::new(x, w, stride);
             assert_eq!(s.batch.div_ceil(s.group()), 1, "{s:?} should be one group");
             let (xv, wv, bv) = (
                 rough_values(s.batch * s.input_len(), 1),
