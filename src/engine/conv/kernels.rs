@@ -11,7 +11,9 @@
 //! 64 px is one group of the whole batch), gemm splits each call's output tiles over the threads
 //! itself ([`gemm_parallelism`]): every output is still one sum in gemm's order (its blocks of
 //! the inner dimension follow from that dimension and the L1 cache alone), so the bits are the
-//! same as on one thread (`tests/update_pinned.rs`).
+//! same as on one thread (`tests/update_pinned.rs`). The copies around such a gemm go over the
+//! threads too: im2col one input channel's patch rows per task, col2im one item per task, the
+//! output gradient's gather one matrix row per task, the output's scatter one item per task.
 //! Strided layers read and sum through each item's row phases (`Phases`), so im2col and col2im
 //! are contiguous copies and adds (compiled for AVX2 where the CPU has it) at every stride, with
 //! the same values and the same order of additions as one strided access at a time (tested bit
