@@ -194,19 +194,8 @@ fn phase_scratch(s: &ConvShape) -> Scratch {
 /// Writes item `x`'s patches into columns `offset..offset + oh * ow` of `cols` (rows `columns`
 /// long); `scratch` holds [`Phases::len`] values (unused at stride 1).
 fn im2col(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: usize, scratch: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if super::direct::available() {
-        // SAFETY: AVX2 and FMA were detected just now.
-        return unsafe { on_avx2::im2col(s, x, cols, columns, offset, scratch) };
-    }
-    im2col_here(s, x, cols, columns, offset, scratch)
-}
-
-/// [`im2col`] in the caller's instruction set.
-#[inline(always)]
-fn im2col_here(s: &ConvShape, x: &[f32], cols: &mut [f32], columns: usize, offset: usize, scratch: &mut [f32]) {
     let phased = phases(s, x, scratch);
-    channel_patches_here(s, &phased, 0..s.c_in, cols, columns, offset);
+    channel_patches(s, &phased, 0..s.c_in, cols, columns, offset);
 }
 
 /// Writes the patch rows of input channels `channels` of one item (given by its phases) into
@@ -326,26 +315,13 @@ fn col2im_here(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &
     }
 }
 
-/// [`im2col`] and [`col2im`] compiled for AVX2: the same copies and the same additions (one
-/// `f32` add per element, in the same order), with 8-lane registers instead of SSE's 4.
+/// The patch copies of [`im2col`] and the sums of [`col2im`] compiled for AVX2: the same copies
+/// and the same additions (one `f32` add per element, in the same order), with 8-lane registers
+/// instead of SSE's 4.
 #[cfg(target_arch = "x86_64")]
 mod on_avx2 {
     use super::{ConvShape, Phases};
     use std::ops::Range;
-
-    /// # Safety
-    /// The CPU has AVX2 and FMA.
-    #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn im2col(
-        s: &ConvShape,
-        x: &[f32],
-        cols: &mut [f32],
-        columns: usize,
-        offset: usize,
-        scratch: &mut [f32],
-    ) {
-        super::im2col_here(s, x, cols, columns, offset, scratch)
-    }
 
     /// # Safety
     /// The CPU has AVX2 and FMA.
