@@ -9,6 +9,8 @@
 # Numbers are copied, never edited.
 #   scripts/keep-finished-runs.sh runs-avx2/mini-decide docs/results/mini-decide-avx2
 set -euo pipefail
+# shellcheck source=run-files.sh
+source "$(dirname "$0")/run-files.sh"
 src=${1:?usage: keep-finished-runs.sh STUDY_DIR DEST_DIR}
 dest=${2:?usage: keep-finished-runs.sh STUDY_DIR DEST_DIR}
 [ -d "$dest/per-run" ] || { echo "error: $dest/per-run is missing (publish the study first)" >&2; exit 1; }
@@ -18,10 +20,7 @@ while IFS= read -r summary; do
   run=$(dirname "$summary")
   rel=${run#"$src"/}
   [ -f "$dest/per-run/$rel/summary.json" ] && continue
-  mkdir -p "$dest/unpublished-runs/$rel"
-  for f in config.toml summary.json eval.csv metrics.csv reused-from.txt; do
-    [ -f "$run/$f" ] && cp "$run/$f" "$dest/unpublished-runs/$rel/"
-  done
+  copy_run_files "$run" "$dest/unpublished-runs/$rel"
   kept=$((kept + 1))
 done < <(find "$src" -name summary.json -not -path '*/checkpoint*' | sort)
 [ "$kept" -gt 0 ] || rmdir "$dest/unpublished-runs" 2>/dev/null || true

@@ -10,6 +10,8 @@
 # Numbers are copied, never edited.
 #   scripts/publish-results.sh runs/calibration docs/results/calibration
 set -euo pipefail
+# shellcheck source=run-files.sh
+source "$(dirname "$0")/run-files.sh"
 src=${1:?usage: publish-results.sh STUDY_DIR DEST_DIR}
 dest=${2:?usage: publish-results.sh STUDY_DIR DEST_DIR}
 [ -f "$src/report.md" ] || { echo "error: $src/report.md is missing (run mmrl report $src first)" >&2; exit 1; }
@@ -22,10 +24,7 @@ runs=0
 while IFS= read -r summary; do
   run=$(dirname "$summary")
   rel=${run#"$src"/}
-  mkdir -p "$dest/per-run/$rel"
-  for f in config.toml summary.json eval.csv metrics.csv reused-from.txt; do
-    [ -f "$run/$f" ] && cp "$run/$f" "$dest/per-run/$rel/"
-  done
+  copy_run_files "$run" "$dest/per-run/$rel"
   runs=$((runs + 1))
 done < <(find "$src" -name summary.json -not -path '*/checkpoint*' | sort)
 if [ -f "$src/sequential.json" ]; then cp "$src/sequential.json" "$dest/per-run/"; fi

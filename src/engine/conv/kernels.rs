@@ -359,6 +359,12 @@ pub fn gemm_parallelism(tasks: usize) -> Parallelism {
     if tasks < rayon::current_num_threads() { Parallelism::Rayon(0) } else { Parallelism::None }
 }
 
+/// Whether a pass whose gemm runs with `parallelism` also spreads its copies (im2col, col2im,
+/// the gathers) over rayon's threads: where gemm is split, the pass has fewer tasks than threads.
+fn spreads_copies(parallelism: Parallelism) -> bool {
+    matches!(parallelism, Parallelism::Rayon(_))
+}
+
 /// `dst[m x n] = (accumulate ? dst : 0) + lhs[m x k] * rhs[k x n]`, each given by (row, column)
 /// strides, on the calling thread or split over rayon's threads by gemm (`parallelism`).
 #[allow(clippy::too_many_arguments)]
@@ -449,7 +455,7 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f3
     check_lengths(s, x, weight, bias);
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let parallelism = gemm_parallelism(s.batch.div_ceil(group));
-    let spread = matches!(parallelism, Parallelism::Rayon(_));
+    let spread = spreads_copies(parallelism);
     let mut y = zeroed(s.batch * s.output_len());
     y.par_chunks_mut(group * s.output_len()).zip(x.par_chunks(group * s.input_len())).for_each_init(
         || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
@@ -475,7 +481,7 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], gy: &[f32]) -> Vec<f32> {
     assert_eq!(gy.len(), s.batch * s.output_len(), "conv2d output-gradient length");
     let (kk, l, group) = (s.patch_len(), s.positions(), s.group());
     let parallelism = gemm_parallelism(s.batch.div_ceil(group));
-    let spread = matches!(parallelism, Parallelism::Rayon(_));
+    let spread = spreads_copies(parallelism);
     let mut gx = zeroed(s.batch * s.input_len());
     gx.par_chunks_mut(group * s.input_len()).zip(gy.par_chunks(group * s.output_len())).for_each_init(
         || (Scratch::take(kk * group * l), Scratch::take(s.c_out * group * l), phase_scratch(s)),
@@ -511,7 +517,7 @@ pub fn backward_params(s: &ConvShape, x: &[f32], gy: &[f32]) -> (Vec<f32>, Vec<f
     let groups = s.batch.div_ceil(group);
     let parts = groups.clamp(1, GRADIENT_PARTS);
     let parallelism = gemm_parallelism(parts);
-    let spread = matches!(parallelism, Parallelism::Rayon(_));
+    let spread = spreads_copies(parallelism);
     let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..parts)
         .into_par_iter()
         .map(|part| {
