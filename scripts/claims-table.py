@@ -6,7 +6,8 @@ copied from `mmrl report`'s output, never typed).
 
 `screen` (the default): the 3-seed studies of every claim; `decide`: the one-instruction-set
 studies that add seeds until a pair is decided (examples/mini/decide*.toml, AVX-512);
-`decide-avx2`: the same study re-run on the AVX2 CPU (docs/results/mini-decide-avx2/);
+`decide-avx2`: the same studies re-run on the AVX2 CPU (docs/results/mini-decide-avx2/,
+docs/results/mini-decide-refusion-avx2/);
 `sequential`: both decisive studies in one table, each pair's verdict the group-sequential
 rule's (from the study's per-run/sequential.json: decided at which look, or open after the last
 one, against that look's level) rather than the report's fixed-sample one.
@@ -38,10 +39,11 @@ DECIDE = [
     ("H vs the direct mean (Table A1)", "mini-decide-refusion", "HAVE", "direct-mean"),
 ]
 
-# The decisive study again, on the AVX2 CPU (its own cells: never mixed with the AVX-512 ones).
+# The decisive studies again, on the AVX2 CPU (their own cells: never mixed with the AVX-512 ones).
 DECIDE_AVX2 = [
     ("HAVE vs GVE", "mini-decide-avx2", "HAVE", "GVE"),
     ("HAVE vs LVE", "mini-decide-avx2", "HAVE", "LVE"),
+    ("H vs the direct mean (Table A1)", "mini-decide-refusion-avx2", "HAVE", "direct-mean"),
 ]
 
 FLIP = {"ahead": "behind", "behind": "ahead"}
@@ -80,6 +82,9 @@ def sequential_state(study, condition, x, y):
     if pair["decided"]:
         word = pair["decided"] if pair["x"] == x else FLIP[pair["decided"]]
         return f"{word}: decided at look {k + 1} ({n}, p {pair['p']:.4f} < {pair['level']:.4f})"
+    if k + 1 == len(record["stages"]):
+        # The last look: the study stops here (`--max-seeds`), whatever it says.
+        return f"not told apart at the last look, {k + 1} ({n}, p {pair['p']:.4f} >= {pair['level']:.4f})"
     return f"open after look {k + 1} ({n}, p {pair['p']:.4f} >= {pair['level']:.4f})"
 
 
