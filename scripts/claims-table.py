@@ -56,10 +56,10 @@ def flipped_verdict(v):
     return v
 
 
-# The decisive studies by instruction set, for `sequential`.
+# The decisive studies by instruction set, for `sequential` (the AVX2 ones complete, first).
 SEQUENTIAL = [
-    ("AVX-512", DECIDE),
     ("AVX2", DECIDE_AVX2),
+    ("AVX-512", DECIDE),
 ]
 
 
@@ -124,6 +124,9 @@ def main_sequential(measure):
                 if state is None:
                     state = f"{verdict} (fixed-sample, {nx} v {ny}, p {float(r['welch_p']):.3f})"
                 seeds = seeds_needed(r)
+                if not r["extra_core_hours"] and verdict in ("ahead", "behind"):
+                    # The report prices no more seeds where its fixed-sample rule decided.
+                    seeds += " (fixed-sample rule: decided)"
                 print(f"| {claim} | {r['condition']} | {cpu} | {d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {poi:.2f} | {nx} v {ny} | {state} | {seeds} |")
 
 

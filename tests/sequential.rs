@@ -107,7 +107,9 @@ fn until_decided_adds_seeds_in_stages_and_the_report_says_at_which_look() {
     let md = std::fs::read_to_string(study.join("report.md")).unwrap();
     assert!(md.contains("## Sequential decisions"), "{md}");
     assert!(md.contains("| default | short vs long | look 2 of 3 | 5 vs 5 |"), "{md}");
-    assert!(md.contains("| default | short vs twin | open after look 3 |"), "{md}");
+    // Look 3 was the plan's last: the open pair is left undecided for good.
+    assert!(md.contains("| default | short vs twin | not by the last look (3 of 3) |"), "{md}");
+    assert!(md.contains("| not told apart |"), "{md}");
     // Rerunning changes nothing: every run is there, the looks are retaken from the files.
     let before = std::fs::read_to_string(study.join("sequential.json")).unwrap();
     let again = std::process::Command::new(env!("CARGO_BIN_EXE_mmrl"))

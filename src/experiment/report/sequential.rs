@@ -167,10 +167,14 @@ pub fn section(record: &SequentialRecord) -> String {
         record.looks.len()
     );
     let last = record.looks.len().saturating_sub(1);
+    // After the plan's last look a pair still open stays so: the study adds no more seeds.
+    let all_taken = record.looks.len() == record.stages.len();
     let mut rows: Vec<(usize, &PairLook)> = record.decisions();
     rows.extend(record.open().into_iter().map(|p| (usize::MAX, p)));
     for (k, p) in rows {
-        let (at, verdict) = if k == usize::MAX {
+        let (at, verdict) = if k == usize::MAX && all_taken {
+            (format!("not by the last look ({} of {})", last + 1, record.stages.len()), "not told apart".to_string())
+        } else if k == usize::MAX {
             (format!("open after look {}", last + 1), "not decided".to_string())
         } else {
             (format!("look {} of {}", k + 1, record.stages.len()), p.decided.clone())
@@ -182,4 +186,30 @@ pub fn section(record: &SequentialRecord) -> String {
         );
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pair(p: f64, decided: &str) -> PairLook {
+        let (condition, x, y) = ("ClearNoon".into(), "HAVE".into(), "GVE".into());
+        PairLook { condition, x, y, n: (3, 3), p, level: 0.02, decided: decided.into() }
+    }
+
+    fn record(looks: Vec<Vec<PairLook>>) -> SequentialRecord {
+        let (measure, spending) = ("D (m) AUC".into(), "pocock".into());
+        SequentialRecord { measure, spending, alpha: 0.05, stages: vec![3, 5], looks }
+    }
+
+    #[test]
+    fn a_pair_open_before_the_last_look_is_open_and_after_it_not_told_apart() {
+        let midway = section(&record(vec![vec![pair(0.3, "")]]));
+        assert!(midway.contains("| open after look 1 |") && midway.contains("| not decided |"), "{midway}");
+        let done = section(&record(vec![vec![pair(0.3, "")], vec![pair(0.2, "")]]));
+        assert!(done.contains("| not by the last look (2 of 2) |") && done.contains("| not told apart |"), "{done}");
+        assert!(!done.contains("open after"), "{done}");
+        let decided = section(&record(vec![vec![pair(0.3, "")], vec![pair(0.001, "ahead")]]));
+        assert!(decided.contains("| look 2 of 2 |") && decided.contains("| ahead |"), "{decided}");
+    }
 }
