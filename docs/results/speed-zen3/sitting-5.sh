@@ -4,7 +4,7 @@
 # and after = 1396712 (4156169's one-group copies on every thread + ac059a0's im2col through
 # channel_patches; the same bits, bit-identity.txt). The rows sitting 4 left in doubt get more
 # rounds: 64 px `paper` three rounds and 64 px `fused` two, the order of the two binaries swapped
-# each round; then 32 px (two rounds), 128 px and the training loop once. Output: sitting-5.txt.
+# each round; then 32 px (two rounds) and 128 px once (the training loop: sitting 4). Output: sitting-5.txt.
 cd /work/main
 B=/work/bin/final-53b5e89; A=/work/bin/head-1396712
 PY=/work/venv/sb3/bin/python; T=../shared/bench/torch_have_update.py
@@ -33,7 +33,5 @@ done
 echo "## 128 px paper, 2 threads"
 tj $PY $T --res 128 --batch 128 --threads 2 --iters 5 --warmup 1
 for X in $B $A; do ub 2 "update HAVE paper 128px batch 128$" $X; done
-echo "## train_loop, 32 px, 1 thread (before, after)"
-for X in $B $A; do echo "# $X"; RAYON_NUM_THREADS=1 $X/train_loop --bench "32px sac-ae batch 32/as built" 2>&1 | grep -E "time:|thrpt:"; done
 date -u +%FT%TZ
 echo FINISHED
