@@ -96,8 +96,9 @@ pub(super) fn run_until_decided(
             record = Some(taken);
             break;
         }
+        let open = if taken.all_looks_taken() { "not told apart (the last look)" } else { "open" };
         for p in &taken.looks[k] {
-            let what = if p.decided.is_empty() { "open".to_string() } else { format!("decided: {}", p.decided) };
+            let what = if p.decided.is_empty() { open.to_string() } else { format!("decided: {}", p.decided) };
             eprintln!(
                 "  {} {} vs {}: Welch p {:.4} at level {:.4} (n = {} vs {}): {what}",
                 p.condition, p.x, p.y, p.p, p.level, p.n.0, p.n.1
@@ -115,8 +116,9 @@ pub(super) fn run_until_decided(
         Err(e) => eprintln!("no report written: {e}"),
     }
     if let Some(r) = record {
+        let open = if r.all_looks_taken() { "not told apart after the last of" } else { "open after" };
         eprintln!(
-            "until decided: {} pair(s) decided, {} open after {} look(s)",
+            "until decided: {} pair(s) decided, {} {open} {} look(s)",
             r.decisions().len(),
             r.open().len(),
             r.looks.len()

@@ -64,6 +64,12 @@ impl SequentialRecord {
     pub fn open(&self) -> Vec<&PairLook> {
         self.looks.last().map(|l| l.iter().filter(|p| p.decided.is_empty()).collect()).unwrap_or_default()
     }
+
+    /// Whether the plan's last look is taken: a pair still open then is not told apart for good
+    /// (the study adds no more seeds).
+    pub fn all_looks_taken(&self) -> bool {
+        self.looks.len() == self.stages.len()
+    }
 }
 
 /// The measure the claims use: index into [`MEASURES`] (D where any run has it, else the return).
@@ -167,17 +173,16 @@ pub fn section(record: &SequentialRecord) -> String {
         record.looks.len()
     );
     let last = record.looks.len().saturating_sub(1);
-    // After the plan's last look a pair still open stays so: the study adds no more seeds.
-    let all_taken = record.looks.len() == record.stages.len();
-    let mut rows: Vec<(usize, &PairLook)> = record.decisions();
-    rows.extend(record.open().into_iter().map(|p| (usize::MAX, p)));
+    let mut rows: Vec<(Option<usize>, &PairLook)> = record.decisions().into_iter().map(|(k, p)| (Some(k), p)).collect();
+    rows.extend(record.open().into_iter().map(|p| (None, p)));
     for (k, p) in rows {
-        let (at, verdict) = if k == usize::MAX && all_taken {
-            (format!("not by the last look ({} of {})", last + 1, record.stages.len()), "not told apart".to_string())
-        } else if k == usize::MAX {
-            (format!("open after look {}", last + 1), "not decided".to_string())
-        } else {
-            (format!("look {} of {}", k + 1, record.stages.len()), p.decided.clone())
+        let (at, verdict) = match k {
+            Some(k) => (format!("look {} of {}", k + 1, record.stages.len()), p.decided.clone()),
+            None if record.all_looks_taken() => (
+                format!("not by the last look ({} of {})", last + 1, record.stages.len()),
+                "not told apart".to_string(),
+            ),
+            None => (format!("open after look {}", last + 1), "not decided".to_string()),
         };
         let _ = writeln!(
             md,
