@@ -12,7 +12,7 @@
 //! Episodes are 50 ticks, so the final evaluation costs one 50-tick episode.
 //!   cargo bench --bench train_loop -- "32px"
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group};
 use mmrl::config::{Study, parse_study};
 use mmrl::engine::kernel_choice::with_im2col_convs;
 use mmrl::experiment::train::{TrainOptions, train};
@@ -70,4 +70,11 @@ criterion_group! {
     config = Criterion::default().sample_size(10).warm_up_time(Duration::from_millis(1)).measurement_time(Duration::from_secs(1));
     targets = benches
 }
-criterion_main!(train_loop);
+
+/// criterion's `criterion_main!`, after the heap setting `mmrl`'s own `main` makes
+/// ([`mmrl::engine::heap::keep_freed_memory`]), so the bench times what a run does.
+fn main() {
+    mmrl::engine::heap::keep_freed_memory();
+    train_loop();
+    Criterion::default().configure_from_args().final_summary();
+}

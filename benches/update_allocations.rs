@@ -68,6 +68,7 @@ fn study(side: usize, encoder: &str, batch: usize, schedule: &str) -> Study {
 }
 
 fn main() {
+    mmrl::engine::heap::keep_freed_memory();
     // `cargo bench` passes `--bench`; a filter argument (any other) picks cases by substring.
     let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with("--"));
     let cases = [(32, "sac-ae", 32, 5), (64, "conv4", 128, 2)];

@@ -8,7 +8,7 @@
 //! Filter with criterion's argument, e.g. `cargo bench --bench update_step -- "HAVE paper 64px"`.
 
 use burn::tensor::{Distribution, Tensor};
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use mmrl::config::{Study, parse_study};
 use mmrl::engine::device::cpu;
 use mmrl::engine::kernel_choice::with_im2col_convs;
@@ -170,4 +170,11 @@ criterion_group! {
     config = Criterion::default().sample_size(10).warm_up_time(std::time::Duration::from_millis(1));
     targets = benches
 }
-criterion_main!(update);
+
+/// criterion's `criterion_main!`, after the heap setting `mmrl`'s own `main` makes
+/// ([`mmrl::engine::heap::keep_freed_memory`]), so the bench times what a run does.
+fn main() {
+    mmrl::engine::heap::keep_freed_memory();
+    update();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -41,8 +41,17 @@ use std::process::ExitCode;
 /// Parse the process's arguments and run the subcommand; errors are printed as `error: ...`
 /// and give exit code 1 (clap's own usage errors exit with 2).
 pub fn main() -> ExitCode {
+    keep_freed_memory();
     cap_worker_threads();
     exit_code(run_args(std::env::args_os()))
+}
+
+/// [`crate::engine::heap::keep_freed_memory`] before any thread allocates; a refusal is a
+/// warning (the run is the same, only slower).
+fn keep_freed_memory() {
+    if let crate::engine::heap::HeapSetting::Refused(name) = crate::engine::heap::keep_freed_memory() {
+        eprintln!("warning: glibc refused {name}; freed memory goes back to the kernel as by default");
+    }
 }
 
 /// The most worker threads per core that `RAYON_NUM_THREADS` may ask for.

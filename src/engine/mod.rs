@@ -14,6 +14,8 @@
 //! - [`kernel_choice`]: mmrl's flex kernels or burn's ops for conv / GELU (the GPU path, forced
 //!   on the CPU by tests).
 //! - [`soft_mix`]: a target network's soft update in one pass per parameter on the CPU, same bits.
+//! - [`heap`]: [`heap::keep_freed_memory`], glibc's `malloc` told at start-up to keep freed
+//!   memory for the next update (no page faults for the same tensors again), the same bits.
 //! - [`pool`]: [`pool::on_pool`], running a piece of work on one of rayon's threads so its
 //!   parallel loops are not handed over one by one.
 
@@ -23,6 +25,7 @@ pub mod device;
 pub mod flex;
 pub mod fused_adam;
 pub mod gelu;
+pub mod heap;
 pub mod init;
 pub mod kernel_choice;
 pub mod layers;

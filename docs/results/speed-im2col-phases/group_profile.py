@@ -8,8 +8,10 @@ import sys
 GROUPS = [
     ("gemm micro-kernels (conv im2col route and burn's matmuls)", r"gemm_f32::microkernel"),
     ("gemm packing", r"gemm"),
-    ("im2col (patch matrices)", r"kernels::im2col|on_avx2::im2col"),
-    ("col2im and the route's closures (input gradients, bias fill)", r"kernels::col2im|on_avx2::col2im|Fn<A> for &F>::call$|Fn<A> for &F>::call "),
+    # channel_patches (ac059a0) and the stride-2 split (the session of 2026-12-24, fourth sitting
+    # on) are im2col's copies under their own names.
+    ("im2col (patch matrices)", r"kernels::im2col|on_avx2::im2col|channel_patches|split_two_phases|split_phases"),
+    ("col2im and the route's closures (input gradients, bias fill)", r"kernels::col2im|on_avx2::col2im|merge_two_phases|merge_phases|Fn<A> for &F>::call$|Fn<A> for &F>::call "),
     ("direct conv forward kernel", r"direct::avx2::forward"),
     ("direct conv weight gradient", r"weight_gradient_item|weight_block"),
     ("memmove + memset", r"__mem(move|set|cpy)"),

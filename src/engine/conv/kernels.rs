@@ -149,8 +149,23 @@ fn phases<'a>(s: &ConvShape, x: &'a [f32], scratch: &'a mut [f32]) -> Phases<'a>
 }
 
 /// Writes item `x` `[C, H, W]` in the phase layout into `dst` ([`Phases::len`] values; stride > 1).
+/// At stride 2 on AVX2 each row is split 16 values at a time by two shuffles (the first layer of
+/// every encoder is strided, so this copy runs over each whole input); elsewhere value by value.
+/// The same values land in the same places either way; the unused last value of a phase where
+/// `W` is not a multiple of the stride is left as it was.
 #[inline(always)]
 fn split_phases(s: &ConvShape, x: &[f32], dst: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if s.stride == 2 && super::direct::available() {
+        // SAFETY: AVX2 and FMA were detected just now.
+        return unsafe { on_avx2::split_two_phases(s, x, dst) };
+    }
+    split_phases_here(s, x, dst)
+}
+
+/// [`split_phases`] value by value.
+#[inline(always)]
+fn split_phases_here(s: &ConvShape, x: &[f32], dst: &mut [f32]) {
     let run = s.width.div_ceil(s.stride);
     for (row, phased) in x.chunks_exact(s.width).zip(dst.chunks_exact_mut(s.stride * run)) {
         for (p, dst) in phased.chunks_exact_mut(run).enumerate() {
@@ -292,7 +307,6 @@ fn col2im_here(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &
         sums.fill(0.0);
     }
     let at = Phases::of(s, &[]);
-    let run = at.run;
     for c in 0..s.c_in {
         for i in 0..k {
             for j in 0..k {
@@ -305,11 +319,31 @@ fn col2im_here(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &
         }
     }
     if s.stride > 1 {
-        for (row, phased) in gx.chunks_exact_mut(s.width).zip(scratch.chunks_exact(s.stride * run)) {
-            for (p, src) in phased.chunks_exact(run).enumerate() {
-                for (d, v) in row.iter_mut().skip(p).step_by(s.stride).zip(src) {
-                    *d = *v;
-                }
+        merge_phases(s, scratch, gx);
+    }
+}
+
+/// The inverse of [`split_phases`]: item `gx` `[C, H, W]` from its phase layout `phased`
+/// (stride > 1), every value of `gx` written. At stride 2 on AVX2 by two unpacks and two lane
+/// permutes per 16 values; elsewhere value by value. The same values either way.
+#[inline(always)]
+fn merge_phases(s: &ConvShape, phased: &[f32], gx: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if s.stride == 2 && super::direct::available() {
+        // SAFETY: AVX2 and FMA were detected just now.
+        return unsafe { on_avx2::merge_two_phases(s, phased, gx) };
+    }
+    merge_phases_here(s, phased, gx)
+}
+
+/// [`merge_phases`] value by value.
+#[inline(always)]
+fn merge_phases_here(s: &ConvShape, phased: &[f32], gx: &mut [f32]) {
+    let run = s.width.div_ceil(s.stride);
+    for (row, phased) in gx.chunks_exact_mut(s.width).zip(phased.chunks_exact(s.stride * run)) {
+        for (p, src) in phased.chunks_exact(run).enumerate() {
+            for (d, v) in row.iter_mut().skip(p).step_by(s.stride).zip(src) {
+                *d = *v;
             }
         }
     }
@@ -321,7 +355,85 @@ fn col2im_here(s: &ConvShape, cols: &[f32], columns: usize, offset: usize, gx: &
 #[cfg(target_arch = "x86_64")]
 mod on_avx2 {
     use super::{ConvShape, Phases};
+    use std::arch::x86_64::{
+        _mm256_castpd_ps, _mm256_castps_pd, _mm256_loadu_ps, _mm256_permute2f128_ps, _mm256_permute4x64_pd,
+        _mm256_shuffle_ps, _mm256_storeu_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
+    };
     use std::ops::Range;
+
+    /// [`super::merge_phases`] at stride 2: 8 even and 8 odd values become 16 of a row by two
+    /// in-lane unpacks and two 128-bit lane permutes; the row's last values one by one.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn merge_two_phases(s: &ConvShape, phased: &[f32], gx: &mut [f32]) {
+        debug_assert_eq!(s.stride, 2);
+        let (width, run) = (s.width, s.width.div_ceil(2));
+        let blocks = width / 16;
+        for (row, phased) in gx.chunks_exact_mut(width).zip(phased.chunks_exact(2 * run)) {
+            let (even, odd) = phased.split_at(run);
+            for b in 0..blocks {
+                let (dst, at) = (&mut row[16 * b..16 * b + 16], 8 * b);
+                let (even, odd) = (&even[at..at + 8], &odd[at..at + 8]);
+                // SAFETY: `dst` holds 16 values and `even` / `odd` 8 each (the slices above).
+                unsafe {
+                    let e = _mm256_loadu_ps(even.as_ptr());
+                    let o = _mm256_loadu_ps(odd.as_ptr());
+                    // Per 128-bit lane: [e0 o0 e1 o1 | e4 o4 e5 o5] and [e2 o2 e3 o3 | e6 o6 e7 o7].
+                    let low = _mm256_unpacklo_ps(e, o);
+                    let high = _mm256_unpackhi_ps(e, o);
+                    _mm256_storeu_ps(dst.as_mut_ptr(), _mm256_permute2f128_ps::<0x20>(low, high));
+                    _mm256_storeu_ps(dst.as_mut_ptr().add(8), _mm256_permute2f128_ps::<0x31>(low, high));
+                }
+            }
+            for u in 8 * blocks..run {
+                row[2 * u] = even[u];
+                if 2 * u + 1 < width {
+                    row[2 * u + 1] = odd[u];
+                }
+            }
+        }
+    }
+
+    /// [`super::split_phases`] at stride 2: each block of 16 values of a row goes to 8 even and
+    /// 8 odd ones by two in-lane shuffles and a 64-bit lane permute; the row's last values
+    /// (fewer than 16) one by one.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn split_two_phases(s: &ConvShape, x: &[f32], dst: &mut [f32]) {
+        debug_assert_eq!(s.stride, 2);
+        let (width, run) = (s.width, s.width.div_ceil(2));
+        let blocks = width / 16;
+        for (row, phased) in x.chunks_exact(width).zip(dst.chunks_exact_mut(2 * run)) {
+            let (even, odd) = phased.split_at_mut(run);
+            for b in 0..blocks {
+                let (src, at) = (&row[16 * b..16 * b + 16], 8 * b);
+                let (even, odd) = (&mut even[at..at + 8], &mut odd[at..at + 8]);
+                // SAFETY: `src` holds 16 values and `even` / `odd` 8 each (the slices above).
+                unsafe {
+                    let low = _mm256_loadu_ps(src.as_ptr()); // x0 .. x7
+                    let high = _mm256_loadu_ps(src.as_ptr().add(8)); // x8 .. x15
+                    // Per 128-bit lane: [x0 x2 x8 x10 | x4 x6 x12 x14] and the odd ones alike.
+                    let e = _mm256_shuffle_ps::<0b10_00_10_00>(low, high);
+                    let o = _mm256_shuffle_ps::<0b11_01_11_01>(low, high);
+                    // 64-bit pairs in the order 0, 2, 1, 3: x0 x2 x4 x6 x8 x10 x12 x14.
+                    let e = _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(e)));
+                    let o = _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(o)));
+                    _mm256_storeu_ps(even.as_mut_ptr(), e);
+                    _mm256_storeu_ps(odd.as_mut_ptr(), o);
+                }
+            }
+            for u in 8 * blocks..run {
+                even[u] = row[2 * u];
+                if 2 * u + 1 < width {
+                    odd[u] = row[2 * u + 1];
+                }
+            }
+        }
+    }
 
     /// # Safety
     /// The CPU has AVX2 and FMA.
@@ -559,6 +671,34 @@ fn check_lengths(s: &ConvShape, x: &[f32], weight: &[f32], bias: &[f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_stride_two_split_puts_every_value_where_the_value_by_value_split_does() {
+        for width in 3..=50 {
+            let s = ConvShape::new([2, 3, 5, width], [4, 3, 3, 3], 2);
+            let x = values(s.input_len(), width as u32);
+            // Both start from the same sentinel, so untouched (unused) places must agree too.
+            let (mut fast, mut plain) = (vec![-7.0f32; Phases::len(&s)], vec![-7.0f32; Phases::len(&s)]);
+            split_phases(&s, &x, &mut fast);
+            split_phases_here(&s, &x, &mut plain);
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&plain), "width {width}");
+        }
+    }
+
+    #[test]
+    fn the_stride_two_merge_writes_every_value_as_the_value_by_value_merge_does() {
+        for width in 3..=50 {
+            let s = ConvShape::new([2, 3, 5, width], [4, 3, 3, 3], 2);
+            let phased = values(Phases::len(&s), 7 * width as u32);
+            let (mut fast, mut plain) = (vec![-7.0f32; s.input_len()], vec![-7.0f32; s.input_len()]);
+            merge_phases(&s, &phased, &mut fast);
+            merge_phases_here(&s, &phased, &mut plain);
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&plain), "width {width}");
+            assert!(fast.iter().all(|&v| v != -7.0), "width {width}: a value left unwritten");
+        }
+    }
 
     /// The definition, one multiply-add at a time.
     fn naive(s: &ConvShape, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
