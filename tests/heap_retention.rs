@@ -13,7 +13,9 @@ const CHILD_VARIABLE: &str = "MMRL_HEAP_TEST_CHILD";
 /// trims them from the heap's top when they are freed.
 const BLOCKS: usize = 3;
 const BLOCK_BYTES: usize = 24 << 20;
-const PAGE_BYTES: usize = 4096;
+/// The fewest faults fresh memory of a round can take: one per 2 MiB where the kernel backs it
+/// with transparent huge pages (`always`), one per 4 KiB page otherwise (`madvise`, `never`).
+const FRESH_FAULTS_AT_LEAST: i64 = (BLOCKS * BLOCK_BYTES / (2 << 20)) as i64;
 
 fn minor_faults() -> i64 {
     // SAFETY: getrusage writes the struct it is given.
@@ -50,9 +52,12 @@ fn main() {
         return;
     }
     assert_eq!(setting, HeapSetting::Kept, "glibc refused a setting");
-    let pages = (BLOCKS * BLOCK_BYTES / PAGE_BYTES) as i64;
+    let bytes = BLOCKS * BLOCK_BYTES;
     let kept = faults_of_a_reuse_round();
-    assert!(kept < pages / 100, "{kept} page faults in a reuse round of {pages} pages with the setting");
+    assert!(
+        kept < FRESH_FAULTS_AT_LEAST / 4,
+        "{kept} page faults in a reuse round of {bytes} bytes with the setting: the blocks were not kept"
+    );
 
     let child = std::process::Command::new(std::env::current_exe().unwrap())
         .env(CHILD_VARIABLE, "1")
@@ -62,8 +67,8 @@ fn main() {
     assert!(child.status.success(), "child: {}", String::from_utf8_lossy(&child.stderr));
     let default: i64 = String::from_utf8_lossy(&child.stdout).trim().parse().unwrap();
     assert!(
-        default > pages / 2,
-        "glibc's defaults gave only {default} faults of {pages} pages: the check would not tell"
+        default >= FRESH_FAULTS_AT_LEAST / 2,
+        "glibc's defaults gave only {default} faults in a round of {bytes} bytes: the check would not tell"
     );
-    println!("heap_retention: reuse round of {pages} pages: {kept} page faults kept, {default} with glibc's defaults");
+    println!("heap_retention: reuse round of {bytes} bytes: {kept} page faults kept, {default} with glibc's defaults");
 }
