@@ -18,8 +18,9 @@ const BLOCK_BYTES: usize = 24 << 20;
 const FRESH_FAULTS_AT_LEAST: i64 = (BLOCKS * BLOCK_BYTES / (2 << 20)) as i64;
 
 fn minor_faults() -> i64 {
-    // SAFETY: getrusage writes the struct it is given.
+    // SAFETY: `rusage` is a plain C struct, for which all zeros is a valid value.
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: getrusage only writes the struct it is given.
     assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) }, 0);
     usage.ru_minflt
 }

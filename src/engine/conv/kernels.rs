@@ -149,8 +149,9 @@ fn phases<'a>(s: &ConvShape, x: &'a [f32], scratch: &'a mut [f32]) -> Phases<'a>
 }
 
 /// Writes item `x` `[C, H, W]` in the phase layout into `dst` ([`Phases::len`] values; stride > 1).
-/// At stride 2 on AVX2 each row is split 16 values at a time by two shuffles (the first layer of
-/// every encoder is strided, so this copy runs over each whole input); elsewhere value by value.
+/// At stride 2 on AVX2 each row is split 16 values at a time by two shuffles (every conv4 layer
+/// has stride 2, so this copy runs over each whole input of the im2col route); elsewhere value
+/// by value.
 /// The same values land in the same places either way; the unused last value of a phase where
 /// `W` is not a multiple of the stride is left as it was.
 #[inline(always)]
