@@ -268,8 +268,12 @@ fn fabricate(study: &Path, seed: u64, steps: usize) {
                         "distances": [], "collisions": [] }
     });
     std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
-    std::fs::write(dir.join("eval.csv"), "step,mean_return,std_return,mean_distance,mean_collisions,episodes\n")
-        .unwrap();
+    // The whole curve: one evaluation, the final one (a header-only curve is left out).
+    std::fs::write(
+        dir.join("eval.csv"),
+        format!("step,mean_return,std_return,mean_distance,mean_collisions,episodes\n{steps},1,0,,,1\n"),
+    )
+    .unwrap();
 }
 
 #[test]

@@ -119,4 +119,7 @@ fn until_decided_adds_seeds_in_stages_and_the_report_says_at_which_look() {
     assert!(again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("0 to run"), "{}", String::from_utf8_lossy(&again.stderr));
     assert_eq!(std::fs::read_to_string(study.join("sequential.json")).unwrap(), before);
+    // ... and trains nothing: the decided arm `long` keeps its 5 seeds (the rerun used to take
+    // every arm to each stage's seeds once the record held every look).
+    assert_eq!((seeds("short"), seeds("long"), seeds("twin")), (7, 5, 7));
 }

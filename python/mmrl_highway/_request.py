@@ -62,3 +62,14 @@ def seed_value(seed, place="seed"):
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
         raise ValueError(f"{place}: must be a whole number in 0..2**64, got {seed!r}")
     return int(seed)
+
+
+def action_array(action, place="action"):
+    """`action` as a flat float32 array, refusing what is not numbers (None, strings, objects)."""
+    if action is None:
+        raise ValueError(f"{place}: None is not an action; an action is [steer, throttle_brake] (2 numbers)")
+    try:
+        array = np.asarray(action, dtype=np.float32)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{place}: an action is [steer, throttle_brake] (2 numbers), got {action!r} ({e})") from None
+    return array.reshape(-1)

@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 
 from . import _native
-from ._request import request, seed_value
+from ._request import action_array, request, seed_value
 from ._spaces import action_space, observation_space
 
 
@@ -47,33 +47,47 @@ class HighwayEnv(gym.Env):
     @property
     def condition(self):
         """The weather condition."""
-        return self._native.condition
+        return self._open().condition
 
     @property
     def episode_steps(self):
         """Agent steps before truncation."""
-        return self._native.episode_steps
+        return self._open().episode_steps
 
     def resolved_config(self):
         """The `[env]` table (TOML) with every value the env uses."""
-        return self._native.resolved_config()
+        return self._open().resolved_config()
+
+    def _open(self):
+        """The native env; raises once `close()` has been called."""
+        if self._native is None:
+            raise RuntimeError("the env is closed: make a new one (gymnasium.make) to go on")
+        return self._native
+
+    def close(self):
+        """Free the simulator; later `reset`, `step` and `render` raise. Closing twice is fine."""
+        self._native = None
+        super().close()
 
     def reset(self, *, seed=None, options=None):
         """Start an episode: with `seed`, the Rust env's episode of that seed."""
+        native = self._open()
         seed = seed_value(seed)
         if options:
             raise ValueError(f"options: the highway takes no reset options, got {sorted(options)}")
         super().reset(seed=seed)
-        obs = self._native.reset(seed)
+        obs = native.reset(seed)
         return obs, {}
 
     def step(self, action):
         """Apply `[steer, throttle_brake]` for one agent step (`action_repeat` ticks)."""
-        action = np.asarray(action, dtype=np.float32).reshape(-1)
-        return self._native.step(action)
+        native = self._open()
+        action = action_array(action)
+        return native.step(action)
 
     def render(self):
         """The image modalities of the last observation side by side, or None."""
+        native = self._open()
         if self.render_mode != "rgb_array":
             return None
-        return self._native.render()
+        return native.render()

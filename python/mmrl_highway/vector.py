@@ -26,8 +26,10 @@ class HighwayVectorEnv(gym.vector.VectorEnv):
             raise ValueError("config: must be a TOML text (str)")
         if isinstance(num_envs, bool) or not isinstance(num_envs, int):
             raise ValueError(f"num_envs: must be a whole number, got {num_envs!r}")
-        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
-            raise ValueError(f"threads: must be a whole number >= 0, got {threads!r}")
+        if not 1 <= num_envs <= _native.MAX_ENVS:
+            raise ValueError(f"num_envs: must be in 1..={_native.MAX_ENVS}, got {num_envs}")
+        if isinstance(threads, bool) or not isinstance(threads, int) or not 0 <= threads < 2**32:
+            raise ValueError(f"threads: must be a whole number in 0..2**32 (0: one per core), got {threads!r}")
         self._native = _native.NativeVectorEnv(request(env, modalities, condition, size), config, num_envs, threads)
         self.num_envs = num_envs
         self.single_observation_space = observation_space(self._native.spaces())
@@ -53,6 +55,11 @@ class HighwayVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(f"seed: {len(seeds)} seeds for {self.num_envs} envs")
         else:
             first = seed_value(seed)
+            if first + self.num_envs - 1 >= 2**64:
+                raise ValueError(
+                    f"seed: sub-env i is reset with seed + i, so with {self.num_envs} envs the seed must be at most "
+                    f"2**64 - {self.num_envs}, got {seed}; pass a list of seeds to choose each"
+                )
             seeds = [first + i for i in range(self.num_envs)]
         super().reset(seed=seeds[0] if seeds else None)
         return self._native.reset(seeds), {}

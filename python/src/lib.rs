@@ -33,9 +33,10 @@ pub(crate) fn value_error(message: impl Into<String>) -> PyErr {
     PyValueError::new_err(message.into())
 }
 
-/// Resolve the request and build one highway.
-pub(crate) fn build(request: &str, config: Option<&str>) -> PyResult<(Settings, mmrl_highway::Highway)> {
+/// Resolve the request and build one highway, once `envs` of them fit in memory.
+pub(crate) fn build(request: &str, config: Option<&str>, envs: usize) -> PyResult<(Settings, mmrl_highway::Highway)> {
     let settings = settings::resolve(request, config).map_err(value_error)?;
+    settings::check_memory(&settings, envs).map_err(value_error)?;
     let env = settings
         .config
         .build_highway(&settings.modalities, &settings.condition)
@@ -99,7 +100,7 @@ impl NativeEnv {
     #[new]
     #[pyo3(signature = (request, config=None, keep_last=false))]
     fn new(request: &str, config: Option<&str>, keep_last: bool) -> PyResult<Self> {
-        let (settings, env) = build(request, config)?;
+        let (settings, env) = build(request, config, 1)?;
         Ok(Self { episodes: Mutex::new(Episodes::new(env, keep_last)), settings })
     }
 
@@ -215,6 +216,7 @@ fn rust_rollout<'py>(
     actions: Vec<Vec<f32>>,
 ) -> PyResult<Vec<(Vec<Bound<'py, PyArray1<f32>>>, f64, bool, bool)>> {
     let settings = settings::resolve(request, config).map_err(value_error)?;
+    settings::check_memory(&settings, 1).map_err(value_error)?;
     let registered: Box<dyn EnvConfig> = toml::Value::Table(env_table(&settings)?)
         .try_into()
         .map_err(|e: toml::de::Error| value_error(e.to_string()))?;
@@ -242,5 +244,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conditions, m)?)?;
     m.add_function(wrap_pyfunction!(write_gif, m)?)?;
     m.add_function(wrap_pyfunction!(rust_rollout, m)?)?;
+    m.add("MAX_ENVS", vector::MAX_ENVS)?;
     Ok(())
 }

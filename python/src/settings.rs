@@ -111,6 +111,26 @@ pub fn resolve(request: &str, toml_text: Option<&str>) -> Result<Settings, Strin
     Ok(Settings { config, modalities: spec.modalities.clone(), condition, spec })
 }
 
+/// Refuse `envs` highways of `settings` whose cameras need more memory than the machine (or the
+/// cgroup) has, before anything is allocated: the CLI's check (`mmrl_env::memory`), so that an
+/// impossible `size` is a `ValueError`, not an aborted interpreter.
+pub fn check_memory(settings: &Settings, envs: usize) -> Result<(), String> {
+    use mmrl_env::memory::{cgroup_limit, check_cameras, machine_memory};
+    let budget = [
+        machine_memory().map(|b| (b, "the machine's memory")),
+        cgroup_limit().map(|b| (b, "the cgroup's memory limit")),
+    ]
+    .into_iter()
+    .flatten()
+    .min_by_key(|(b, _)| *b);
+    match budget {
+        Some((bytes, source)) => {
+            check_cameras(&settings.modalities, envs, bytes, source).map_err(|e| format!("size: {e}"))
+        }
+        None => Ok(()),
+    }
+}
+
 /// A highway's own error (its `validate` or `build`) with the keyword's place: `condition` for
 /// the weather, `modality ...` as the highway names it, `env.<field>` for the rest.
 pub fn place_build_error(e: mmrl_env::InvalidConfig) -> String {

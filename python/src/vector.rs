@@ -53,7 +53,7 @@ impl NativeVectorEnv {
         let mut slots = Vec::with_capacity(num_envs);
         let mut settings = None;
         for _ in 0..num_envs {
-            let (s, env) = build(request, config)?;
+            let (s, env) = build(request, config, num_envs)?;
             slots.push(Slot { episodes: Episodes::new(env, false), reset_next: false });
             settings = Some(s);
         }

@@ -96,16 +96,21 @@ pub enum Command {
         /// group-sequential rule whose error rate survives the repeated looks (`stats::sequential`).
         #[arg(long)]
         until_decided: bool,
-        /// With `--until-decided`: the most seeds per arm.
-        #[arg(long, default_value_t = 10, value_name = "N")]
-        max_seeds: usize,
+        /// With `--until-decided`: the most seeds per arm (default 10, at most 10000).
+        #[arg(long, value_name = "N", requires = "until_decided")]
+        max_seeds: Option<usize>,
         /// With `--until-decided`: seeds per arm at each look (`3,5,7,10`; default: the study's
         /// seeds, then 2 more at a time, `--max-seeds` last).
-        #[arg(long, value_name = "N,N,...")]
+        #[arg(long, value_name = "N,N,...", requires = "until_decided")]
         stages: Option<String>,
-        /// With `--until-decided`: how alpha (0.05) is spent across the looks.
-        #[arg(long, default_value = "pocock", value_parser = ["pocock", "obrien-fleming"])]
-        spending: String,
+        /// With `--until-decided`: how alpha (0.05) is spent across the looks (default `pocock`).
+        #[arg(long, value_parser = ["pocock", "obrien-fleming"], requires = "until_decided")]
+        spending: Option<String>,
+        /// With `--until-decided`: replace the plan recorded in the study's `sequential.json`
+        /// (refused otherwise); the old record is kept as `sequential.superseded-<k>.json` and
+        /// named in the report.
+        #[arg(long, requires = "until_decided")]
+        new_plan: bool,
         /// Where the runs go and how they run.
         #[command(flatten)]
         placement: Placement,

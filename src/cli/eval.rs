@@ -110,7 +110,9 @@ fn load_run(dir: &Path, condition: Option<&str>, device: &burn::tensor::Device) 
         let progress = crate::experiment::train::read_progress(dir)
             .map_or(String::new(), |(step, steps)| format!(" (it reached step {step} of {steps})"));
         bail!(
-            "{}: no checkpoint yet{progress}: the run stopped before its first checkpoint; resume it with              `mmrl train ... --resume` or `mmrl run`, which start it over",
+            "{}: no checkpoint yet{progress}: the run stopped before its first checkpoint, so there is nothing to \
+             evaluate or resume; train it again from the start with `mmrl run STUDY.toml` (or `mmrl train` without \
+             --resume), which starts such a run over",
             dir.display()
         );
     }
@@ -123,11 +125,15 @@ fn load_run(dir: &Path, condition: Option<&str>, device: &burn::tensor::Device) 
         );
     }
     if !state.finished {
+        // The budget it trains for is its config's header's (`--steps` included), not `[study] steps`.
+        let budget = std::fs::read_to_string(&config)
+            .ok()
+            .and_then(|t| crate::experiment::train::config_steps(&t))
+            .unwrap_or(study.settings.steps);
         eprintln!(
-            "note: {} is a partial run (checkpoint at step {} of {}); evaluating that checkpoint",
+            "note: {} is a partial run (checkpoint at step {} of {budget}); evaluating that checkpoint",
             dir.display(),
-            state.step,
-            study.settings.steps
+            state.step
         );
     }
     agent.load_params(params)?;

@@ -118,6 +118,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             max_seeds,
             stages,
             spending,
+            new_plan,
             placement,
             no_report,
         } => {
@@ -128,12 +129,12 @@ fn dispatch(cli: Cli) -> Result<()> {
                         "--until-decided runs the whole study and its report; drop --only, --index and --no-report"
                     );
                 }
-                let spending = if spending == "obrien-fleming" {
-                    crate::stats::Spending::OBrienFleming
-                } else {
-                    crate::stats::Spending::Pocock
+                let spending = match spending.as_deref() {
+                    Some("obrien-fleming") => crate::stats::Spending::OBrienFleming,
+                    _ => crate::stats::Spending::Pocock,
                 };
-                sequential::run_until_decided(&file, &selection, &placement, max_seeds, stages.as_deref(), spending)
+                let asked = sequential::UntilDecided { max_seeds, stages: stages.as_deref(), spending, new_plan };
+                sequential::run_until_decided(&file, &selection, &placement, &asked)
             } else {
                 run::run_study(&file, &selection, &placement, !no_report)
             }

@@ -46,11 +46,13 @@ pub(super) fn run_study(
         runs = filter(runs, o)?;
     }
     for source in reuse {
-        if !source.is_dir() {
-            bail!(
+        match std::fs::metadata(source) {
+            Ok(m) if m.is_dir() => {}
+            Ok(_) => bail!(
                 "--reuse {}: not a directory (give another study's directory, e.g. runs/mini-main)",
                 source.display()
-            );
+            ),
+            Err(e) => bail!("--reuse {}: {e} (give another study's directory, e.g. runs/mini-main)", source.display()),
         }
     }
     let mut planned = plan(study, runs, root, steps)?;
@@ -147,11 +149,45 @@ pub(super) fn run_study(
     }
     let study_dir = request.study_dir();
     let options = crate::experiment::report::ReportOptions { settings: study.report.clone(), ..Default::default() };
-    match crate::experiment::report::write_report_with(&study_dir, &options) {
-        Ok(_) => eprintln!("report: {}", study_dir.join("report.md").display()),
-        Err(e) => eprintln!("no report written: {e}"),
+    write_report_or_fail(&study_dir, &options)
+}
+
+/// The report files a failed report moves aside (`report.md` -> `report.md.stale`), so that no
+/// report of an earlier set of runs stands beside runs it does not describe.
+const REPORT_FILES: [&str; 3] = ["report.md", "report.csv", "comparisons.csv"];
+
+/// Write the study's report after its runs; when it cannot be written, the earlier report files
+/// are moved aside (`.stale`) and the error says why, so the command fails instead of leaving an
+/// out-of-date report in place.
+pub(super) fn write_report_or_fail(
+    study_dir: &std::path::Path,
+    options: &crate::experiment::report::ReportOptions,
+) -> Result<()> {
+    match crate::experiment::report::write_report_with(study_dir, options) {
+        Ok(_) => {
+            eprintln!("report: {}", study_dir.join("report.md").display());
+            Ok(())
+        }
+        Err(e) => {
+            let mut moved = Vec::new();
+            for name in REPORT_FILES {
+                let from = study_dir.join(name);
+                let to = study_dir.join(format!("{name}.stale"));
+                if from.is_file() && std::fs::rename(&from, &to).is_ok() {
+                    moved.push(to.display().to_string());
+                }
+            }
+            let note = if moved.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "\nthe earlier report, which does not describe these runs, is moved aside: {}",
+                    moved.join(", ")
+                )
+            };
+            bail!("the runs are done, but no report was written: {e}{note}")
+        }
     }
-    Ok(())
 }
 
 /// Runs not yet started that adopt an identical finished run of a `--reuse` directory

@@ -8,18 +8,146 @@ use super::args::Placement;
 use super::request::StudyRequest;
 use super::run::{RunSelection, run_study};
 use crate::engine::checkpoint::write_atomically;
+use crate::experiment::report::comparisons::pairs;
 use crate::experiment::report::sequential::{self, SequentialRecord};
-use crate::experiment::report::{ReportOptions, collect, write_report_with};
+use crate::experiment::report::{ReportOptions, collect};
+use crate::experiment::run_lock::{LockError, RunLock};
+use crate::stats::sequential::MAX_STAGE_SEEDS;
 use crate::stats::{SequentialPlan, Spending};
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
+
+/// The directory under the study directory whose lock one `--until-decided` runner holds.
+const LOCK_DIR: &str = ".until-decided";
 
 /// Parse `--stages 3,5,7,10`.
 fn parse_stages(text: &str) -> Result<Vec<usize>> {
     text.split(',')
         .map(|s| s.trim().parse::<usize>().with_context(|| format!("--stages `{text}`: `{s}` is not a seed count")))
         .collect()
+}
+
+/// What `--until-decided` was asked for on the command line.
+pub(super) struct UntilDecided<'a> {
+    /// `--max-seeds` (default [`DEFAULT_MAX_SEEDS`]).
+    pub max_seeds: Option<usize>,
+    /// `--stages`.
+    pub stages: Option<&'a str>,
+    /// `--spending`.
+    pub spending: Spending,
+    /// `--new-plan`: replace a recorded plan (kept as `sequential.superseded-<k>.json`).
+    pub new_plan: bool,
+}
+
+/// `--max-seeds` when not given.
+pub(super) const DEFAULT_MAX_SEEDS: usize = 10;
+
+/// The plan's stages from the command line and the study's seeds, every bound checked with a
+/// message naming the flag (or the study key) at fault.
+fn stages_of(asked: &UntilDecided, study_seeds: usize) -> Result<Vec<usize>> {
+    if let Some(m) = asked.max_seeds {
+        if m < 2 {
+            bail!("--max-seeds must be at least 2 (a look compares at least 2 seeds per arm), got {m}");
+        }
+        if m > MAX_STAGE_SEEDS {
+            bail!("--max-seeds must be at most {MAX_STAGE_SEEDS} (a study's seeds bound), got {m}");
+        }
+    }
+    match asked.stages {
+        Some(text) => {
+            let stages = parse_stages(text)?;
+            if let Some(&big) = stages.iter().find(|&&n| n > MAX_STAGE_SEEDS) {
+                bail!(
+                    "--stages {text}: a look has at most {MAX_STAGE_SEEDS} seeds per arm (a study's seeds bound), got {big}"
+                );
+            }
+            if let Some(m) = asked.max_seeds
+                && stages.last().is_some_and(|&n| n > m)
+            {
+                bail!("--stages {stages:?} go beyond --max-seeds {m}");
+            }
+            Ok(stages)
+        }
+        None => {
+            let max = asked.max_seeds.unwrap_or(DEFAULT_MAX_SEEDS);
+            if study_seeds < 2 {
+                bail!(
+                    "the first look is at the study's seeds = {study_seeds}, and a look needs at least 2 seeds per arm: \
+                     set [study] seeds >= 2 or give --stages"
+                );
+            }
+            if study_seeds > max {
+                bail!(
+                    "--max-seeds {max}{} is below the study's seeds = {study_seeds}, where the first look is: \
+                     raise --max-seeds, lower [study] seeds, or give --stages",
+                    if asked.max_seeds.is_none() { " (the default)" } else { "" }
+                );
+            }
+            SequentialPlan::default_stages(study_seeds, max).map_err(|e| anyhow::anyhow!("--max-seeds {max}: {e}"))
+        }
+    }
+}
+
+/// Fix the plan in `study_dir` before any run: a recorded plan must be this one (else refused,
+/// naming both, unless `new_plan`, which keeps the old record as `sequential.superseded-<k>.json`);
+/// finished seeds beyond the plan's last look are refused (the looks would leave them out); then
+/// the plan is written with no looks.
+fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed: u64, new_plan: bool) -> Result<()> {
+    let path = study_dir.join(sequential::FILE);
+    if let Ok(text) = std::fs::read_to_string(&path) {
+        let recorded: SequentialRecord = serde_json::from_str(&text).with_context(|| {
+            format!("{}: not a sequential record (move it away to start a new plan)", path.display())
+        })?;
+        if !recorded.same_plan(planned) {
+            if !new_plan {
+                bail!(
+                    "{} holds this study's plan, fixed before its runs: {} ({} look(s) taken).\n\
+                     This command asks for another: {}.\n\
+                     A plan changed after its results are seen is not the plan: rerun with the recorded plan \
+                     (--stages {}{}, and the study file's [report] as it was), or start a new plan with --new-plan \
+                     (the old record is kept beside it and named in the report) or under a new [study] name",
+                    path.display(),
+                    recorded.plan_text(),
+                    recorded.looks.len(),
+                    planned.plan_text(),
+                    recorded.stages.iter().map(usize::to_string).collect::<Vec<_>>().join(","),
+                    if recorded.spending == "pocock" {
+                        String::new()
+                    } else {
+                        format!(" --spending {}", recorded.spending)
+                    },
+                );
+            }
+            let kept =
+                (1..).map(sequential::superseded_file).find(|f| !study_dir.join(f).exists()).expect("a free name");
+            std::fs::rename(&path, study_dir.join(&kept)).with_context(|| path.display().to_string())?;
+            eprintln!("until decided: --new-plan: the recorded plan ({}) is kept as {kept}", recorded.plan_text());
+        }
+    }
+    let last = *planned.stages.last().expect("a plan has stages");
+    let (runs, _) = collect(study_dir).unwrap_or_default();
+    let beyond: BTreeSet<String> = runs
+        .iter()
+        .filter(|r| r.seed >= first_seed + last as u64)
+        .map(|r| format!("{} / {} seed {}", r.variant, r.condition, r.seed))
+        .collect();
+    if !beyond.is_empty() {
+        bail!(
+            "{} holds {} finished run(s) beyond this plan's last look ({last} seeds per arm, seeds {first_seed}..{}): \
+             {}. The looks would leave them out. Plan looks that end at or above the seeds already trained, or \
+             start the plan under a new [study] name",
+            study_dir.display(),
+            beyond.len(),
+            first_seed + last as u64 - 1,
+            beyond.into_iter().take(5).collect::<Vec<_>>().join(", ")
+        );
+    }
+    if !path.is_file() {
+        write_atomically(&path, serde_json::to_string_pretty(planned)?.as_bytes())
+            .with_context(|| path.display().to_string())?;
+    }
+    Ok(())
 }
 
 /// `file`'s study with `seeds` seeds, written beside the runs (the parallel runner snapshots it).
@@ -44,36 +172,56 @@ pub(super) fn run_until_decided(
     file: &Path,
     selection: &RunSelection,
     placement: &Placement,
-    max_seeds: usize,
-    stages: Option<&str>,
-    spending: Spending,
+    asked: &UntilDecided,
 ) -> Result<()> {
     // Every override checked against the file before the first look (each look's derived file is
     // checked again by `run_study`).
     let request = StudyRequest::check(file, placement)?;
     let study = &request.study;
-    let stages = match stages {
-        Some(text) => parse_stages(text)?,
-        None => SequentialPlan::default_stages(study.settings.seeds, max_seeds),
-    };
-    if stages.last().is_some_and(|&n| n > max_seeds) {
-        bail!("--stages {stages:?} go beyond --max-seeds {max_seeds}");
+    let variants: Vec<String> = study.variants.iter().map(|v| v.name.clone()).collect();
+    if let Some(focus) = &study.report.focus
+        && !variants.contains(focus)
+    {
+        bail!("[report] focus `{focus}` is not a variant of this study; variants are {}", variants.join(", "));
     }
-    let plan = SequentialPlan::new(stages, 0.05, spending).map_err(|e| anyhow::anyhow!("--stages: {e}"))?;
+    if pairs(&variants, study.report.focus.as_deref()).is_empty() {
+        bail!(
+            "--until-decided decides pairs of variants, and study `{}` has one variant ({}): add a [[variant]] to \
+             compare it with, or use `mmrl run` without --until-decided",
+            study.settings.name,
+            variants.join(", ")
+        );
+    }
+    let stages = stages_of(asked, study.settings.seeds)?;
+    let plan = SequentialPlan::new(stages, 0.05, asked.spending).map_err(|e| anyhow::anyhow!("--stages: {e}"))?;
     let study_dir = request.study_dir();
     let first_seed = study.settings.first_seed;
-    eprintln!(
-        "until decided: looks at {:?} seeds per arm, {} spending of alpha {}",
-        plan.stages,
-        plan.spending.name(),
-        plan.alpha
-    );
+    // One sequential runner per study directory: a second would judge looks while the first
+    // still trains them, and overwrite its record and report.
+    let lock_dir = study_dir.join(LOCK_DIR);
+    std::fs::create_dir_all(&lock_dir).with_context(|| lock_dir.display().to_string())?;
+    let _lock = RunLock::acquire(&lock_dir).map_err(|e| match e {
+        LockError::Busy { holder, lock, .. } => anyhow::anyhow!(
+            "{} is being decided by another `mmrl run --until-decided` ({holder}); two would judge looks \
+             while the other trains them. Wait for it; if no such process runs, delete {lock}",
+            study_dir.display()
+        ),
+        other => anyhow::anyhow!(other),
+    })?;
+    let planned = SequentialRecord::planned(&plan, &study.report);
+    fix_plan(&study_dir, &planned, first_seed, asked.new_plan)?;
+    eprintln!("until decided: {} (recorded in {})", planned.plan_text(), study_dir.join(sequential::FILE).display());
     let mut record: Option<SequentialRecord> = None;
+    let last_look = plan.stages.len();
     for (k, &n) in plan.stages.iter().enumerate() {
-        // The arms of the pairs still open (every arm before the first look).
+        // The arms of the pairs still open after the previous look (every arm before the first).
         let arms: BTreeSet<String> = match &record {
-            Some(r) if r.looks.len() == k => r.open().iter().flat_map(|p| [p.x.clone(), p.y.clone()]).collect(),
-            _ => study.variants.iter().map(|v| v.name.clone()).collect(),
+            Some(r) if k > 0 && r.looks.len() >= k => r.looks[k - 1]
+                .iter()
+                .filter(|p| p.decided.is_empty())
+                .flat_map(|p| [p.x.clone(), p.y.clone()])
+                .collect(),
+            _ => variants.iter().cloned().collect(),
         };
         if arms.is_empty() {
             break;
@@ -81,7 +229,7 @@ pub(super) fn run_until_decided(
         let only: Vec<String> = arms.iter().map(|v| format!("variant={v}")).collect();
         let only = only.join(",");
         let derived = with_seeds(file, n, &study_dir)?;
-        eprintln!("until decided: look {} of {}: {n} seeds per arm ({})", k + 1, plan.stages.len(), arms.len());
+        eprintln!("until decided: look {} of {last_look}: {n} seeds per arm ({})", k + 1, arms.len());
         run_study(&derived, &RunSelection { only: Some(&only), index: None, ..*selection }, placement, false)?;
         let (runs, _) = collect(&study_dir).with_context(|| study_dir.display().to_string())?;
         let taken = sequential::take_looks(&runs, &plan, &study.report, first_seed);
@@ -89,14 +237,13 @@ pub(super) fn run_until_decided(
         write_atomically(&path, serde_json::to_string_pretty(&taken)?.as_bytes())
             .with_context(|| path.display().to_string())?;
         if taken.looks.len() <= k {
-            eprintln!(
-                "until decided: the runs of look {} are not all finished (see above); the same command goes on",
+            bail!(
+                "until decided: look {} needs {n} finished seeds in every arm of the open pairs, and some are \
+                 missing although their runs ended (see above); the same command goes on from here",
                 k + 1
             );
-            record = Some(taken);
-            break;
         }
-        let open = if taken.all_looks_taken() { "not told apart (the last look)" } else { "open" };
+        let open = if k + 1 == last_look { "not told apart (the last look)" } else { "open" };
         for p in &taken.looks[k] {
             let what = if p.decided.is_empty() { open.to_string() } else { format!("decided: {}", p.decided) };
             eprintln!(
@@ -104,17 +251,14 @@ pub(super) fn run_until_decided(
                 p.condition, p.x, p.y, p.p, p.level, p.n.0, p.n.1
             );
         }
-        let done = taken.open().is_empty();
+        let done = taken.looks[k].iter().all(|p| !p.decided.is_empty());
         record = Some(taken);
         if done {
             break;
         }
     }
     let options = ReportOptions { settings: study.report.clone(), ..Default::default() };
-    match write_report_with(&study_dir, &options) {
-        Ok(_) => eprintln!("report: {}", study_dir.join("report.md").display()),
-        Err(e) => eprintln!("no report written: {e}"),
-    }
+    super::run::write_report_or_fail(&study_dir, &options)?;
     if let Some(r) = record {
         let open = if r.all_looks_taken() { "not told apart after the last of" } else { "open after" };
         eprintln!(

@@ -30,3 +30,7 @@ pub use report::{ClaimMetric, ReportSettings};
 pub use resolve::{ResolvedVariant, RunSpec, Study, load_study, parse_study};
 pub use sac::{AuxConfig, BudgetError, CriticTarget, MAX_STEPS, Policy, SacConfig, UpdateSchedule};
 pub use schema::{StudyFile, StudySettings};
+
+/// The most seeds per (variant, condition) a study may have (`[study] seeds`, and the seeds per
+/// arm of a sequential plan's looks).
+pub const MAX_SEEDS: usize = 10_000;

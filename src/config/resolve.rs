@@ -237,7 +237,7 @@ fn check_settings(s: &StudySettings) -> Result<(), (String, String)> {
             return Err((f.to_string(), "must be at least 1".into()));
         }
     }
-    for (f, v, max) in [("seeds", s.seeds, 10_000), ("steps", s.steps, super::MAX_STEPS)] {
+    for (f, v, max) in [("seeds", s.seeds, super::MAX_SEEDS), ("steps", s.steps, super::MAX_STEPS)] {
         if v > max {
             return Err((f.to_string(), format!("must be at most {max}, got {v}")));
         }

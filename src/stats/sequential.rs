@@ -23,6 +23,10 @@ use super::comparison::smallest_permutation_p;
 use super::special::normal_cdf;
 use super::welch::welch;
 
+/// The most seeds per arm a look may have: a study's `seeds` bound
+/// ([`crate::config::MAX_SEEDS`]).
+pub const MAX_STAGE_SEEDS: usize = crate::config::MAX_SEEDS;
+
 /// How alpha is spent across the looks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Spending {
@@ -85,6 +89,9 @@ impl SequentialPlan {
         if stages.is_empty() || stages[0] < 2 || stages.windows(2).any(|w| w[1] <= w[0]) {
             return Err(format!("stages must rise strictly from at least 2 seeds per arm, got {stages:?}"));
         }
+        if let Some(&last) = stages.last().filter(|&&n| n > MAX_STAGE_SEEDS) {
+            return Err(format!("a look has at most {MAX_STAGE_SEEDS} seeds per arm (a study's seeds), got {last}"));
+        }
         if !(alpha > 0.0 && alpha < 1.0) {
             return Err(format!("alpha must be in (0, 1), got {alpha}"));
         }
@@ -92,8 +99,18 @@ impl SequentialPlan {
     }
 
     /// The default stages from `first` seeds up to `max`: first, then +2 at a time, `max` last
-    /// (3 and 10: 3, 5, 7, 10).
-    pub fn default_stages(first: usize, max: usize) -> Vec<usize> {
+    /// (3 and 10: 3, 5, 7, 10). Refused (with the reason) when `first` is under 2, `max` under
+    /// `first`, or `max` above [`MAX_STAGE_SEEDS`]: so the list is never longer than 5,000.
+    pub fn default_stages(first: usize, max: usize) -> Result<Vec<usize>, String> {
+        if first < 2 {
+            return Err(format!("the first look needs at least 2 seeds per arm, got {first}"));
+        }
+        if max > MAX_STAGE_SEEDS {
+            return Err(format!("at most {MAX_STAGE_SEEDS} seeds per arm (a study's seeds), got {max}"));
+        }
+        if max < first {
+            return Err(format!("the last look ({max} seeds) comes before the first ({first} seeds)"));
+        }
         let mut s: Vec<usize> = (first..max).step_by(2).collect();
         if s.last() != Some(&max) {
             if s.last().is_some_and(|&l| max - l < 2) && s.len() > 1 {
@@ -101,7 +118,7 @@ impl SequentialPlan {
             }
             s.push(max);
         }
-        s
+        Ok(s)
     }
 
     /// The level look `k` (0-based) may spend.
@@ -142,9 +159,15 @@ mod tests {
 
     #[test]
     fn stages_default_and_bad_plans_are_refused() {
-        assert_eq!(SequentialPlan::default_stages(3, 10), vec![3, 5, 7, 10]);
-        assert_eq!(SequentialPlan::default_stages(3, 8), vec![3, 5, 8]);
-        assert_eq!(SequentialPlan::default_stages(5, 5), vec![5]);
+        assert_eq!(SequentialPlan::default_stages(3, 10).unwrap(), vec![3, 5, 7, 10]);
+        assert_eq!(SequentialPlan::default_stages(3, 8).unwrap(), vec![3, 5, 8]);
+        assert_eq!(SequentialPlan::default_stages(5, 5).unwrap(), vec![5]);
+        assert_eq!(SequentialPlan::default_stages(2, MAX_STAGE_SEEDS).unwrap().len(), 5000);
+        // Bounds that used to overflow or allocate terabytes are refused.
+        for (first, max) in [(3, usize::MAX), (3, 1_000_000_000_000), (5, 3), (1, 10), (0, 10)] {
+            assert!(SequentialPlan::default_stages(first, max).is_err(), "{first}, {max}");
+        }
+        assert!(SequentialPlan::new(vec![2, MAX_STAGE_SEEDS + 1], 0.05, Spending::Pocock).is_err());
         assert!(SequentialPlan::new(vec![3, 3], 0.05, Spending::Pocock).is_err());
         assert!(SequentialPlan::new(vec![1, 3], 0.05, Spending::Pocock).is_err());
     }

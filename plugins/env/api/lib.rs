@@ -17,6 +17,8 @@
 //! - [`sensor_config`]: the `[[modality]]` tables of rgb / events / depth / state (serde,
 //!   validate, spec) and the typed readers of a spec's options; mmrl's modality plugins register
 //!   these types, the Python package reads the same tables.
+//! - [`memory`]: the cameras' render buffers and the machine's memory, for the size checks every
+//!   front end makes before building an env.
 //! - [`picture`]: frames as pictures (RGB, events red / blue, depth grey), side by side, GIF;
 //!   `rgb_byte`, the exact U8 rounding.
 
@@ -24,6 +26,7 @@
 
 pub mod env;
 pub mod error;
+pub mod memory;
 pub mod picture;
 pub mod registry;
 pub mod sensor_config;

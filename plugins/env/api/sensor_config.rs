@@ -145,9 +145,33 @@ fn default_bins() -> usize {
 }
 
 impl EventsConfig {
-    /// Reject impossible sizes and bin counts.
+    /// Reject impossible sizes and bin counts, and voxel-grid options set beside
+    /// `representation = "polarity"`, where they have no effect (the option at its default is
+    /// accepted: resolved configs write every field).
     pub fn validate(&self) -> Result<(), InvalidConfig> {
         at_most("bins", self.bins, 64)?;
+        if self.representation == EventRepresentation::Polarity {
+            if self.bins != default_bins() {
+                return Err(InvalidConfig::new(
+                    "bins",
+                    format!(
+                        "has no effect with representation = \"polarity\" (2 channels: positive and negative counts), \
+                         got {}; remove it, or use representation = \"voxel\"",
+                        self.bins
+                    ),
+                ));
+            }
+            if self.time_normalisation != TimeNormalisation::default() {
+                return Err(InvalidConfig::new(
+                    "time_normalisation",
+                    format!(
+                        "has no effect with representation = \"polarity\" (counts have no time bins), got \"{}\"; \
+                         remove it, or use representation = \"voxel\"",
+                        self.time_normalisation.as_str()
+                    ),
+                ));
+            }
+        }
         validate_image(self.height, self.width, self.stack)
     }
 
@@ -210,12 +234,23 @@ fn default_encoding() -> DepthEncoding {
 }
 
 impl DepthConfig {
-    /// Reject impossible sizes and ranges.
+    /// Reject impossible sizes and ranges, and a `max_range` beside `encoding = "log"`, where it
+    /// has no effect (at its default it is accepted: resolved configs write every field).
     pub fn validate(&self) -> Result<(), InvalidConfig> {
         if !(self.max_range.is_finite() && self.max_range > 0.0) {
             return Err(InvalidConfig::new(
                 "max_range",
                 format!("must be a positive number of metres, got {}", self.max_range),
+            ));
+        }
+        if self.encoding == DepthEncoding::Log && self.max_range != default_range() {
+            return Err(InvalidConfig::new(
+                "max_range",
+                format!(
+                    "has no effect with encoding = \"log\" (CARLA's fixed logarithmic scale), got {}; remove it, \
+                     or use encoding = \"linear\"",
+                    self.max_range
+                ),
             ));
         }
         validate_image(self.height, self.width, self.stack)

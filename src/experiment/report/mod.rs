@@ -12,7 +12,8 @@
 //! the bootstrap is seeded, so the same runs give the same report.
 //!
 //! Files: [`runs`] (every finished run read back with its config digest; left-out runs; the
-//! refusals of duplicates, mixed configs and budgets), [`cells`] (mean +- std, bootstrap CI,
+//! refusals of duplicates, mixed configs and budgets), [`run_check`] (a run's summary.json and
+//! eval.csv checked against each other and its directory before it counts), [`cells`] (mean +- std, bootstrap CI,
 //! IQM of the final and area-under-curve measures), [`comparisons`] (each pair: difference CI,
 //! Welch p, P(X > Y), verdict, seeds and core-hours still needed), [`provenance`] (commits, ISAs,
 //! CPUs; the mixed-ISA refusal), [`sequential`] (the looks of `--until-decided` retaken from the
@@ -22,6 +23,7 @@ pub mod cells;
 pub mod comparisons;
 pub mod per_run_tables;
 pub mod provenance;
+pub mod run_check;
 pub mod runs;
 pub mod sequential;
 
@@ -75,6 +77,7 @@ pub fn write_report_with(study_dir: &Path, options: &ReportOptions) -> Result<Ve
     }
     check_budgets(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
     check_duplicates(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
+    run_check::check_layout(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
     check_configs(&runs).map_err(|e| format!("{}: {e}", study_dir.display()))?;
     if let Some(focus) = &options.settings.focus
         && !runs.iter().any(|r| &r.variant == focus)
@@ -156,6 +159,20 @@ fn build_report(
         match serde_json::from_str::<sequential::SequentialRecord>(&text) {
             Ok(record) => md.push_str(&sequential::section(&record)),
             Err(e) => return Err(format!("{}: {e}", study_dir.join(sequential::FILE).display())),
+        }
+        let replaced = sequential::superseded(study_dir);
+        if !replaced.is_empty() {
+            let _ = writeln!(
+                md,
+                "\nThis plan replaced {} earlier plan(s) of this study directory (`--new-plan`), kept as:",
+                replaced.len()
+            );
+            for (name, record) in &replaced {
+                let what = record.as_ref().map_or("unreadable".to_string(), |r| {
+                    format!("{}; {} look(s) taken", r.plan_text(), r.looks.len())
+                });
+                let _ = writeln!(md, "- `{name}`: {what}");
+            }
         }
     }
     md.push_str(&provenance::section(runs));

@@ -35,11 +35,21 @@ pub struct PairLook {
     pub decided: String,
 }
 
-/// Every look so far.
+/// The plan and every look so far. Written before the plan's first run (with no looks), so the
+/// plan is fixed before any result is seen; `mmrl run --until-decided` refuses another plan for
+/// the same study directory ([`SequentialRecord::same_plan`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SequentialRecord {
-    /// The measure decided on (`D (m)`, `D (m) AUC`, ...).
+    /// The measure decided on (`D (m)`, `D (m) AUC`, ...); empty before the first look.
     pub measure: String,
+    /// The study's `[report] metric` the plan decides on (`final`, `auc`); `None` in records
+    /// written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metric: Option<String>,
+    /// The study's `[report] focus` (`""`: every pair); `None` in records written before it was
+    /// recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub focus: Option<String>,
     /// The spending function's name.
     pub spending: String,
     /// Overall level.
@@ -70,6 +80,73 @@ impl SequentialRecord {
     pub fn all_looks_taken(&self) -> bool {
         self.looks.len() == self.stages.len()
     }
+
+    /// An empty record of `plan` deciding on `settings` (what is written before the first run).
+    pub fn planned(plan: &SequentialPlan, settings: &ReportSettings) -> SequentialRecord {
+        SequentialRecord {
+            measure: String::new(),
+            metric: Some(metric_name(settings).to_string()),
+            focus: Some(settings.focus.clone().unwrap_or_default()),
+            spending: plan.spending.name().to_string(),
+            alpha: plan.alpha,
+            stages: plan.stages.clone(),
+            looks: Vec::new(),
+        }
+    }
+
+    /// The plan in words (`looks at 2, 3, 4 seeds per arm, pocock spending of alpha 0.05, metric
+    /// final, focus HAVE`).
+    pub fn plan_text(&self) -> String {
+        let stages: Vec<String> = self.stages.iter().map(usize::to_string).collect();
+        let focus = match self.focus.as_deref() {
+            Some("") => "every pair".to_string(),
+            Some(f) => format!("focus {f}"),
+            None => "focus not recorded".to_string(),
+        };
+        format!(
+            "looks at {} seeds per arm, {} spending of alpha {}, metric {}, {focus}",
+            stages.join(", "),
+            self.spending,
+            self.alpha,
+            self.metric.as_deref().unwrap_or("not recorded")
+        )
+    }
+
+    /// Whether `other` is the same plan: stages, spending, alpha, and the metric and focus where
+    /// both records name them.
+    pub fn same_plan(&self, other: &SequentialRecord) -> bool {
+        let agree = |a: &Option<String>, b: &Option<String>| a.is_none() || b.is_none() || a == b;
+        self.stages == other.stages
+            && self.spending == other.spending
+            && self.alpha == other.alpha
+            && agree(&self.metric, &other.metric)
+            && agree(&self.focus, &other.focus)
+    }
+}
+
+/// The `[report] metric` as the study file spells it.
+pub fn metric_name(settings: &ReportSettings) -> &'static str {
+    match settings.metric {
+        crate::config::ClaimMetric::Final => "final",
+        crate::config::ClaimMetric::Auc => "auc",
+    }
+}
+
+/// The files an earlier plan's record is kept under when `--new-plan` replaces it:
+/// `sequential.superseded-<k>.json`, k = 1, 2, ...
+pub fn superseded_file(k: usize) -> String {
+    format!("sequential.superseded-{k}.json")
+}
+
+/// The records of the plans replaced in `study_dir` (by `--new-plan`), oldest first.
+pub fn superseded(study_dir: &std::path::Path) -> Vec<(String, Option<SequentialRecord>)> {
+    (1..)
+        .map(superseded_file)
+        .map_while(|name| {
+            let text = std::fs::read_to_string(study_dir.join(&name)).ok()?;
+            Some((name, serde_json::from_str(&text).ok()))
+        })
+        .collect()
 }
 
 /// The measure the claims use: index into [`MEASURES`] (D where any run has it, else the return).
@@ -107,13 +184,8 @@ pub fn take_looks(
         of.sort_by_key(|r| r.seed);
         of.iter().map(|r| r.values[m]).filter(|v| !v.is_nan()).collect()
     };
-    let mut record = SequentialRecord {
-        measure: MEASURES[m].0.to_string(),
-        spending: plan.spending.name().to_string(),
-        alpha: plan.alpha,
-        stages: plan.stages.clone(),
-        looks: Vec::new(),
-    };
+    let mut record =
+        SequentialRecord { measure: MEASURES[m].0.to_string(), ..SequentialRecord::planned(plan, settings) };
     for (k, &n) in plan.stages.iter().enumerate() {
         if open.is_empty() {
             break;
@@ -166,7 +238,7 @@ pub fn section(record: &SequentialRecord) -> String {
          function (Lan-DeMets), each look's increment its level (`src/stats/sequential.rs`): a pair is decided at \
          the first look whose Welch p is below it. {} look(s) taken.\n\n\
          | condition | X vs Y | decided at | n | Welch p | level | verdict |\n|---|---|---|---|---|---|---|\n",
-        record.measure,
+        if record.measure.is_empty() { "the claims' measure" } else { &record.measure },
         levels.join(", "),
         record.alpha,
         record.spending,
@@ -204,7 +276,7 @@ mod tests {
 
     fn record(looks: Vec<Vec<PairLook>>) -> SequentialRecord {
         let (measure, spending) = ("D (m) AUC".into(), "pocock".into());
-        SequentialRecord { measure, spending, alpha: 0.05, stages: vec![3, 5], looks }
+        SequentialRecord { measure, metric: None, focus: None, spending, alpha: 0.05, stages: vec![3, 5], looks }
     }
 
     #[test]

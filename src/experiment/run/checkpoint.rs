@@ -52,8 +52,9 @@ pub struct TrainState {
 }
 
 /// The file beside `state.json` holding the SHA-256 (hex) of its bytes, so an edit of any
-/// counter (the episode count, the generator's position) is refused; absent in checkpoints
-/// written before it was recorded (their state.json is accepted unchecked).
+/// counter (the episode count, the generator's position) is refused. Absent only in checkpoints
+/// written before it was recorded, which also record no per-file checksums (their state.json is
+/// accepted unchecked); missing beside a state.json that records checksums, it is refused.
 pub const STATE_CHECKSUM_FILE: &str = "state.json.sha256";
 
 /// SHA-256 of `bytes`, hex.
@@ -131,16 +132,31 @@ fn read_state(run: &Path) -> Result<(PathBuf, TrainState), CheckpointError> {
     }
     let p = dir.join("state.json");
     let text = std::fs::read_to_string(&p).map_err(io(&p))?;
-    if let Ok(want) = std::fs::read_to_string(dir.join(STATE_CHECKSUM_FILE))
-        && want.trim() != sha256_hex(text.as_bytes())
-    {
-        return Err(corrupt(
-            &p,
-            "its own SHA-256 does not match: the state was edited or damaged (counters, generator \
-             position); a resume from it would not give the uninterrupted run's numbers",
-        ));
-    }
     let state: TrainState = serde_json::from_str(&text).map_err(|e| corrupt(&p, e.to_string()))?;
+    let sum = dir.join(STATE_CHECKSUM_FILE);
+    match std::fs::read_to_string(&sum) {
+        Ok(want) if want.trim() != sha256_hex(text.as_bytes()) => {
+            return Err(corrupt(
+                &p,
+                "its own SHA-256 does not match: the state was edited or damaged (counters, generator \
+                 position); a resume from it would not give the uninterrupted run's numbers",
+            ));
+        }
+        Ok(_) => {}
+        // Checkpoints that record per-file checksums were written with the state's own checksum
+        // too: without it, an edit of the counters could not be told from the real state.
+        Err(e) if !state.checksums.is_empty() => {
+            return Err(corrupt(
+                &sum,
+                format!(
+                    "cannot be read ({e}), and state.json beside it records per-file checksums, so it was \
+                     written too: without it an edited state (episode count, generator position) cannot be \
+                     told from the real one; the checkpoint is refused"
+                ),
+            ));
+        }
+        Err(_) => {}
+    }
     Ok((dir, state))
 }
 

@@ -21,8 +21,7 @@ pub struct MemoryItem {
     pub bytes: u64,
 }
 
-/// Bytes per pixel of the driving cameras' render buffers (G-buffer, radiance, depth, caches).
-pub const RENDER_BYTES_PER_PIXEL: u64 = 256;
+pub use mmrl_env::memory::{RENDER_BYTES_PER_PIXEL, cgroup_limit, gib, machine_memory, render_bytes, render_bytes_at};
 /// Share of non-zero values assumed for sparse (event) frames.
 const SPARSE_DENSITY: f64 = 0.05;
 
@@ -32,23 +31,6 @@ fn frame_bytes(m: &ModalitySpec) -> f64 {
         FrameStorage::Sparse => 8.0 * n * SPARSE_DENSITY,
         s => s.bytes() as f64 * n,
     }
-}
-
-/// Render buffers of one camera image of `height x width` pixels.
-pub fn render_bytes_at(height: usize, width: usize) -> u64 {
-    (height as u64).saturating_mul(width as u64).saturating_mul(RENDER_BYTES_PER_PIXEL)
-}
-
-/// Render buffers for the image modalities (all share one render; 0 without one).
-pub fn render_bytes(modalities: &[ModalitySpec]) -> u64 {
-    modalities
-        .iter()
-        .filter_map(|m| match m.frame {
-            crate::plugin::FrameShape::Image { height, width, .. } => Some(render_bytes_at(height, width)),
-            _ => None,
-        })
-        .max()
-        .unwrap_or(0)
 }
 
 /// Every parameter a run builds, counted from its configs before anything is allocated.
@@ -187,14 +169,6 @@ pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
     items
 }
 
-/// The machine's memory in bytes (`MemTotal` of /proc/meminfo), if known.
-pub fn machine_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
-}
-
 /// The process's address-space limit (`ulimit -v`, RLIMIT_AS) in bytes, if one is set.
 pub fn address_space_limit() -> Option<u64> {
     let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
@@ -204,26 +178,6 @@ pub fn address_space_limit() -> Option<u64> {
     #[allow(clippy::unnecessary_cast)]
     let current = limit.rlim_cur as u64;
     (ok && limit.rlim_cur != libc::RLIM_INFINITY).then_some(current)
-}
-
-/// The memory limit of this process's cgroup (v2 `memory.max`, or v1 `memory.limit_in_bytes`) in
-/// bytes, if one is set.
-pub fn cgroup_limit() -> Option<u64> {
-    let own = std::fs::read_to_string("/proc/self/cgroup").ok()?;
-    // v2: one line `0::/path`; v1: `N:memory:/path`.
-    let (v2, v1) = own.lines().fold((None, None), |(v2, v1), l| {
-        let mut parts = l.splitn(3, ':');
-        match (parts.next(), parts.next(), parts.next()) {
-            (Some("0"), Some(""), Some(path)) => (Some(path.to_string()), v1),
-            (_, Some(c), Some(path)) if c.split(',').any(|c| c == "memory") => (v2, Some(path.to_string())),
-            _ => (v2, v1),
-        }
-    });
-    let read = |file: String| std::fs::read_to_string(file).ok().and_then(|t| t.trim().parse::<u64>().ok());
-    v2.and_then(|p| read(format!("/sys/fs/cgroup{p}/memory.max")))
-        .or_else(|| v1.and_then(|p| read(format!("/sys/fs/cgroup/memory{p}/memory.limit_in_bytes"))))
-        // v1 reports "no limit" as a huge number.
-        .filter(|&b| b < 1 << 60)
 }
 
 /// The smallest of the machine's memory, the address-space limit and the cgroup limit, with
@@ -237,11 +191,6 @@ pub fn memory_limit() -> Option<(u64, &'static str)> {
     .into_iter()
     .flatten()
     .min_by_key(|(b, _)| *b)
-}
-
-/// `bytes` as GiB with one decimal.
-pub fn gib(bytes: u64) -> String {
-    format!("{:.1} GiB", bytes as f64 / f64::from(1u32 << 30))
 }
 
 /// Refuse `items` (one variant's estimate) if their sum exceeds `budget` bytes; the error names

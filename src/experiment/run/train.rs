@@ -126,6 +126,13 @@ pub fn resolved_config(variant: &ResolvedVariant, condition: &str, seed: u64, st
     )
 }
 
+/// The step budget a run's `config.toml` (a [`resolved_config`]) names in its header line
+/// (`... / 20000 steps`), which is the budget it trained for (`--steps` included).
+pub fn config_steps(config_text: &str) -> Option<usize> {
+    let header = config_text.lines().next()?.strip_prefix("# run: ")?;
+    header.rsplit(" / ").next()?.strip_suffix(" steps")?.parse().ok()
+}
+
 /// `<root>/<study>/<variant>/<condition>/seed-<n>`.
 pub fn run_dir(root: &Path, study: &str, variant: &str, condition: &str, seed: u64) -> PathBuf {
     root.join(study).join(variant).join(condition).join(format!("seed-{seed}"))

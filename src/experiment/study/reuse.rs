@@ -97,6 +97,14 @@ pub enum ReuseError {
         /// The parse error.
         error: serde_json::Error,
     },
+    /// The source's files disagree with each other (an edited or damaged run).
+    #[error("{dir}: not adopted: {reason}")]
+    Inconsistent {
+        /// The source run directory.
+        dir: PathBuf,
+        /// What disagrees.
+        reason: String,
+    },
     /// The destination already exists (only runs not yet started are adopted).
     #[error("{0} already exists; only a run not yet started can adopt another study's run")]
     Exists(PathBuf),
@@ -114,8 +122,10 @@ pub fn adopt(source: &Path, dest: &Path, variant: &str, config: &str) -> Result<
     }
     let summary_path = source.join("summary.json");
     let text = std::fs::read_to_string(&summary_path).map_err(io(&summary_path))?;
-    serde_json::from_str::<RunSummary>(&text)
+    let summary = serde_json::from_str::<RunSummary>(&text)
         .map_err(|error| ReuseError::Summary { path: summary_path.clone(), error })?;
+    crate::experiment::report::run_check::check_run(source, &summary)
+        .map_err(|reason| ReuseError::Inconsistent { dir: source.to_path_buf(), reason })?;
     let source_provenance: String = std::fs::read_to_string(source.join("config.toml"))
         .unwrap_or_default()
         .split_inclusive('\n')

@@ -39,6 +39,8 @@ pub enum RunStatus {
     Missing,
     /// The directory's `config.toml` is another config's (`mmrl run` refuses to mix them).
     Foreign,
+    /// The directory's run is this study's, trained for another step budget (`--steps N`).
+    OtherSteps(usize),
     /// `summary.json` cannot be read.
     Damaged(String),
 }
@@ -89,7 +91,10 @@ fn run_status(dir: &Path, expected_config: &str, now: SystemTime) -> RunStatus {
     if let Ok(existing) = std::fs::read_to_string(dir.join("config.toml"))
         && !crate::experiment::reuse::same_training(&existing, expected_config)
     {
-        return RunStatus::Foreign;
+        return match other_budget(&existing, expected_config) {
+            Some(steps) => RunStatus::OtherSteps(steps),
+            None => RunStatus::Foreign,
+        };
     }
     if let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) {
         return match serde_json::from_str::<RunSummary>(&text) {
@@ -121,6 +126,16 @@ fn run_status(dir: &Path, expected_config: &str, now: SystemTime) -> RunStatus {
     RunStatus::Partial { checkpoint_step, checkpoint_age, live_step, running }
 }
 
+/// The step budget of `existing` when it is `expected` but for its budget (a study run with
+/// `--steps N`): `Some(N)`.
+pub fn other_budget(existing: &str, expected: &str) -> Option<usize> {
+    let theirs = crate::experiment::train::config_steps(existing)?;
+    let ours = crate::experiment::train::config_steps(expected)?;
+    // `--steps` changes the header's budget only (the body keeps the study's `steps`).
+    let retimed = expected.replacen(&format!("/ {ours} steps\n"), &format!("/ {theirs} steps\n"), 1);
+    (theirs != ours && crate::experiment::reuse::same_training(existing, &retimed)).then_some(theirs)
+}
+
 impl StudyStatus {
     /// Runs per state: `(done, partial, missing, foreign or damaged)`.
     pub fn counts(&self) -> (usize, usize, usize, usize) {
@@ -130,7 +145,7 @@ impl StudyStatus {
                 RunStatus::Done { .. } => c.0 += 1,
                 RunStatus::Partial { .. } => c.1 += 1,
                 RunStatus::Missing => c.2 += 1,
-                RunStatus::Foreign | RunStatus::Damaged(_) => c.3 += 1,
+                RunStatus::Foreign | RunStatus::OtherSteps(_) | RunStatus::Damaged(_) => c.3 += 1,
             }
         }
         c
@@ -199,6 +214,9 @@ impl StudyStatus {
                 RunStatus::Missing => "missing".to_string(),
                 RunStatus::Foreign => {
                     "from another config (mmrl run refuses to mix; use --out or remove it)".to_string()
+                }
+                RunStatus::OtherSteps(n) => {
+                    format!("trained with --steps {n} (this status assumes {}): give `--steps {n}`", self.steps)
                 }
                 RunStatus::Damaged(why) => format!("damaged   {why}"),
             };

@@ -42,6 +42,12 @@ pub enum StudyError {
         /// Matrix size.
         len: usize,
     },
+    /// Run directories of the matrix whose `summary.json` cannot be read.
+    #[error(
+        "{0}\nA damaged summary is neither a finished run nor one to resume: restore the file, or remove \
+         the run directory to train the run again"
+    )]
+    Damaged(String),
     /// Existing run directories hold results of another config.
     #[error(
         "{root} holds runs from a different config; refusing to mix results. Differing runs:\n{runs}\n\
@@ -96,7 +102,8 @@ pub fn at_index(matrix: Vec<RunSpec>, index: usize) -> Result<Vec<RunSpec>, Stud
 }
 
 /// Directories and states of `runs`; refuses if any existing run directory of the whole matrix
-/// has a `config.toml` other than the one this study would write.
+/// has a `config.toml` other than the one this study would write, or if a run of `runs` has a
+/// `summary.json` that cannot be read (neither done nor resumable).
 pub fn plan(
     study: &Study,
     runs: Vec<RunSpec>,
@@ -111,8 +118,13 @@ pub fn plan(
             let v = study.variant(&r.variant).expect("matrix variants exist");
             // The same training, names and matrix-only `[study]` keys aside (reuse.rs): a study
             // may grow its seed count or conditions over runs it already has.
-            if !crate::experiment::reuse::same_training(&existing, &resolved_config(v, &r.condition, r.seed, steps)) {
-                differing.push(format!("  {}/{}/seed-{}", r.variant, r.condition, r.seed));
+            let expected = resolved_config(v, &r.condition, r.seed, steps);
+            if !crate::experiment::reuse::same_training(&existing, &expected) {
+                let budget = match crate::experiment::status::other_budget(&existing, &expected) {
+                    Some(n) => format!(" (this study's run, trained with --steps {n}: give --steps {n})"),
+                    None => String::new(),
+                };
+                differing.push(format!("  {}/{}/seed-{}{budget}", r.variant, r.condition, r.seed));
             }
         }
     }
@@ -121,6 +133,18 @@ pub fn plan(
             root: root.join(&study.settings.name).display().to_string(),
             runs: differing.join("\n"),
         });
+    }
+    let damaged: Vec<String> = runs
+        .iter()
+        .filter_map(|spec| {
+            let dir = run_dir(root, &study.settings.name, &spec.variant, &spec.condition, spec.seed);
+            let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+            let e = serde_json::from_str::<crate::experiment::train::RunSummary>(&text).err()?;
+            Some(format!("  {}: summary.json is damaged: {e}", dir.display()))
+        })
+        .collect();
+    if !damaged.is_empty() {
+        return Err(StudyError::Damaged(damaged.join("\n")));
     }
     Ok(runs
         .into_iter()
