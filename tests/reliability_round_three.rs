@@ -157,6 +157,9 @@ fn trained_run(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
     (file, out.clone(), out.join("pendulum-tiny/base/default/seed-0"))
 }
 
+/// An edit of a run's `summary.json`.
+type SummaryEdit = dyn Fn(&mut serde_json::Value);
+
 fn edit_json(path: &Path, edit: impl Fn(&mut serde_json::Value)) {
     let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     edit(&mut v);
@@ -186,7 +189,7 @@ fn a_report_counts_a_run_only_when_its_files_agree() {
     let nan_row: String = rows.iter().map(|l| format!("{l}\n")).collect();
     let middle_gone: String =
         good_eval.lines().enumerate().filter(|(i, _)| *i != 2).map(|(_, l)| format!("{l}\n")).collect();
-    let cases: Vec<(&str, String, Option<&dyn Fn(&mut serde_json::Value)>)> = vec![
+    let cases: Vec<(&str, String, Option<&SummaryEdit>)> = vec![
         ("eval.csv ends at step 100, the run's last step is 300", cut, None), // bad 7
         ("`NaN` is not a finite number", nan_row, None),
         ("eval.csv has a header and no evaluation", format!("{header}\n"), None),

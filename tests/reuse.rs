@@ -103,6 +103,7 @@ fn a_reuse_directory_that_does_not_exist_is_an_error() {
         mmrl(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--reuse", missing.to_str().unwrap()]);
     assert!(!o.status.success());
     let log = String::from_utf8_lossy(&o.stderr);
-    assert!(log.contains("--reuse") && log.contains("nowhere") && log.contains("not a directory"), "{log}");
+    // The OS's own words (a symlink loop says so too, not "not a directory").
+    assert!(log.contains("--reuse") && log.contains("nowhere") && log.contains("No such file or directory"), "{log}");
     assert!(!out.exists(), "nothing written");
 }

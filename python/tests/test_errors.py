@@ -63,3 +63,44 @@ def test_bad_seeds_and_actions_raise_value_error():
         env.step([np.inf, 0.0])
     with pytest.raises(ValueError, match="options"):
         env.reset(options={"x": 1})
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: gym.make(mmrl_highway.ENV_ID, size=10**6),
+        lambda: mmrl_highway.HighwayEnv(modalities=[{"kind": "depth", "height": 10**6, "width": 10**6}]),
+        lambda: gym.make_vec(mmrl_highway.ENV_ID, num_envs=2, size=10**6),
+        # Each env fits, all of them do not: the check counts every sub-env.
+        lambda: gym.make_vec(mmrl_highway.ENV_ID, num_envs=1024, size=4096),
+    ],
+    ids=["make", "env", "make_vec", "many_envs"],
+)
+def test_an_impossible_camera_size_is_a_value_error_not_an_abort(make):
+    # `size=10**6` used to abort the interpreter (a 16 TB allocation): the CLI's memory check.
+    with pytest.raises(ValueError, match=r"size: the `(rgb|depth)` camera's \d+ x \d+ pixels need about .* GiB per env .* x \d+ env\(s\), more than the .* available"):
+        make()
+
+
+def test_none_and_non_numbers_are_not_actions():
+    env = mmrl_highway.HighwayEnv(modalities=["state"])
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action: None is not an action; an action is \[steer, throttle_brake\]"):
+        env.step(None)
+    with pytest.raises(ValueError, match=r"action: an action is \[steer, throttle_brake\] \(2 numbers\), got 'left'"):
+        env.step("left")
+
+
+def test_vector_env_counts_and_seeds_out_of_range_are_value_errors():
+    for n in (-1, 0, 1025, 2**70):
+        with pytest.raises(ValueError, match=r"num_envs: must be in 1\.\.=1024"):
+            gym.make_vec(mmrl_highway.ENV_ID, num_envs=n, modalities=["state"])
+    with pytest.raises(ValueError, match=r"threads: must be a whole number in 0\.\.2\*\*32"):
+        mmrl_highway.HighwayVectorEnv(num_envs=2, threads=2**70, modalities=["state"])
+    envs = gym.make_vec(mmrl_highway.ENV_ID, num_envs=3, modalities=["state"])
+    # Sub-env i gets seed + i: 2**64 - 1 + 2 does not fit, and said so only as "int too big".
+    with pytest.raises(ValueError, match=r"seed: sub-env i is reset with seed \+ i, so with 3 envs the seed must be at most 2\*\*64 - 3"):
+        envs.reset(seed=2**64 - 1)
+    obs, _ = envs.reset(seed=2**64 - 3)
+    assert obs["state"].shape[0] == 3
+    envs.close()

@@ -156,3 +156,15 @@ def test_write_gif_writes_a_looping_gif_atomically(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["drive.gif"]
     with pytest.raises(ValueError, match="not the size"):
         mmrl_highway.write_gif([frames[0], frames[0][:10]], tmp_path / "x.gif")
+
+
+def test_a_closed_env_refuses_to_step_reset_or_render():
+    # `step()` after `close()` used to return a step.
+    env = mmrl_highway.HighwayEnv(modalities=["rgb"], size=32, render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step([0.0, 0.5])
+    env.close()
+    for call in (lambda: env.step([0.0, 0.5]), lambda: env.reset(seed=1), env.render, lambda: env.condition):
+        with pytest.raises(RuntimeError, match="the env is closed"):
+            call()
+    env.close()  # closing twice is fine
