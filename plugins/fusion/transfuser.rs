@@ -171,6 +171,23 @@ impl FusionConfig for TransfuserConfig {
             parameters::total(inputs.iter().map(|s| parameters::latent_head(s.map, self.latent))),
         ]))
     }
+
+    /// Per block, about 12 token-by-width tensors (layer norms, q, k, v, the attention output,
+    /// residuals and their gradients' saved inputs), 3 score-sized tensors per head (scores,
+    /// softmax, its gradient) and 4 of the MLP's hidden width (pre- and post-GELU): at 64 px,
+    /// 2 branches of 8 x 8 tokens of width 256, this is what made the estimate half the measured
+    /// peak (tests/memory_estimate.rs).
+    fn activation_floats(&self, inputs: &[EncodedSpec]) -> u64 {
+        let Ok(c) = self.check(inputs) else { return 0 };
+        let tokens = (inputs.len() as u64).saturating_mul((self.grid as u64).saturating_pow(2));
+        let width = tokens.saturating_mul(c as u64);
+        let scores = (self.heads as u64).saturating_mul(tokens.saturating_mul(tokens));
+        let per_block = 12u64
+            .saturating_mul(width)
+            .saturating_add(3u64.saturating_mul(scores))
+            .saturating_add(4u64.saturating_mul(width).saturating_mul(self.expansion as u64));
+        per_block.saturating_mul(self.layers as u64)
+    }
 }
 
 inventory::submit! {

@@ -24,6 +24,12 @@ pub trait FusionConfig: Debug + Send + Sync {
     fn parameter_count(&self, _inputs: &[EncodedSpec]) -> Option<u64> {
         None
     }
+    /// The activations one sample's fusion keeps for the backward pass, in `f32` values, beyond
+    /// the feature maps and latents themselves (attention tokens, scores, MLP layers), for the
+    /// memory estimate. The default 0 suits fusions that only reshape, concatenate or project.
+    fn activation_floats(&self, _inputs: &[EncodedSpec]) -> u64 {
+        0
+    }
 }
 
 /// A fusion at run time.

@@ -4,7 +4,8 @@
 //! simple (a rough guess that catches impossible sizes, not a measurement): replay at capacity
 //! (frames stored once per transition; event voxels at 5 % non-zero), the update batch, encoder
 //! activations (per sample 8 x its input plus 16 x the trunk's output map, for the online pass on
-//! s and the two passes on s'), the cameras' render buffers (256 bytes per pixel), and every
+//! s and the two passes on s', plus what the fusion declares it keeps: attention tokens and
+//! scores), the cameras' render buffers (256 bytes per pixel), the process itself, and every
 //! parameter the run builds with its gradient, Adam state and target copy ([`parameter_count`]:
 //! the plugins count their own layers through `parameter_count` on their config traits; a
 //! plugin that gives no count is named in the estimate as left out).
@@ -22,6 +23,9 @@ pub struct MemoryItem {
 }
 
 pub use mmrl_env::memory::{RENDER_BYTES_PER_PIXEL, cgroup_limit, gib, machine_memory, render_bytes, render_bytes_at};
+/// What a training process holds before any of the items above: code, the allocator's arena,
+/// thread stacks, burn's runtime (a tiny pendulum run peaks at 34 MiB; 64 MiB for margin).
+pub const PROCESS_BYTES: u64 = 64 << 20;
 /// Share of non-zero values assumed for sparse (event) frames.
 const SPARSE_DENSITY: f64 = 0.05;
 
@@ -150,7 +154,8 @@ pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
     let batch = sac.batch_size as f64;
     let obs: f64 = mods.iter().map(|m| m.observation_shape().iter().product::<usize>() as f64).sum();
     let maps: f64 = v.encoded.iter().map(|e| e.map.iter().product::<usize>() as f64).sum();
-    let activations = 3.0 * batch * (8.0 * obs + 16.0 * maps) * 4.0;
+    let fusion = v.config.fusion.activation_floats(&v.encoded) as f64;
+    let activations = 3.0 * batch * (8.0 * obs + 16.0 * maps + fusion) * 4.0;
     let counted = parameter_count(v);
     let mut items = vec![
         MemoryItem {
@@ -164,6 +169,7 @@ pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
         MemoryItem { name: format!("encoder activations (batch {})", sac.batch_size), bytes: activations as u64 },
         MemoryItem { name: "render buffers (two envs: training and evaluation)".into(), bytes: 2 * render_bytes(mods) },
         MemoryItem { name: parameters_item_name(&counted), bytes: counted.bytes() },
+        MemoryItem { name: "the process itself (code, allocator, threads)".into(), bytes: PROCESS_BYTES },
     ];
     items.sort_by_key(|i| std::cmp::Reverse(i.bytes));
     items
