@@ -117,6 +117,11 @@ fn the_plan_is_recorded_before_the_runs_and_another_plan_is_refused() {
     assert!(!ok && text.contains("beyond this plan's last look (3 seeds per arm"), "{text}");
     assert!(text.contains("a / default seed 3") && !study.join("sequential.json").exists(), "{text}");
     std::fs::write(study.join("sequential.json"), &record).unwrap();
+    // Refused with --new-plan too, and then the recorded plan stays where it was.
+    let (ok, text) = until_decided(&file, &out, &["--stages", "2,3", "--new-plan"]);
+    assert!(!ok && text.contains("beyond this plan's last look"), "{text}");
+    assert_eq!(std::fs::read_to_string(study.join("sequential.json")).unwrap(), record);
+    assert!(!study.join("sequential.superseded-1.json").exists(), "nothing moved aside");
     // An explicit new plan is taken, the old record kept beside it and named in the report.
     let edited = twin_study(dir.path(), &["a", "b"], 2, "[report]\nmetric = \"auc\"\n");
     let (ok, text) = until_decided(&edited, &out, &["--stages", "2,3,4", "--new-plan"]);

@@ -33,15 +33,19 @@ pub(crate) fn value_error(message: impl Into<String>) -> PyErr {
     PyValueError::new_err(message.into())
 }
 
-/// Resolve the request and build one highway, once `envs` of them fit in memory.
-pub(crate) fn build(request: &str, config: Option<&str>, envs: usize) -> PyResult<(Settings, mmrl_highway::Highway)> {
+/// Resolve the request, refusing it when `envs` highways of it would not fit in memory.
+pub(crate) fn resolve(request: &str, config: Option<&str>, envs: usize) -> PyResult<Settings> {
     let settings = settings::resolve(request, config).map_err(value_error)?;
     settings::check_memory(&settings, envs).map_err(value_error)?;
-    let env = settings
+    Ok(settings)
+}
+
+/// Build one highway of resolved `settings`.
+pub(crate) fn build(settings: &Settings) -> PyResult<mmrl_highway::Highway> {
+    settings
         .config
         .build_highway(&settings.modalities, &settings.condition)
-        .map_err(|e| value_error(settings::place_build_error(e)))?;
-    Ok((settings, env))
+        .map_err(|e| value_error(settings::place_build_error(e)))
 }
 
 /// `(name, kind, dtype, shape, low, high)` of every modality: what the Python side makes the
@@ -100,7 +104,8 @@ impl NativeEnv {
     #[new]
     #[pyo3(signature = (request, config=None, keep_last=false))]
     fn new(request: &str, config: Option<&str>, keep_last: bool) -> PyResult<Self> {
-        let (settings, env) = build(request, config, 1)?;
+        let settings = resolve(request, config, 1)?;
+        let env = build(&settings)?;
         Ok(Self { episodes: Mutex::new(Episodes::new(env, keep_last)), settings })
     }
 
@@ -215,8 +220,7 @@ fn rust_rollout<'py>(
     seed: u64,
     actions: Vec<Vec<f32>>,
 ) -> PyResult<Vec<(Vec<Bound<'py, PyArray1<f32>>>, f64, bool, bool)>> {
-    let settings = settings::resolve(request, config).map_err(value_error)?;
-    settings::check_memory(&settings, 1).map_err(value_error)?;
+    let settings = resolve(request, config, 1)?;
     let registered: Box<dyn EnvConfig> = toml::Value::Table(env_table(&settings)?)
         .try_into()
         .map_err(|e: toml::de::Error| value_error(e.to_string()))?;

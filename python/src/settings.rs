@@ -115,17 +115,9 @@ pub fn resolve(request: &str, toml_text: Option<&str>) -> Result<Settings, Strin
 /// cgroup) has, before anything is allocated: the CLI's check (`mmrl_env::memory`), so that an
 /// impossible `size` is a `ValueError`, not an aborted interpreter.
 pub fn check_memory(settings: &Settings, envs: usize) -> Result<(), String> {
-    use mmrl_env::memory::{cgroup_limit, check_cameras, machine_memory};
-    let budget = [
-        machine_memory().map(|b| (b, "the machine's memory")),
-        cgroup_limit().map(|b| (b, "the cgroup's memory limit")),
-    ]
-    .into_iter()
-    .flatten()
-    .min_by_key(|(b, _)| *b);
-    match budget {
+    match mmrl_env::memory::system_limit() {
         Some((bytes, source)) => {
-            check_cameras(&settings.modalities, envs, bytes, source).map_err(|e| format!("size: {e}"))
+            mmrl_env::memory::check_cameras(&settings.modalities, envs, bytes, source).map_err(|e| format!("size: {e}"))
         }
         None => Ok(()),
     }

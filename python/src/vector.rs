@@ -8,7 +8,7 @@ use crate::arrays::Layout;
 use crate::episode::{Episodes, StepError, check_action};
 use crate::settings::Settings;
 use crate::workers::{Pool, PoolError, Results, Slot};
-use crate::{build, describe, lock, step_error, value_error};
+use crate::{build, describe, lock, resolve, step_error, value_error};
 use numpy::{PyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -50,14 +50,11 @@ impl NativeVectorEnv {
         if !(1..=MAX_ENVS).contains(&num_envs) {
             return Err(value_error(format!("num_envs must be in 1..={MAX_ENVS}, got {num_envs}")));
         }
+        let settings: Settings = resolve(request, config, num_envs)?;
         let mut slots = Vec::with_capacity(num_envs);
-        let mut settings = None;
         for _ in 0..num_envs {
-            let (s, env) = build(request, config, num_envs)?;
-            slots.push(Slot { episodes: Episodes::new(env, false), reset_next: false });
-            settings = Some(s);
+            slots.push(Slot { episodes: Episodes::new(build(&settings)?, false), reset_next: false });
         }
-        let settings: Settings = settings.expect("num_envs >= 1");
         let layouts = settings.modalities.iter().map(Layout::of).collect();
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let threads = if threads == 0 { cores } else { threads }.min(num_envs);

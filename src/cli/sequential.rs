@@ -56,12 +56,8 @@ fn stages_of(asked: &UntilDecided, study_seeds: usize) -> Result<Vec<usize>> {
     }
     match asked.stages {
         Some(text) => {
+            // Each look's bound (at most MAX_STAGE_SEEDS) is `SequentialPlan::new`'s.
             let stages = parse_stages(text)?;
-            if let Some(&big) = stages.iter().find(|&&n| n > MAX_STAGE_SEEDS) {
-                bail!(
-                    "--stages {text}: a look has at most {MAX_STAGE_SEEDS} seeds per arm (a study's seeds bound), got {big}"
-                );
-            }
             if let Some(m) = asked.max_seeds
                 && stages.last().is_some_and(|&n| n > m)
             {
@@ -95,6 +91,9 @@ fn stages_of(asked: &UntilDecided, study_seeds: usize) -> Result<Vec<usize>> {
 /// the plan is written with no looks.
 fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed: u64, new_plan: bool) -> Result<()> {
     let path = study_dir.join(sequential::FILE);
+    // The record `--new-plan` replaces; moved aside only once every check below has passed, so a
+    // refused command leaves the study directory as it was.
+    let mut replaced: Option<SequentialRecord> = None;
     if let Ok(text) = std::fs::read_to_string(&path) {
         let recorded: SequentialRecord = serde_json::from_str(&text).with_context(|| {
             format!("{}: not a sequential record (move it away to start a new plan)", path.display())
@@ -119,10 +118,7 @@ fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed: u64, new_p
                     },
                 );
             }
-            let kept =
-                (1..).map(sequential::superseded_file).find(|f| !study_dir.join(f).exists()).expect("a free name");
-            std::fs::rename(&path, study_dir.join(&kept)).with_context(|| path.display().to_string())?;
-            eprintln!("until decided: --new-plan: the recorded plan ({}) is kept as {kept}", recorded.plan_text());
+            replaced = Some(recorded);
         }
     }
     let last = *planned.stages.last().expect("a plan has stages");
@@ -142,6 +138,11 @@ fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed: u64, new_p
             first_seed + last as u64 - 1,
             beyond.into_iter().take(5).collect::<Vec<_>>().join(", ")
         );
+    }
+    if let Some(recorded) = replaced {
+        let kept = (1..).map(sequential::superseded_file).find(|f| !study_dir.join(f).exists()).expect("a free name");
+        std::fs::rename(&path, study_dir.join(&kept)).with_context(|| path.display().to_string())?;
+        eprintln!("until decided: --new-plan: the recorded plan ({}) is kept as {kept}", recorded.plan_text());
     }
     if !path.is_file() {
         write_atomically(&path, serde_json::to_string_pretty(planned)?.as_bytes())

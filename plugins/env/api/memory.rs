@@ -60,6 +60,15 @@ pub fn cgroup_limit() -> Option<u64> {
         .filter(|&b| b < 1 << 60)
 }
 
+/// The smaller of the machine's memory and the cgroup's limit, with what it is; `None` when
+/// neither is known (mmrl's CLI adds the address-space limit, which needs libc).
+pub fn system_limit() -> Option<(u64, &'static str)> {
+    [machine_memory().map(|b| (b, "the machine's memory")), cgroup_limit().map(|b| (b, "the cgroup's memory limit"))]
+        .into_iter()
+        .flatten()
+        .min_by_key(|(b, _)| *b)
+}
+
 /// `bytes` as GiB with one decimal.
 pub fn gib(bytes: u64) -> String {
     format!("{:.1} GiB", bytes as f64 / f64::from(1u32 << 30))

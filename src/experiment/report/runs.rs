@@ -91,8 +91,6 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                         continue;
                     }
                 };
-                let reused = run.join(crate::experiment::reuse::REUSED_FROM).is_file();
-                let variant_dir = variant.file_name().map(|n| n.to_string_lossy().to_string());
                 if let Err(reason) = super::run_check::check_run(&run, &s) {
                     left_out.push(LeftOut { dir: run.clone(), reason });
                     continue;
@@ -112,7 +110,11 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                 ];
                 // An adopted run (`--reuse`) keeps the source's summary byte for byte; its variant
                 // here is the directory's.
-                let variant = if reused { variant_dir.unwrap_or_else(|| s.variant.clone()) } else { s.variant.clone() };
+                let variant = if run.join(crate::experiment::reuse::REUSED_FROM).is_file() {
+                    variant.file_name().map_or(s.variant.clone(), |n| n.to_string_lossy().to_string())
+                } else {
+                    s.variant.clone()
+                };
                 let p = s.provenance.as_ref();
                 out.push(RunRecord {
                     variant,

@@ -132,30 +132,31 @@ fn read_state(run: &Path) -> Result<(PathBuf, TrainState), CheckpointError> {
     }
     let p = dir.join("state.json");
     let text = std::fs::read_to_string(&p).map_err(io(&p))?;
-    let state: TrainState = serde_json::from_str(&text).map_err(|e| corrupt(&p, e.to_string()))?;
     let sum = dir.join(STATE_CHECKSUM_FILE);
-    match std::fs::read_to_string(&sum) {
-        Ok(want) if want.trim() != sha256_hex(text.as_bytes()) => {
-            return Err(corrupt(
-                &p,
-                "its own SHA-256 does not match: the state was edited or damaged (counters, generator \
-                 position); a resume from it would not give the uninterrupted run's numbers",
-            ));
-        }
-        Ok(_) => {}
-        // Checkpoints that record per-file checksums were written with the state's own checksum
-        // too: without it, an edit of the counters could not be told from the real state.
-        Err(e) if !state.checksums.is_empty() => {
-            return Err(corrupt(
-                &sum,
-                format!(
-                    "cannot be read ({e}), and state.json beside it records per-file checksums, so it was \
-                     written too: without it an edited state (episode count, generator position) cannot be \
-                     told from the real one; the checkpoint is refused"
-                ),
-            ));
-        }
-        Err(_) => {}
+    let recorded = std::fs::read_to_string(&sum);
+    if let Ok(want) = &recorded
+        && want.trim() != sha256_hex(text.as_bytes())
+    {
+        return Err(corrupt(
+            &p,
+            "its own SHA-256 does not match: the state was edited or damaged (counters, generator \
+             position); a resume from it would not give the uninterrupted run's numbers",
+        ));
+    }
+    let state: TrainState = serde_json::from_str(&text).map_err(|e| corrupt(&p, e.to_string()))?;
+    // Checkpoints that record per-file checksums were written with the state's own checksum too:
+    // without it, an edit of the counters could not be told from the real state.
+    if let Err(e) = recorded
+        && !state.checksums.is_empty()
+    {
+        return Err(corrupt(
+            &sum,
+            format!(
+                "cannot be read ({e}), and state.json beside it records per-file checksums, so it was \
+                 written too: without it an edited state (episode count, generator position) cannot be \
+                 told from the real one; the checkpoint is refused"
+            ),
+        ));
     }
     Ok((dir, state))
 }

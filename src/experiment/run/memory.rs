@@ -22,7 +22,9 @@ pub struct MemoryItem {
     pub bytes: u64,
 }
 
-pub use mmrl_env::memory::{RENDER_BYTES_PER_PIXEL, cgroup_limit, gib, machine_memory, render_bytes, render_bytes_at};
+pub use mmrl_env::memory::{
+    RENDER_BYTES_PER_PIXEL, cgroup_limit, gib, machine_memory, render_bytes, render_bytes_at, system_limit,
+};
 /// What a training process holds before any of the items above: code, the allocator's arena,
 /// thread stacks, burn's runtime (a tiny pendulum run peaks at 34 MiB; 64 MiB for margin).
 pub const PROCESS_BYTES: u64 = 64 << 20;
@@ -189,14 +191,10 @@ pub fn address_space_limit() -> Option<u64> {
 /// The smallest of the machine's memory, the address-space limit and the cgroup limit, with
 /// what it is; `None` when none is known.
 pub fn memory_limit() -> Option<(u64, &'static str)> {
-    [
-        machine_memory().map(|b| (b, "the machine's memory")),
-        address_space_limit().map(|b| (b, "the process's address-space limit (ulimit -v)")),
-        cgroup_limit().map(|b| (b, "the cgroup's memory limit")),
-    ]
-    .into_iter()
-    .flatten()
-    .min_by_key(|(b, _)| *b)
+    [system_limit(), address_space_limit().map(|b| (b, "the process's address-space limit (ulimit -v)"))]
+        .into_iter()
+        .flatten()
+        .min_by_key(|(b, _)| *b)
 }
 
 /// Refuse `items` (one variant's estimate) if their sum exceeds `budget` bytes; the error names
