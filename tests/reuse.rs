@@ -59,6 +59,14 @@ fn an_identical_run_is_adopted_and_equals_training_it_again() {
         assert!(p[field].as_str().is_some_and(|v| !v.is_empty()), "{field}: {summary}");
     }
     assert_eq!(p["binary_sha256"].as_str().unwrap().len(), 64, "{summary}");
+    // The CPU as separate fields: vendor, family, model, stepping and cpu0's caches.
+    for field in ["vendor", "family", "model", "stepping"] {
+        assert!(p["cpu"][field].as_str().is_some_and(|v| !v.is_empty()), "cpu.{field}: {summary}");
+    }
+    assert!(p["cpu"]["caches"].is_array(), "{summary}");
+    if std::path::Path::new("/proc/cpuinfo").is_file() && cfg!(target_arch = "x86_64") {
+        assert_ne!(p["cpu"]["family"], "unknown", "{summary}");
+    }
     assert!(p["finished"].as_str().unwrap() >= p["started"].as_str().unwrap());
     assert!(p["isa"]["gemm"].is_string() && p["isa"]["burn_simd"].is_string() && p["isa"]["conv"].is_string());
     assert!(p["threads"].as_u64().unwrap() >= 1 && p["first_step"] == 1);

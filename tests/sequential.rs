@@ -123,3 +123,42 @@ fn until_decided_adds_seeds_in_stages_and_the_report_says_at_which_look() {
     // every arm to each stage's seeds once the record held every look).
     assert_eq!((seeds("short"), seeds("long"), seeds("twin")), (7, 5, 7));
 }
+
+/// A sequential study compares runs of one CPU kind: a look whose runs come from two (here one
+/// run's recorded CPU edited to another model) stops the study with a message naming both kinds
+/// and the run, instead of deciding on mixed numerics.
+#[test]
+fn a_look_over_runs_of_two_cpu_kinds_stops_the_study() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("kinds.toml");
+    std::fs::write(
+        &file,
+        "[study]\nname = \"kinds\"\nseeds = 2\nsteps = 60\neval_every = 60\neval_episodes = 1\n\
+         final_eval_episodes = 1\ncheckpoint_every = 60\n\
+         [env]\nkind = \"pendulum\"\nepisode_length = 20\n[[modality]]\nkind = \"state\"\n\
+         [encoder]\nkind = \"mlp\"\nhidden = [8]\nlatent = 4\n[value]\nkind = \"gve\"\nhidden = [8]\n\
+         [sac]\nbatch_size = 8\ninit_steps = 40\nreplay_capacity = 100\nactor_hidden = [8]\naux = { hidden = 8 }\n\
+         [[variant]]\nname = \"a\"\n[[variant]]\nname = \"b\"\n",
+    )
+    .unwrap();
+    let out = dir.path().join("runs");
+    let mmrl = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_mmrl")).args(args).output().unwrap();
+    let (file_s, out_s) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let o = mmrl(&["run", file_s, "--out", out_s, "--no-report"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = out.join("kinds/b/default/seed-1/summary.json");
+    let mut json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    json["provenance"]["cpu_model"] = "Another CPU".into();
+    std::fs::write(&summary, serde_json::to_string_pretty(&json).unwrap()).unwrap();
+    let o = mmrl(&["run", file_s, "--out", out_s, "--until-decided", "--stages", "2,3"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("come from 2 CPU kinds"), "{err}");
+    assert!(err.contains("Another CPU") && err.contains("b / default seeds [1]"), "{err}");
+    assert!(err.contains("--constraint"), "{err}");
+    // Nothing was decided on the mixed runs, and no third seed was trained.
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("kinds/sequential.json")).unwrap()).unwrap();
+    assert_eq!(record["looks"], serde_json::json!([]), "{record}");
+    assert!(!out.join("kinds/a/default/seed-2").exists());
+}

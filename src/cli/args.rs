@@ -175,7 +175,8 @@ pub enum Command {
         #[arg(long)]
         steps: Option<usize>,
     },
-    /// Write an sbatch array script: one task per run of the study (`mmrl run --index`).
+    /// Write an sbatch array script: one task per run of the study (`mmrl run --index`); with
+    /// `--until-decided`, submit the group-sequential rule's stages and looks as Slurm jobs.
     Slurm {
         /// The study file.
         file: PathBuf,
@@ -191,12 +192,46 @@ pub enum Command {
         /// CPU cores per task (also each run's thread count).
         #[arg(long, default_value_t = 2)]
         cpus_per_task: usize,
+        /// Node features every job needs (`--constraint` of sbatch, e.g. `avx512`): keeps a
+        /// study on one CPU kind on a heterogeneous cluster.
+        #[arg(long)]
+        constraint: Option<String>,
+        /// Nodes the jobs run on (`--nodelist` of sbatch, e.g. `node[01-04]`).
+        #[arg(long)]
+        nodelist: Option<String>,
+        /// Environment steps per run (default: the study's `steps`).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Memory budget in GiB for the runs' estimate (default: this machine's memory).
+        #[arg(long)]
+        max_memory: Option<f64>,
         /// Shared output root of the runs (default: the study's `output`).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Where to write the script (default: OUT/STUDY/slurm/array.sbatch).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "until_decided")]
         script: Option<PathBuf>,
+        /// Decide the study's pairs with the group-sequential rule of `mmrl run --until-decided`
+        /// on the cluster: submit the first stage's runs as an array and a look job after it;
+        /// each look job submits the next stage for the pairs still open. Running the same
+        /// command again resubmits what was lost; `mmrl status` shows the looks and the jobs.
+        #[arg(long)]
+        until_decided: bool,
+        /// With `--until-decided`: the most seeds per arm (default 10, at most 10000).
+        #[arg(long, value_name = "N", requires = "until_decided")]
+        max_seeds: Option<usize>,
+        /// With `--until-decided`: seeds per arm at each look (`3,5,7,10`).
+        #[arg(long, value_name = "N,N,...", requires = "until_decided")]
+        stages: Option<String>,
+        /// With `--until-decided`: how alpha (0.05) is spent across the looks (default `pocock`).
+        #[arg(long, value_parser = ["pocock", "obrien-fleming"], requires = "until_decided")]
+        spending: Option<String>,
+        /// With `--until-decided`: replace the plan recorded in `sequential.json`.
+        #[arg(long, requires = "until_decided")]
+        new_plan: bool,
+        /// Set by the look jobs `--until-decided` submits (not for the command line).
+        #[arg(long, hide = true, requires = "until_decided", conflicts_with = "new_plan")]
+        look_job: bool,
     },
     /// Write PNGs of what an env's cameras see (and, with --sheet, one contact sheet).
     Render(RenderArgs),

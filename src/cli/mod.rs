@@ -14,7 +14,8 @@
 //! Files: [`args`] (clap), `request` (a study command's overrides checked once, before any run),
 //! `train`, `run`, `eval` (+ `--gif`), `status`, `render`, `plugins`
 //! (list / example / check), `describe` (`validate`'s text), `sequential` (`run
-//! --until-decided`: seeds in stages, looks, report), `study` (the checks every study command
+//! --until-decided`: seeds in stages, looks, report), `slurm` (the array script, and
+//! `--until-decided` as Slurm jobs), `study` (the checks every study command
 //! shares: runnable here, memory budget, `--steps`, variant choice), `duration` (`45s` / `90m` /
 //! `2h` arguments).
 
@@ -27,15 +28,15 @@ mod render;
 mod request;
 mod run;
 mod sequential;
+mod slurm;
 mod status;
 mod study;
 mod train;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use args::{Cli, Command};
 use clap::Parser;
 use std::ffi::OsString;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Parse the process's arguments and run the subcommand; errors are printed as `error: ...`
@@ -93,6 +94,14 @@ fn exit_code(result: Result<()>) -> ExitCode {
     }
 }
 
+/// `--spending` as clap checked it (`pocock` when not given).
+fn spending_of(name: Option<&str>) -> crate::stats::Spending {
+    match name {
+        Some("obrien-fleming") => crate::stats::Spending::OBrienFleming,
+        _ => crate::stats::Spending::Pocock,
+    }
+}
+
 fn dispatch(cli: Cli) -> Result<()> {
     use crate::engine::DeviceChoice;
     match cli.command {
@@ -129,10 +138,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                         "--until-decided runs the whole study and its report; drop --only, --index and --no-report"
                     );
                 }
-                let spending = match spending.as_deref() {
-                    Some("obrien-fleming") => crate::stats::Spending::OBrienFleming,
-                    _ => crate::stats::Spending::Pocock,
-                };
+                let spending = spending_of(spending.as_deref());
                 let asked = sequential::UntilDecided { max_seeds, stages: stages.as_deref(), spending, new_plan };
                 sequential::run_until_decided(&file, &selection, &placement, &asked)
             } else {
@@ -140,25 +146,46 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
         }
         Command::Status { file, out, steps } => status::status_command(&file, out, steps),
-        Command::Slurm { file, partition, time, gpus_per_task, cpus_per_task, out, script } => {
-            use crate::experiment::slurm::{SlurmOptions, sbatch_script};
-            let study = study::load_runnable(&file)?;
-            let root = out.unwrap_or_else(|| PathBuf::from(&study.settings.output));
-            let opts = SlurmOptions { partition, time, gpus_per_task, cpus_per_task };
-            let exe = std::env::current_exe()?;
-            let text = sbatch_script(&study, &file, &root, &exe, &opts)?;
-            let path = script.unwrap_or_else(|| root.join(&study.settings.name).join("slurm").join("array.sbatch"));
-            if let Some(dir) = path.parent() {
-                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        Command::Slurm {
+            file,
+            partition,
+            time,
+            gpus_per_task,
+            cpus_per_task,
+            constraint,
+            nodelist,
+            steps,
+            max_memory,
+            out,
+            script,
+            until_decided,
+            max_seeds,
+            stages,
+            spending,
+            new_plan,
+            look_job,
+        } => {
+            let opts = crate::experiment::slurm::SlurmOptions {
+                partition,
+                time,
+                gpus_per_task,
+                cpus_per_task,
+                constraint,
+                nodelist,
+                steps,
+            };
+            let request = slurm::SlurmRequest { file: &file, out, script, opts, max_memory };
+            if until_decided {
+                let asked = sequential::UntilDecided {
+                    max_seeds,
+                    stages: stages.as_deref(),
+                    spending: spending_of(spending.as_deref()),
+                    new_plan,
+                };
+                slurm::decide_on_cluster(&request, &asked, look_job)
+            } else {
+                slurm::write_array_script(&request)
             }
-            crate::engine::checkpoint::write_atomically(&path, text.as_bytes())
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            let q = crate::experiment::slurm::shell_quote;
-            let study_dir = std::path::absolute(root.join(&study.settings.name))?;
-            println!("wrote {} ({} array tasks)", path.display(), study.matrix().len());
-            println!("submit it:        sbatch {}", q(&std::path::absolute(&path)?.display().to_string()));
-            println!("when it finishes: mmrl report {}", q(&study_dir.display().to_string()));
-            Ok(())
         }
         Command::Render(args) => render::render_command(args),
         Command::Report { dir, metric, focus, study, allow_mixed } => {

@@ -45,7 +45,7 @@ pub(super) const DEFAULT_MAX_SEEDS: usize = 10;
 
 /// The plan's stages from the command line and the study's seeds, every bound checked with a
 /// message naming the flag (or the study key) at fault.
-fn stages_of(asked: &UntilDecided, study_seeds: usize) -> Result<Vec<usize>> {
+pub(super) fn stages_of(asked: &UntilDecided, study_seeds: usize) -> Result<Vec<usize>> {
     if let Some(m) = asked.max_seeds {
         if m < 2 {
             bail!("--max-seeds must be at least 2 (a look compares at least 2 seeds per arm), got {m}");
@@ -89,7 +89,7 @@ fn stages_of(asked: &UntilDecided, study_seeds: usize) -> Result<Vec<usize>> {
 /// naming both, unless `new_plan`, which keeps the old record as `sequential.superseded-<k>.json`);
 /// finished seeds beyond the plan's last look are refused (the looks would leave them out); then
 /// the plan is written with no looks.
-fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed: u64, new_plan: bool) -> Result<()> {
+pub(super) fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed: u64, new_plan: bool) -> Result<()> {
     let path = study_dir.join(sequential::FILE);
     // The record `--new-plan` replaces; moved aside only once every check below has passed, so a
     // refused command leaves the study directory as it was.
@@ -152,7 +152,7 @@ fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed: u64, new_p
 }
 
 /// `file`'s study with `seeds` seeds, written beside the runs (the parallel runner snapshots it).
-fn with_seeds(file: &Path, seeds: usize, study_dir: &Path) -> Result<PathBuf> {
+pub(super) fn with_seeds(file: &Path, seeds: usize, study_dir: &Path) -> Result<PathBuf> {
     let text = std::fs::read_to_string(file).with_context(|| file.display().to_string())?;
     let mut raw: toml::Table = text.parse().with_context(|| file.display().to_string())?;
     let study = raw.get_mut("study").and_then(toml::Value::as_table_mut).context("the study file has no [study]")?;
@@ -168,17 +168,9 @@ fn with_seeds(file: &Path, seeds: usize, study_dir: &Path) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// Run `mmrl run --until-decided`.
-pub(super) fn run_until_decided(
-    file: &Path,
-    selection: &RunSelection,
-    placement: &Placement,
-    asked: &UntilDecided,
-) -> Result<()> {
-    // Every override checked against the file before the first look (each look's derived file is
-    // checked again by `run_study`).
-    let request = StudyRequest::check(file, placement)?;
-    let study = &request.study;
+/// The study's variants, after checking that `--until-decided` has pairs to decide: the
+/// `[report] focus` names a variant, and there are at least two.
+pub(super) fn decidable_variants(study: &crate::config::Study) -> Result<Vec<String>> {
     let variants: Vec<String> = study.variants.iter().map(|v| v.name.clone()).collect();
     if let Some(focus) = &study.report.focus
         && !variants.contains(focus)
@@ -193,37 +185,101 @@ pub(super) fn run_until_decided(
             variants.join(", ")
         );
     }
+    Ok(variants)
+}
+
+/// The plan `asked` for on `study`: its stages, alpha 0.05 and the spending function.
+pub(super) fn plan_of(asked: &UntilDecided, study: &crate::config::Study) -> Result<SequentialPlan> {
     let stages = stages_of(asked, study.settings.seeds)?;
-    let plan = SequentialPlan::new(stages, 0.05, asked.spending).map_err(|e| anyhow::anyhow!("--stages: {e}"))?;
-    let study_dir = request.study_dir();
-    let first_seed = study.settings.first_seed;
-    // One sequential runner per study directory: a second would judge looks while the first
-    // still trains them, and overwrite its record and report.
+    SequentialPlan::new(stages, 0.05, asked.spending).map_err(|e| anyhow::anyhow!("--stages: {e}"))
+}
+
+/// Take the study's one sequential lock (`<study>/.until-decided/lock`): one runner (or one
+/// cluster look at a time) per study directory; `who` names the command for the message.
+pub(super) fn lock_study(study_dir: &Path, who: &str) -> Result<RunLock> {
     let lock_dir = study_dir.join(LOCK_DIR);
     std::fs::create_dir_all(&lock_dir).with_context(|| lock_dir.display().to_string())?;
-    let _lock = RunLock::acquire(&lock_dir).map_err(|e| match e {
+    RunLock::acquire(&lock_dir).map_err(|e| match e {
         LockError::Busy { holder, lock, .. } => anyhow::anyhow!(
-            "{} is being decided by another `mmrl run --until-decided` ({holder}); two would judge looks \
+            "{} is being decided by another {who} ({holder}); two would judge looks \
              while the other trains them. Wait for it; if no such process runs, delete {lock}",
             study_dir.display()
         ),
         other => anyhow::anyhow!(other),
-    })?;
+    })
+}
+
+/// The arms look `k` (0-based) trains: those of the pairs still open after look k-1 (every
+/// variant at the first look).
+pub(super) fn open_arms(record: Option<&SequentialRecord>, k: usize, variants: &[String]) -> BTreeSet<String> {
+    match record {
+        Some(r) if k > 0 && r.looks.len() >= k => {
+            r.looks[k - 1].iter().filter(|p| p.decided.is_empty()).flat_map(|p| [p.x.clone(), p.y.clone()]).collect()
+        }
+        _ => variants.iter().cloned().collect(),
+    }
+}
+
+/// Retake the looks from the study's finished runs and write them to `sequential.json`, after
+/// checking that every run comes from one CPU kind (the study stops otherwise).
+pub(super) fn retake_looks(
+    study_dir: &Path,
+    plan: &SequentialPlan,
+    settings: &crate::config::ReportSettings,
+    first_seed: u64,
+) -> Result<SequentialRecord> {
+    let (runs, _) = collect(study_dir).with_context(|| study_dir.display().to_string())?;
+    crate::experiment::report::provenance::check_one_cpu_kind(&runs).map_err(anyhow::Error::msg)?;
+    let taken = sequential::take_looks(&runs, plan, settings, first_seed);
+    let path = study_dir.join(sequential::FILE);
+    write_atomically(&path, serde_json::to_string_pretty(&taken)?.as_bytes())
+        .with_context(|| path.display().to_string())?;
+    Ok(taken)
+}
+
+/// Print look `k` (0-based) of `taken`: each pair's p, level and verdict.
+pub(super) fn print_look(taken: &SequentialRecord, k: usize) {
+    let open = if k + 1 == taken.stages.len() { "not told apart (the last look)" } else { "open" };
+    for p in &taken.looks[k] {
+        let what = if p.decided.is_empty() { open.to_string() } else { format!("decided: {}", p.decided) };
+        eprintln!(
+            "  {} {} vs {}: Welch p {:.4} at level {:.4} (n = {} vs {}): {what}",
+            p.condition, p.x, p.y, p.p, p.level, p.n.0, p.n.1
+        );
+    }
+}
+
+/// The closing line: how many pairs were decided, how many are open, after how many looks.
+pub(super) fn outcome_text(r: &SequentialRecord) -> String {
+    let open = if r.all_looks_taken() { "not told apart after the last of" } else { "open after" };
+    format!("{} pair(s) decided, {} {open} {} look(s)", r.decisions().len(), r.open().len(), r.looks.len())
+}
+
+/// Run `mmrl run --until-decided`.
+pub(super) fn run_until_decided(
+    file: &Path,
+    selection: &RunSelection,
+    placement: &Placement,
+    asked: &UntilDecided,
+) -> Result<()> {
+    // Every override checked against the file before the first look (each look's derived file is
+    // checked again by `run_study`).
+    let request = StudyRequest::check(file, placement)?;
+    let study = &request.study;
+    let variants = decidable_variants(study)?;
+    let plan = plan_of(asked, study)?;
+    let study_dir = request.study_dir();
+    let first_seed = study.settings.first_seed;
+    // One sequential runner per study directory: a second would judge looks while the first
+    // still trains them, and overwrite its record and report.
+    let _lock = lock_study(&study_dir, "`mmrl run --until-decided`")?;
     let planned = SequentialRecord::planned(&plan, &study.report);
     fix_plan(&study_dir, &planned, first_seed, asked.new_plan)?;
     eprintln!("until decided: {} (recorded in {})", planned.plan_text(), study_dir.join(sequential::FILE).display());
     let mut record: Option<SequentialRecord> = None;
     let last_look = plan.stages.len();
     for (k, &n) in plan.stages.iter().enumerate() {
-        // The arms of the pairs still open after the previous look (every arm before the first).
-        let arms: BTreeSet<String> = match &record {
-            Some(r) if k > 0 && r.looks.len() >= k => r.looks[k - 1]
-                .iter()
-                .filter(|p| p.decided.is_empty())
-                .flat_map(|p| [p.x.clone(), p.y.clone()])
-                .collect(),
-            _ => variants.iter().cloned().collect(),
-        };
+        let arms = open_arms(record.as_ref(), k, &variants);
         if arms.is_empty() {
             break;
         }
@@ -232,11 +288,7 @@ pub(super) fn run_until_decided(
         let derived = with_seeds(file, n, &study_dir)?;
         eprintln!("until decided: look {} of {last_look}: {n} seeds per arm ({})", k + 1, arms.len());
         run_study(&derived, &RunSelection { only: Some(&only), index: None, ..*selection }, placement, false)?;
-        let (runs, _) = collect(&study_dir).with_context(|| study_dir.display().to_string())?;
-        let taken = sequential::take_looks(&runs, &plan, &study.report, first_seed);
-        let path = study_dir.join(sequential::FILE);
-        write_atomically(&path, serde_json::to_string_pretty(&taken)?.as_bytes())
-            .with_context(|| path.display().to_string())?;
+        let taken = retake_looks(&study_dir, &plan, &study.report, first_seed)?;
         if taken.looks.len() <= k {
             bail!(
                 "until decided: look {} needs {n} finished seeds in every arm of the open pairs, and some are \
@@ -244,14 +296,7 @@ pub(super) fn run_until_decided(
                 k + 1
             );
         }
-        let open = if k + 1 == last_look { "not told apart (the last look)" } else { "open" };
-        for p in &taken.looks[k] {
-            let what = if p.decided.is_empty() { open.to_string() } else { format!("decided: {}", p.decided) };
-            eprintln!(
-                "  {} {} vs {}: Welch p {:.4} at level {:.4} (n = {} vs {}): {what}",
-                p.condition, p.x, p.y, p.p, p.level, p.n.0, p.n.1
-            );
-        }
+        print_look(&taken, k);
         let done = taken.looks[k].iter().all(|p| !p.decided.is_empty());
         record = Some(taken);
         if done {
@@ -261,13 +306,7 @@ pub(super) fn run_until_decided(
     let options = ReportOptions { settings: study.report.clone(), ..Default::default() };
     super::run::write_report_or_fail(&study_dir, &options)?;
     if let Some(r) = record {
-        let open = if r.all_looks_taken() { "not told apart after the last of" } else { "open after" };
-        eprintln!(
-            "until decided: {} pair(s) decided, {} {open} {} look(s)",
-            r.decisions().len(),
-            r.open().len(),
-            r.looks.len()
-        );
+        eprintln!("until decided: {}", outcome_text(&r));
     }
     Ok(())
 }

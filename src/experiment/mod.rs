@@ -17,7 +17,7 @@ pub mod study;
 // ...): plugin crates, tests and benches name them.
 pub use pictures::{caption, plot, recording, render};
 pub use run::{checkpoint, evaluate, memory, metrics, provenance, run_lock, step_trace, tensorboard, train};
-pub use study::{parallel, reuse, slurm, status, study_runner};
+pub use study::{parallel, reuse, slurm, slurm_jobs, status, study_runner};
 
 pub use evaluate::{EvalEvent, EvalResult, evaluate, evaluate_observed};
 pub use metrics::MetricsLog;

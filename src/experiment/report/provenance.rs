@@ -34,6 +34,47 @@ pub fn check_mixed_isa(runs: &[RunRecord]) -> Result<(), String> {
     }
 }
 
+/// The CPU kind a run was computed on, as the one-kind check compares it: its instruction-set
+/// key and its CPU (model name, family, model, stepping where recorded); `not recorded` for runs
+/// without provenance.
+pub fn cpu_kind(run: &RunRecord) -> String {
+    match (&run.isa, &run.cpu) {
+        (Some(isa), Some(cpu)) => format!("{cpu}; {isa}"),
+        _ => "not recorded".to_string(),
+    }
+}
+
+/// Refuse a study whose runs come from more than one CPU kind ([`cpu_kind`]): what a sequential
+/// study checks at each look, so that every arm it compares computed on one kind of CPU. The
+/// message names each kind with the cells and seeds computed on it, and how to keep a cluster
+/// study on one kind.
+pub fn check_one_cpu_kind(runs: &[RunRecord]) -> Result<(), String> {
+    let mut by_kind: BTreeMap<String, BTreeMap<(&str, &str), Vec<u64>>> = BTreeMap::new();
+    for r in runs {
+        by_kind.entry(cpu_kind(r)).or_default().entry((&r.variant, &r.condition)).or_default().push(r.seed);
+    }
+    if by_kind.len() <= 1 {
+        return Ok(());
+    }
+    let kinds: Vec<String> = by_kind
+        .iter()
+        .map(|(kind, cells)| {
+            let n: usize = cells.values().map(Vec::len).sum();
+            let where_: Vec<String> =
+                cells.iter().map(|((v, c), seeds)| format!("{v} / {c} seeds {seeds:?}")).collect();
+            format!("{kind}: {n} run(s): {}", where_.join(", "))
+        })
+        .collect();
+    Err(format!(
+        "this study's runs come from {} CPU kinds, and a sequential study compares arms of one kind only:\n  {}\n\
+         The study stops here. Keep it on one kind (`mmrl slurm --constraint FEATURE`, `--nodelist` or \
+         `--partition`; locally, one machine), move the other kind's runs out of the study directory, and run \
+         the same command again to train them there",
+        by_kind.len(),
+        kinds.join("\n  ")
+    ))
+}
+
 /// The Markdown section: runs by commit, instruction sets and CPU; what the report mixes; the
 /// study's compute in core-hours.
 pub fn section(runs: &[RunRecord]) -> String {
@@ -88,4 +129,44 @@ pub fn section(runs: &[RunRecord]) -> String {
 
 fn join(set: &BTreeSet<&str>) -> String {
     set.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(variant: &str, seed: u64, cpu: Option<&str>) -> RunRecord {
+        RunRecord {
+            variant: variant.into(),
+            condition: "default".into(),
+            seed,
+            dir: std::path::PathBuf::from(format!("{variant}/default/seed-{seed}")),
+            steps: 10,
+            values: [0.0; 6],
+            core_seconds: 1.0,
+            commit: cpu.map(|_| "0123abcd".into()),
+            isa: cpu.map(|_| "gemm x86-64-v4, simd x86-64-v4, conv avx2+fma".into()),
+            cpu: cpu.map(str::to_string),
+            config: None,
+            curve: Vec::new(),
+            distance_curve: Vec::new(),
+            weights: BTreeMap::new(),
+            weight_spread: BTreeMap::new(),
+        }
+    }
+
+    #[test]
+    fn one_cpu_kind_passes_and_two_are_named_with_their_runs() {
+        let a = "AMD EPYC (family 25 model 1 stepping 1)";
+        let b = "AMD EPYC (family 26 model 2 stepping 1)";
+        assert!(check_one_cpu_kind(&[run("x", 0, Some(a)), run("y", 0, Some(a)), run("y", 1, Some(a))]).is_ok());
+        assert!(check_one_cpu_kind(&[]).is_ok());
+        let err = check_one_cpu_kind(&[run("x", 0, Some(a)), run("x", 1, Some(b)), run("y", 0, Some(a))]).unwrap_err();
+        assert!(err.contains("come from 2 CPU kinds"), "{err}");
+        assert!(err.contains(&format!("{a}; gemm x86-64-v4")) && err.contains("x / default seeds [1]"), "{err}");
+        assert!(err.contains("--constraint"), "{err}");
+        // A run without provenance is a kind of its own: it cannot be shown to match.
+        let err = check_one_cpu_kind(&[run("x", 0, Some(a)), run("y", 0, None)]).unwrap_err();
+        assert!(err.contains("not recorded: 1 run(s): y / default seeds [0]"), "{err}");
+    }
 }

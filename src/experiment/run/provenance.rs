@@ -84,6 +84,10 @@ pub struct Provenance {
     /// name (empty in runs recorded before it existed).
     #[serde(default)]
     pub cpu_id: String,
+    /// The CPU's vendor, family, model, stepping and caches as separate fields ([`CpuInfo`]);
+    /// absent in runs recorded before they were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<CpuInfo>,
     /// The instruction-set level of each kernel family.
     pub isa: Isa,
     /// Worker threads (rayon's pool).
@@ -116,6 +120,7 @@ impl Provenance {
             rustc: env!("MMRL_RUSTC").into(),
             cpu_model: cpu_model(),
             cpu_id: cpu_id(),
+            cpu: Some(CpuInfo::detect()),
             isa: Isa::detect(),
             threads: rayon::current_num_threads(),
             host: host_name(),
@@ -137,10 +142,13 @@ impl Provenance {
         if self.git_dirty == "true" { format!("{short}+dirty") } else { short }
     }
 
-    /// The CPU for a report's table: the model name, then family and model where recorded
-    /// (`AMD EPYC (family 25 model 1)`; runs from before [`Provenance::cpu_id`] existed give
-    /// the name alone).
+    /// The CPU for a report's table: the model name, then family, model and stepping where
+    /// recorded (`AMD EPYC (family 25 model 1 stepping 1)`; runs from before [`Provenance::cpu`]
+    /// existed give family and model, runs from before [`Provenance::cpu_id`] the name alone).
     pub fn cpu_label(&self) -> String {
+        if let Some(c) = &self.cpu {
+            return format!("{} (family {} model {} stepping {})", self.cpu_model, c.family, c.model, c.stepping);
+        }
         match self.cpu_id.split(';').next().map(str::trim).filter(|f| !f.is_empty()) {
             Some(family_model) => format!("{} ({family_model})", self.cpu_model),
             None => self.cpu_model.clone(),
@@ -217,15 +225,65 @@ pub fn cpu_id() -> String {
             .and_then(|l| l.split_once(':'))
             .map_or("unknown".to_string(), |(_, v)| v.trim().to_string())
     };
-    let caches: Vec<String> = (0..8)
+    let caches = cpu0_caches();
+    let caches = if caches.is_empty() { "unknown".to_string() } else { caches.join(", ") };
+    format!("family {} model {}; caches {caches}", field("cpu family"), field("model"))
+}
+
+/// The CPU as `/proc/cpuinfo` (its first processor) and cpu0's sysfs caches describe it; a field
+/// that cannot be read is `unknown`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CpuInfo {
+    /// `vendor_id` (`AuthenticAMD`, `GenuineIntel`).
+    pub vendor: String,
+    /// `cpu family` (a decimal number as the kernel prints it).
+    pub family: String,
+    /// `model`.
+    pub model: String,
+    /// `stepping`.
+    pub stepping: String,
+    /// Each cache level of cpu0: `L1 Data 32K`, `L2 Unified 512K`, ... (empty where sysfs has none).
+    pub caches: Vec<String>,
+}
+
+impl CpuInfo {
+    /// This machine's CPU.
+    pub fn detect() -> CpuInfo {
+        let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+        CpuInfo::parse(&cpuinfo, cpu0_caches())
+    }
+
+    /// The fields of the first processor in `cpuinfo` (the text of `/proc/cpuinfo`).
+    pub fn parse(cpuinfo: &str, caches: Vec<String>) -> CpuInfo {
+        let first = cpuinfo.split("\n\n").next().unwrap_or_default();
+        let field = |name: &str| {
+            first
+                .lines()
+                .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+                .filter(|v| !v.is_empty())
+                .unwrap_or_else(|| "unknown".to_string())
+        };
+        CpuInfo {
+            vendor: field("vendor_id"),
+            family: field("cpu family"),
+            model: field("model"),
+            stepping: field("stepping"),
+            caches,
+        }
+    }
+}
+
+/// cpu0's caches from sysfs: `L<level> <type> <size>` each.
+fn cpu0_caches() -> Vec<String> {
+    (0..8)
         .map_while(|i| {
             let dir = format!("/sys/devices/system/cpu/cpu0/cache/index{i}");
             let read = |f: &str| std::fs::read_to_string(format!("{dir}/{f}")).ok().map(|t| t.trim().to_string());
             Some(format!("L{} {} {}", read("level")?, read("type")?, read("size")?))
         })
-        .collect();
-    let caches = if caches.is_empty() { "unknown".to_string() } else { caches.join(", ") };
-    format!("family {} model {}; caches {caches}", field("cpu family"), field("model"))
+        .collect()
 }
 
 fn host_name() -> String {
@@ -284,6 +342,7 @@ mod tests {
     fn the_cpu_label_adds_family_and_model_where_recorded() {
         let mut p = Provenance::now(1);
         p.cpu_model = "AMD EPYC".into();
+        p.cpu = None;
         p.cpu_id = "family 25 model 1; caches L1 Data 32K, L2 Unified 512K".into();
         assert_eq!(p.cpu_label(), "AMD EPYC (family 25 model 1)");
         p.cpu_id = String::new();
@@ -293,6 +352,22 @@ mod tests {
         json.as_object_mut().unwrap().remove("cpu_id");
         let old: Provenance = serde_json::from_value(json).unwrap();
         assert_eq!(old.cpu_id, "");
+    }
+
+    #[test]
+    fn cpu_fields_come_from_the_first_processor() {
+        let text = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 1\n\
+                    model name\t: AMD EPYC 7763\nstepping\t: 1\n\nprocessor\t: 1\nvendor_id\t: Other\n";
+        let c = CpuInfo::parse(text, vec!["L2 Unified 512K".into()]);
+        assert_eq!((c.vendor.as_str(), c.family.as_str(), c.model.as_str()), ("AuthenticAMD", "25", "1"));
+        assert_eq!(c.stepping, "1");
+        assert_eq!(c.caches, vec!["L2 Unified 512K".to_string()]);
+        let none = CpuInfo::parse("", Vec::new());
+        assert_eq!((none.vendor.as_str(), none.stepping.as_str()), ("unknown", "unknown"));
+        let mut p = Provenance::now(1);
+        p.cpu_model = "AMD EPYC".into();
+        p.cpu = Some(c);
+        assert_eq!(p.cpu_label(), "AMD EPYC (family 25 model 1 stepping 1)");
     }
 
     #[test]
