@@ -111,6 +111,20 @@ fn the_script_runs_every_index_with_quoted_paths_and_the_options() {
     assert!(!odd.join("runs/slurm-tiny/slurm/until-decided.json").exists());
 }
 
+/// Say `message` on the process's real stderr: libtest captures `eprintln!` of passing tests,
+/// and CI's log must show that the round trips ran rather than skipped.
+fn say(message: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr().lock(), "tests/slurm.rs: {message}");
+}
+
+/// Skip (saying so) where Slurm cannot run, unless `MMRL_REQUIRE_SLURM` is set (as `.ci/run`
+/// sets it once Slurm is installed): then a skip is a failure.
+fn skip(why: &str) {
+    assert!(std::env::var_os("MMRL_REQUIRE_SLURM").is_none(), "MMRL_REQUIRE_SLURM is set, but {why}");
+    say(&format!("SKIPPED: {why}"));
+}
+
 fn find(binary: &str) -> Option<PathBuf> {
     let dirs = std::env::var("PATH").unwrap_or_default();
     dirs.split(':').chain(["/usr/sbin", "/usr/bin", "/sbin"]).map(|d| Path::new(d).join(binary)).find(|p| p.is_file())
@@ -146,7 +160,7 @@ impl TestCluster {
         let tools: Vec<Option<PathBuf>> =
             ["slurmctld", "slurmd", "sbatch", "squeue", "sinfo"].iter().map(|b| find(b)).collect();
         if tools.iter().any(Option::is_none) {
-            eprintln!("SKIPPED: Slurm is not installed (apt-get install slurm-wlm); the round trip did not run");
+            skip("Slurm is not installed (apt-get install slurm-wlm); the round trip did not run");
             return None;
         }
         let [ctld, slurmd, sbatch, squeue, sinfo] = [0, 1, 2, 3, 4].map(|i| tools[i].clone().unwrap());
@@ -192,9 +206,9 @@ impl TestCluster {
         while !cluster.query(&sinfo, &["-h", "-o", "%T"]).contains("idle") {
             if start.elapsed() > Duration::from_secs(60) {
                 let log = std::fs::read_to_string(cluster.base.join("ctld.log")).unwrap_or_default();
-                eprintln!(
-                    "SKIPPED: the single-node Slurm cluster did not come up in 60 s on this machine; slurmctld log:\n{log}"
-                );
+                skip(&format!(
+                    "the single-node Slurm cluster did not come up in 60 s on this machine; slurmctld log:\n{log}"
+                ));
                 return None;
             }
             std::thread::sleep(Duration::from_millis(300));
@@ -280,7 +294,7 @@ fn a_real_slurm_array_runs_the_study_and_the_report_follows() {
             .count(),
         4
     );
-    eprintln!("the Slurm array ran all 4 runs in {:.1} s", start.elapsed().as_secs_f64());
+    say(&format!("the Slurm array ran all 4 runs in {:.1} s", start.elapsed().as_secs_f64()));
     let (ok, out) = mmrl(&["report", "runs/slurm-tiny"], &base);
     assert!(ok, "{out}");
     let report = std::fs::read_to_string(base.join("runs/slurm-tiny/report.md")).unwrap();
@@ -323,7 +337,7 @@ fn until_decided_runs_its_looks_as_slurm_jobs_and_resubmits_what_did_not_finish(
     let (ok, again) = cluster.mmrl(&decide);
     assert!(ok && again.contains("still in the queue") && again.contains("nothing submitted"), "{again}");
     cluster.wait_for_empty_queue(Duration::from_secs(600));
-    eprintln!("the two looks ran through Slurm in {:.1} s", started.elapsed().as_secs_f64());
+    say(&format!("--until-decided: the two looks ran through Slurm in {:.1} s", started.elapsed().as_secs_f64()));
     let jobs = json(&slurm_dir.join("until-decided.json"));
     let record = json(&study.join("sequential.json"));
     let looks = record["looks"].as_array().unwrap_or_else(|| panic!("{record}\n{}", logs(&slurm_dir)));
@@ -378,5 +392,6 @@ fn until_decided_runs_its_looks_as_slurm_jobs_and_resubmits_what_did_not_finish(
     assert_eq!(std::fs::read_to_string(study.join("sequential.json")).unwrap(), decided);
     assert!(lost.join("summary.json").is_file());
     let (_, status) = cluster.mmrl(&["status", "seq.toml", "--out", "runs"]);
-    eprintln!("mmrl status after the round trip:\n{status}\nthe look jobs' logs:\n{}", logs(&slurm_dir));
+    let tail: Vec<&str> = status.lines().skip_while(|l| !l.starts_with("until decided")).collect();
+    say(&format!("--until-decided round trip done; mmrl status says:\n{}", tail.join("\n")));
 }
