@@ -136,3 +136,16 @@ fn a_missing_file_is_a_clear_error() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/study.toml: cannot read"));
 }
+
+#[test]
+fn equivalence_margins_are_checked_where_declared() {
+    let with = |report: &str| format!("{BASE}\n[report]\n{report}\n");
+    let (ok, out, err) = validate(&with("margin = 20.0\nmargin_reason = \"a car length\""));
+    assert!(ok, "{out}{err}");
+    refused(&with("margin = -1.0"), &["report.margin", "must be a positive finite number, got -1"]);
+    refused(&with("margin = 0.1\nmargin_of = \"nope\""), &["report.margin_of", "no variant named `nope`"]);
+    refused(&with("margin_of = \"nope\""), &["report.margin_of", "needs report.margin"]);
+    refused(&with("margin = 20.0\nmargin_of = \"x\""), &["report.margin", "at most 10"]);
+    refused(&with("margin_reason = \"why\""), &["report.margin_reason", "needs report.margin"]);
+    refused(&with("margin = \"20 m\""), &["margin"]);
+}

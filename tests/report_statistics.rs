@@ -44,7 +44,10 @@ fn report(study: &Path, options: &ReportOptions) -> (String, String) {
 }
 
 fn focus(name: &str, metric: ClaimMetric) -> ReportOptions {
-    ReportOptions { settings: ReportSettings { metric, focus: Some(name.into()) }, ..ReportOptions::default() }
+    ReportOptions {
+        settings: ReportSettings { metric, focus: Some(name.into()), ..Default::default() },
+        ..ReportOptions::default()
+    }
 }
 
 #[test]
@@ -63,11 +66,13 @@ fn verdicts_follow_the_interval_and_the_report_repeats_itself() {
     let (md, csv) = report(&study, &options);
     assert!(md.contains("| ClearNoon | HAVE vs GVE | +100.0 ["), "{md}");
     let row = |x: &str| md.lines().find(|l| l.contains(x)).unwrap_or_else(|| panic!("{x}: {md}")).to_string();
-    assert!(row("HAVE vs GVE").contains("| ahead | decided |"), "{md}");
-    // LVE spreads over HAVE's values: cannot be told, and the seeds it would take are given.
+    assert!(row("HAVE vs GVE").contains("| ahead | ahead | decided |"), "{md}");
+    // LVE spreads over HAVE's values: not told apart, and the seeds it would take are given.
     let lve_row = row("HAVE vs LVE");
-    assert!(lve_row.contains("cannot be told at n = 5 vs 5"), "{lve_row}");
+    assert!(lve_row.contains("not told apart at n = 5 vs 5"), "{lve_row}");
     assert!(lve_row.contains("core-h |"), "{lve_row}");
+    // Without a declared margin nothing can be level, and the report says so.
+    assert!(md.contains("No equivalence margin is declared"), "{md}");
     // With a focus, GVE vs LVE is not compared.
     assert!(!md.contains("GVE vs LVE"), "{md}");
     // The IQM from 4 seeds on: HAVE's middle three of five.
@@ -83,6 +88,33 @@ fn verdicts_follow_the_interval_and_the_report_repeats_itself() {
     let (auc, _) = report(&study, &focus("HAVE", ClaimMetric::Auc));
     assert!(auc.contains("## Comparisons on D (m) AUC (the claims' measure)"), "{auc}");
     assert!(md.contains("15 of 15 runs record no provenance"), "{md}");
+
+    // A margin declared: HAVE vs LVE (difference +26, wide spread) is level within +-200 (its
+    // 90 % Welch interval is inside), and not within +-50 % of GVE's mean (+-50), where the
+    // seeds that equivalence would take are given; the decided pair stays decided.
+    let with_margin = |margin: f64, of: Option<&str>| ReportOptions {
+        settings: ReportSettings {
+            focus: Some("HAVE".into()),
+            margin: Some(margin),
+            margin_of: of.map(str::to_string),
+            margin_reason: Some("a test margin".into()),
+            ..Default::default()
+        },
+        ..ReportOptions::default()
+    };
+    let (wide, csv) = report(&study, &with_margin(200.0, None));
+    let row = |md: &str, x: &str| md.lines().find(|l| l.contains(x)).unwrap().to_string();
+    assert!(row(&wide, "HAVE vs LVE").contains("| level within +-200.0 | level within +-200.0 | decided |"), "{wide}");
+    assert!(row(&wide, "HAVE vs GVE").contains("| ahead |"), "{wide}");
+    assert!(wide.contains("Equivalence margin +-200 (a test margin), declared in the study file"), "{wide}");
+    assert!(csv.contains(",level within +-200.0,200,"), "{csv}");
+    let (tight, _) = report(&study, &with_margin(0.5, Some("GVE")));
+    let lve_row = row(&tight, "HAVE vs LVE");
+    assert!(lve_row.contains("not told apart at n = 5 vs 5") && lve_row.contains("; level: "), "{lve_row}");
+    assert!(tight.contains("Equivalence margin +-50 % of GVE's mean"), "{tight}");
+    // The reference measure (AUC) has no margin: it is in the claim measure's units only.
+    let auc_section = &tight[tight.find("AUC (for reference)").unwrap()..];
+    assert!(!auc_section.lines().take(20).any(|l| l.contains("level within")), "{auc_section}");
 }
 
 #[test]

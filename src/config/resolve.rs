@@ -216,6 +216,16 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
             format!("there is no variant named `{focus}`; variants are {}", quoted(&names)),
         ));
     }
+    report.check_margin().map_err(|(place, message)| invalid(place, message))?;
+    if let Some(of) = &report.margin_of
+        && !variants.iter().any(|v| &v.name == of)
+    {
+        let names: Vec<&str> = variants.iter().map(|v| v.name.as_str()).collect();
+        return Err(invalid(
+            "report.margin_of".into(),
+            format!("there is no variant named `{of}`; variants are {}", quoted(&names)),
+        ));
+    }
     Ok(Study { path: path.to_path_buf(), settings: variants[0].config.study.clone(), variants, report })
 }
 

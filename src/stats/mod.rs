@@ -11,11 +11,15 @@
 //! Files: [`summary`] (mean, sample std, IQM), [`bootstrap`] (rliable's stratified bootstrap,
 //! percentile intervals), [`welch`](mod@welch) + [`special`] (Welch's t-test; incomplete beta, Student's t),
 //! [`improvement`] (P(X > Y)), [`seeds_needed`](mod@seeds_needed) (seeds per arm for the observed effect),
+//! [`equivalence`] (two one-sided tests against a declared margin, and the seeds they need),
+//! [`holm`](mod@holm) (Holm's step-down correction across a study's pairs),
 //! [`comparison`] (one pair: all of the above and the verdict), [`sequential`] (alpha spent
-//! across looks: Pocock / O'Brien-Fleming-type).
+//! across looks: Pocock / O'Brien-Fleming-type, nothing spent where a look cannot decide).
 
 pub mod bootstrap;
 pub mod comparison;
+pub mod equivalence;
+pub mod holm;
 pub mod improvement;
 pub mod seeds_needed;
 pub mod sequential;
@@ -24,7 +28,9 @@ pub mod summary;
 pub mod welch;
 
 pub use bootstrap::{Bootstrap, Interval};
-pub use comparison::{Comparison, Verdict, compare, min_decidable_seeds, smallest_permutation_p};
+pub use comparison::{Comparison, Verdict, compare, min_decidable_seeds, smallest_permutation_p, verdict};
+pub use equivalence::{Equivalence, equivalence_seeds, tost};
+pub use holm::holm;
 pub use improvement::probability_of_improvement;
 pub use seeds_needed::{SeedsNeeded, seeds_needed};
 pub use sequential::{Look, SequentialPlan, Spending};

@@ -125,17 +125,27 @@ fn comparisons_sections(table: &cells::Table, runs: &[RunRecord], options: &Repo
     let order = cells::claim_order(options.settings.metric, has(FINAL_D));
     let mut md = String::new();
     let mut csv = String::from(comparisons::CSV_HEADER);
-    for (m, role) in order.into_iter().zip(["the claims' measure", "for reference"]) {
+    for (k, (m, role)) in order.into_iter().zip(["the claims' measure", "for reference"]).enumerate() {
         if !has(m) {
             continue;
         }
-        let pairs = comparisons::compare_all(&table[m], runs, options.settings.focus.as_deref(), &options.bootstrap);
+        // The margin is declared in the claims' measure's units: it judges that section only.
+        let claims = k == 0;
+        let margin = claims.then_some(&options.settings);
+        let pairs =
+            comparisons::compare_all(&table[m], runs, options.settings.focus.as_deref(), &options.bootstrap, margin);
         if pairs.is_empty() {
             continue;
         }
         let name = MEASURES[m].0;
-        let (section, rows) =
-            comparisons::render(&format!("Comparisons on {name} ({role})"), name, &pairs, options.bootstrap.confidence);
+        let margin_text = if claims { options.settings.margin_text() } else { None };
+        let (section, rows) = comparisons::render(
+            &format!("Comparisons on {name} ({role})"),
+            name,
+            &pairs,
+            options.bootstrap.confidence,
+            margin_text.as_deref(),
+        );
         md.push_str(&section);
         csv.push_str(&rows);
     }
