@@ -88,8 +88,16 @@ pub(super) fn stages_of(asked: &UntilDecided, study_seeds: usize) -> Result<Vec<
 /// Fix the plan in `study_dir` before any run: a recorded plan must be this one (else refused,
 /// naming both, unless `new_plan`, which keeps the old record as `sequential.superseded-<k>.json`);
 /// finished seeds beyond the plan's last look are refused (the looks would leave them out); then
-/// the plan is written with no looks.
-pub(super) fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed: u64, new_plan: bool) -> Result<()> {
+/// the plan is written with no looks. Returns `plan` under the rule for looks that cannot decide
+/// that the study's record holds (a plan recorded before that rule keeps spending at every look).
+pub(super) fn fix_plan(
+    study_dir: &Path,
+    plan: &SequentialPlan,
+    settings: &crate::config::ReportSettings,
+    first_seed: u64,
+    new_plan: bool,
+) -> Result<SequentialPlan> {
+    let planned = &SequentialRecord::planned(plan, settings);
     let path = study_dir.join(sequential::FILE);
     // The record `--new-plan` replaces; moved aside only once every check below has passed, so a
     // refused command leaves the study directory as it was.
@@ -147,8 +155,13 @@ pub(super) fn fix_plan(study_dir: &Path, planned: &SequentialRecord, first_seed:
     if !path.is_file() {
         write_atomically(&path, serde_json::to_string_pretty(planned)?.as_bytes())
             .with_context(|| path.display().to_string())?;
+        return Ok(plan.clone());
     }
-    Ok(())
+    let text = std::fs::read_to_string(&path).with_context(|| path.display().to_string())?;
+    let recorded: SequentialRecord =
+        serde_json::from_str(&text).with_context(|| format!("{}: not a sequential record", path.display()))?;
+    let rule = recorded.impossible_rule().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(plan.clone().with_impossible(rule))
 }
 
 /// `file`'s study with `seeds` seeds, written beside the runs (the parallel runner snapshots it).
@@ -249,6 +262,19 @@ pub(super) fn print_look(taken: &SequentialRecord, k: usize) {
     }
 }
 
+/// Print the plan as fixed: its words and each look's level (or that it cannot decide).
+pub(super) fn announce_plan(study_dir: &Path, plan: &SequentialPlan, settings: &crate::config::ReportSettings) {
+    let planned = SequentialRecord::planned(plan, settings);
+    eprintln!("until decided: {} (recorded in {})", planned.plan_text(), study_dir.join(sequential::FILE).display());
+    eprintln!("until decided: looks (seeds per arm): {}", plan.looks_text());
+    if !(0..plan.stages.len()).any(|k| plan.can_decide(k)) {
+        eprintln!(
+            "warning: no look of this plan can decide a difference (its seeds cannot reach any look's level); \
+             plan more seeds (--max-seeds / --stages)"
+        );
+    }
+}
+
 /// The closing line: how many pairs were decided, how many are open, after how many looks.
 pub(super) fn outcome_text(r: &SequentialRecord) -> String {
     let open = if r.all_looks_taken() { "not told apart after the last of" } else { "open after" };
@@ -273,9 +299,8 @@ pub(super) fn run_until_decided(
     // One sequential runner per study directory: a second would judge looks while the first
     // still trains them, and overwrite its record and report.
     let _lock = lock_study(&study_dir, "`mmrl run --until-decided`")?;
-    let planned = SequentialRecord::planned(&plan, &study.report);
-    fix_plan(&study_dir, &planned, first_seed, asked.new_plan)?;
-    eprintln!("until decided: {} (recorded in {})", planned.plan_text(), study_dir.join(sequential::FILE).display());
+    let plan = fix_plan(&study_dir, &plan, &study.report, first_seed, asked.new_plan)?;
+    announce_plan(&study_dir, &plan, &study.report);
     let mut record: Option<SequentialRecord> = None;
     let last_look = plan.stages.len();
     for (k, &n) in plan.stages.iter().enumerate() {

@@ -15,12 +15,11 @@
 use super::args::Placement;
 use super::request::StudyRequest;
 use super::sequential::{
-    UntilDecided, decidable_variants, fix_plan, lock_study, open_arms, outcome_text, plan_of, print_look, retake_looks,
-    with_seeds,
+    UntilDecided, announce_plan, decidable_variants, fix_plan, lock_study, open_arms, outcome_text, plan_of,
+    print_look, retake_looks, with_seeds,
 };
 use crate::experiment::provenance::utc_now;
 use crate::experiment::report::ReportOptions;
-use crate::experiment::report::sequential::{self, SequentialRecord};
 use crate::experiment::slurm::{SlurmOptions, look_script, sbatch_script, shell_quote, stage_script};
 use crate::experiment::slurm_jobs::{self, SlurmJobs, Submission};
 use crate::experiment::study_runner::{self, RunState};
@@ -87,9 +86,8 @@ pub(super) fn decide_on_cluster(request: &SlurmRequest, asked: &UntilDecided, lo
     let first_seed = study.settings.first_seed;
     std::fs::create_dir_all(&study_dir).with_context(|| study_dir.display().to_string())?;
     let _lock = lock_study(&study_dir, "`mmrl slurm --until-decided` command")?;
-    let planned = SequentialRecord::planned(&plan, &study.report);
-    fix_plan(&study_dir, &planned, first_seed, asked.new_plan)?;
-    eprintln!("until decided: {} (recorded in {})", planned.plan_text(), study_dir.join(sequential::FILE).display());
+    let plan = fix_plan(&study_dir, &plan, &study.report, first_seed, asked.new_plan)?;
+    announce_plan(&study_dir, &plan, &study.report);
     let mut jobs = SlurmJobs::load(&study_dir).map_err(anyhow::Error::msg)?;
     let own = if look_job { std::env::var("SLURM_JOB_ID").ok() } else { None };
     let others: Vec<String> = jobs.job_ids().into_iter().filter(|id| Some(id) != own.as_ref()).collect();

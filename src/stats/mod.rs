@@ -33,6 +33,6 @@ pub use equivalence::{Equivalence, equivalence_seeds, tost};
 pub use holm::holm;
 pub use improvement::probability_of_improvement;
 pub use seeds_needed::{SeedsNeeded, seeds_needed};
-pub use sequential::{Look, SequentialPlan, Spending};
+pub use sequential::{ImpossibleLooks, Look, SequentialPlan, Spending};
 pub use summary::{iqm, mean, sample_std};
 pub use welch::{Welch, welch};

@@ -10,7 +10,17 @@
 //! as in [`super::comparison`]). The increments sum to alpha, so by the union bound the chance of
 //! deciding a pair with no true difference at any look is at most alpha, whatever the correlation
 //! between looks: conservative against exact group-sequential boundaries (which spend the same
-//! alpha more efficiently by integrating over the looks' joint distribution), never liberal.
+//! alpha more efficiently by integrating over the looks' joint distribution). Each look's Welch
+//! test holds its own level only approximately (with skewed data at small n it can exceed a small
+//! per-look level), so the overall rate is checked by simulation (`tests/verdict_error_rates.rs`).
+//!
+//! **Looks that cannot decide spend nothing** ([`ImpossibleLooks::Carry`], the default): where a
+//! look's increment is not above the smallest p an exact test can give at its seeds (0.10 at
+//! 3 v 3, against Pocock's 0.0208 of 0.05 at the first of looks 3, 5, 7, 10), the look's level is
+//! 0 and its increment is carried to the next look, so no alpha is wasted on a look that cannot
+//! use it; the plan, with each look's level, is fixed before the first run.
+//! [`ImpossibleLooks::Spend`] is the earlier rule (each look spends its increment whether it can
+//! use it or not), kept for plans recorded under it.
 //!
 //! Spending functions:
 //! - [`Spending::Pocock`] (Lan-DeMets' Pocock type): alpha ln(1 + (e - 1) t). Spends early; the
@@ -61,6 +71,35 @@ impl Spending {
     }
 }
 
+/// What a look whose seeds cannot decide at its increment does with it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ImpossibleLooks {
+    /// Spend nothing there; carry the increment to the next look.
+    #[default]
+    Carry,
+    /// Spend it anyway (the rule before `Carry`; plans recorded without the field).
+    Spend,
+}
+
+impl ImpossibleLooks {
+    /// The name recorded in `sequential.json`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ImpossibleLooks::Carry => "carry",
+            ImpossibleLooks::Spend => "spend",
+        }
+    }
+
+    /// The rule a record names: `None` (recorded before the field) is [`ImpossibleLooks::Spend`].
+    pub fn from_record(name: Option<&str>) -> Result<ImpossibleLooks, String> {
+        match name {
+            None | Some("spend") => Ok(ImpossibleLooks::Spend),
+            Some("carry") => Ok(ImpossibleLooks::Carry),
+            Some(other) => Err(format!("impossible_looks `{other}`: expected `carry` or `spend`")),
+        }
+    }
+}
+
 /// The looks of a sequential study and how alpha is spent across them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SequentialPlan {
@@ -70,6 +109,8 @@ pub struct SequentialPlan {
     pub alpha: f64,
     /// The spending function.
     pub spending: Spending,
+    /// What looks that cannot decide do with their increment.
+    pub impossible: ImpossibleLooks,
 }
 
 /// What one look says about one pair.
@@ -95,7 +136,7 @@ impl SequentialPlan {
         if !(alpha > 0.0 && alpha < 1.0) {
             return Err(format!("alpha must be in (0, 1), got {alpha}"));
         }
-        Ok(SequentialPlan { stages, alpha, spending })
+        Ok(SequentialPlan { stages, alpha, spending, impossible: ImpossibleLooks::Carry })
     }
 
     /// The default stages from `first` seeds up to `max`: first, then +2 at a time, `max` last
@@ -121,12 +162,71 @@ impl SequentialPlan {
         Ok(s)
     }
 
-    /// The level look `k` (0-based) may spend.
-    pub fn level(&self, k: usize) -> f64 {
+    /// The same plan under `rule`.
+    pub fn with_impossible(mut self, rule: ImpossibleLooks) -> SequentialPlan {
+        self.impossible = rule;
+        self
+    }
+
+    /// The spending function's increment at look `k` (0-based), before any carrying.
+    fn increment(&self, k: usize) -> f64 {
         let last = *self.stages.last().expect("a plan has stages") as f64;
         let t = |i: usize| self.stages[i] as f64 / last;
         let before = if k == 0 { 0.0 } else { self.spending.spent(self.alpha, t(k - 1)) };
         (self.spending.spent(self.alpha, t(k)) - before).max(0.0)
+    }
+
+    /// Every look's level, in order: under [`ImpossibleLooks::Carry`] a look whose increment
+    /// (plus what earlier looks carried) does not exceed the smallest exact p at its seeds gets 0
+    /// and carries it on; the levels sum to alpha (a last look that cannot decide keeps what it
+    /// was carried, and decides nothing).
+    pub fn levels(&self) -> Vec<f64> {
+        let mut carried = 0.0;
+        (0..self.stages.len())
+            .map(|k| {
+                let available = self.increment(k) + carried;
+                let n = self.stages[k];
+                let last = k + 1 == self.stages.len();
+                if self.impossible == ImpossibleLooks::Carry && !last && smallest_permutation_p(n, n) >= available {
+                    carried = available;
+                    0.0
+                } else {
+                    carried = 0.0;
+                    available
+                }
+            })
+            .collect()
+    }
+
+    /// The level look `k` (0-based) may spend.
+    pub fn level(&self, k: usize) -> f64 {
+        self.levels()[k]
+    }
+
+    /// Whether look `k` can decide anything: its seeds can reach an exact p below its level.
+    pub fn can_decide(&self, k: usize) -> bool {
+        let n = self.stages[k];
+        smallest_permutation_p(n, n) < self.level(k)
+    }
+
+    /// The plan's looks in words: `3 (cannot decide: its alpha carried), 5 (level 0.0305), ...`.
+    pub fn looks_text(&self) -> String {
+        let levels = self.levels();
+        let words: Vec<String> = self
+            .stages
+            .iter()
+            .enumerate()
+            .map(|(k, n)| {
+                if self.can_decide(k) {
+                    format!("{n} (level {:.4})", levels[k])
+                } else if levels[k] == 0.0 {
+                    format!("{n} (cannot decide: its alpha carried on)")
+                } else {
+                    format!("{n} (level {:.4}, which {n} seeds cannot reach)", levels[k])
+                }
+            })
+            .collect();
+        words.join(", ")
     }
 
     /// Look `k` at `x` against `y` (one value per seed each).
@@ -149,11 +249,29 @@ mod tests {
             let plan = SequentialPlan::new(vec![3, 5, 7, 10], 0.05, spending).unwrap();
             let total: f64 = (0..4).map(|k| plan.level(k)).sum();
             assert!((total - 0.05).abs() < 1e-9, "{spending:?}: {total}");
-            assert!((0..4).all(|k| plan.level(k) > 0.0));
+            // Each look either can decide or spends nothing.
+            assert!((0..4).all(|k| plan.can_decide(k) || plan.level(k) == 0.0), "{spending:?}: {plan:?}");
+            // The earlier rule spends at every look, decidable or not.
+            let spend = plan.clone().with_impossible(ImpossibleLooks::Spend);
+            assert!((0..4).all(|k| spend.level(k) > 0.0));
+            let total: f64 = (0..4).map(|k| spend.level(k)).sum();
+            assert!((total - 0.05).abs() < 1e-9);
         }
+        // Pocock at 3, 5, 7, 10: the first look (smallest exact p 0.10) spends nothing, and the
+        // second gets its increment too.
+        let po = SequentialPlan::new(vec![3, 5, 7, 10], 0.05, Spending::Pocock).unwrap();
+        let spend = po.clone().with_impossible(ImpossibleLooks::Spend);
+        assert_eq!(po.level(0), 0.0);
+        assert!((po.level(1) - (spend.level(0) + spend.level(1))).abs() < 1e-12);
+        assert!(
+            po.looks_text().starts_with("3 (cannot decide: its alpha carried on), 5 (level 0.0"),
+            "{}",
+            po.looks_text()
+        );
+        assert_eq!(ImpossibleLooks::from_record(None), Ok(ImpossibleLooks::Spend));
+        assert!(ImpossibleLooks::from_record(Some("x")).is_err());
         // O'Brien-Fleming spends little early, Pocock more.
         let ob = SequentialPlan::new(vec![3, 5, 7, 10], 0.05, Spending::OBrienFleming).unwrap();
-        let po = SequentialPlan::new(vec![3, 5, 7, 10], 0.05, Spending::Pocock).unwrap();
         assert!(ob.level(1) < po.level(1) && ob.level(3) > po.level(3));
     }
 

@@ -31,8 +31,16 @@ pub struct PairLook {
     pub p: f64,
     /// The level this look spends.
     pub level: f64,
-    /// `ahead` / `behind` when decided here, else empty.
+    /// `ahead` / `behind` when decided here (`level` at the last look, by the equivalence test at
+    /// the plan's margin), else empty.
     pub decided: String,
+    /// The equivalence margin at this pair's condition, where the plan declares one and this is
+    /// the last look.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub margin: Option<f64>,
+    /// The two one-sided tests' p at that margin.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub equivalence_p: Option<f64>,
 }
 
 /// The plan and every look so far. Written before the plan's first run (with no looks), so the
@@ -56,6 +64,17 @@ pub struct SequentialRecord {
     pub alpha: f64,
     /// Seeds per arm at each planned look.
     pub stages: Vec<usize>,
+    /// What looks that cannot decide do with their alpha (`carry`, `spend`); `None` in records
+    /// written before the rule was recorded, which spent it (`stats::ImpossibleLooks`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impossible_looks: Option<String>,
+    /// Each planned look's level, as fixed before the first run (`None` in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub levels: Option<Vec<f64>>,
+    /// The equivalence margin the last look judges "level" by (`20`, `0.1 of blind`), fixed with
+    /// the plan; `None`: no margin.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub margin: Option<String>,
     /// For each look taken, the pairs still open at it.
     pub looks: Vec<Vec<PairLook>>,
 }
@@ -90,8 +109,17 @@ impl SequentialRecord {
             spending: plan.spending.name().to_string(),
             alpha: plan.alpha,
             stages: plan.stages.clone(),
+            impossible_looks: Some(plan.impossible.name().to_string()),
+            levels: Some(plan.levels()),
+            margin: margin_key(settings),
             looks: Vec::new(),
         }
+    }
+
+    /// The spending rule this record's looks follow: its own, or the earlier `spend` rule where it
+    /// names none.
+    pub fn impossible_rule(&self) -> Result<crate::stats::ImpossibleLooks, String> {
+        crate::stats::ImpossibleLooks::from_record(self.impossible_looks.as_deref())
     }
 
     /// The plan in words (`looks at 2, 3, 4 seeds per arm, pocock spending of alpha 0.05, metric
@@ -103,8 +131,16 @@ impl SequentialRecord {
             Some(f) => format!("focus {f}"),
             None => "focus not recorded".to_string(),
         };
+        let margin = match &self.margin {
+            Some(m) => format!(", margin {m}"),
+            None => String::new(),
+        };
+        let rule = match self.impossible_looks.as_deref() {
+            Some("carry") => ", looks that cannot decide spend nothing",
+            Some(_) | None => "",
+        };
         format!(
-            "looks at {} seeds per arm, {} spending of alpha {}, metric {}, {focus}",
+            "looks at {} seeds per arm, {} spending of alpha {}{rule}, metric {}, {focus}{margin}",
             stages.join(", "),
             self.spending,
             self.alpha,
@@ -112,16 +148,33 @@ impl SequentialRecord {
         )
     }
 
-    /// Whether `other` is the same plan: stages, spending, alpha, and the metric and focus where
-    /// both records name them.
+    /// Whether `other` is the same plan: stages, spending, alpha, the margin, and the metric and
+    /// focus where both records name them. The rule for looks that cannot decide is not compared:
+    /// it is not chosen on the command line, and a plan keeps the one it was recorded under
+    /// ([`SequentialRecord::impossible_rule`]).
     pub fn same_plan(&self, other: &SequentialRecord) -> bool {
         let agree = |a: &Option<String>, b: &Option<String>| a.is_none() || b.is_none() || a == b;
+        // A record from before margins were recorded had none: a margin now would change it.
+        let margins = match (&self.impossible_looks, &other.impossible_looks) {
+            (Some(_), Some(_)) => self.margin == other.margin,
+            _ => self.margin.is_none() && other.margin.is_none(),
+        };
         self.stages == other.stages
             && self.spending == other.spending
             && self.alpha == other.alpha
             && agree(&self.metric, &other.metric)
             && agree(&self.focus, &other.focus)
+            && margins
     }
+}
+
+/// The margin as a plan records it: `20` or `0.1 of blind` (its reason aside); `None` without one.
+pub fn margin_key(settings: &ReportSettings) -> Option<String> {
+    let m = settings.margin?;
+    Some(match &settings.margin_of {
+        Some(of) => format!("{m} of {of}"),
+        None => format!("{m}"),
+    })
 }
 
 /// The `[report] metric` as the study file spells it.
@@ -186,6 +239,19 @@ pub fn take_looks(
     };
     let mut record =
         SequentialRecord { measure: MEASURES[m].0.to_string(), ..SequentialRecord::planned(plan, settings) };
+    let last_look = plan.stages.len() - 1;
+    // The margin at condition `c` with `n` seeds per arm: the declared one, or that fraction of
+    // `margin_of`'s mean over its first n seeds there.
+    let margin_at = |c: &str, n: usize| -> Option<f64> {
+        let m = settings.margin?;
+        match &settings.margin_of {
+            None => Some(m),
+            Some(of) => {
+                let mean = crate::stats::mean(&values(of, c, n)).abs();
+                (mean > 0.0).then_some(m * mean)
+            }
+        }
+    };
     for (k, &n) in plan.stages.iter().enumerate() {
         if open.is_empty() {
             break;
@@ -198,9 +264,13 @@ pub fn take_looks(
         let mut still_open = Vec::new();
         for ((c, x, y), (xs, ys)) in open.into_iter().zip(arms) {
             let l = plan.look(k, &xs, &ys);
+            // At the last look a pair not told apart is judged for equivalence, once, at alpha.
+            let margin = if k == last_look && l.decided.is_none() { margin_at(&c, n) } else { None };
+            let equivalence_p = margin.map(|m| crate::stats::tost(&xs, &ys, m, plan.alpha).p);
             let decided = match l.decided {
                 Some(true) => "ahead",
                 Some(false) => "behind",
+                None if equivalence_p.is_some_and(|p| p < plan.alpha) => "level",
                 None => "",
             };
             look.push(PairLook {
@@ -211,8 +281,10 @@ pub fn take_looks(
                 p: l.p,
                 level: l.level,
                 decided: decided.into(),
+                margin,
+                equivalence_p,
             });
-            if l.decided.is_none() {
+            if decided.is_empty() {
                 still_open.push((c, x, y));
             }
         }
@@ -229,14 +301,38 @@ pub fn section(record: &SequentialRecord) -> String {
         .iter()
         .enumerate()
         .map(|(k, n)| {
-            let level = record.looks.get(k).and_then(|l| l.first()).map(|p| format!(" (level {:.4})", p.level));
-            format!("n = {n}{}", level.unwrap_or_default())
+            let level = record
+                .levels
+                .as_ref()
+                .and_then(|l| l.get(k).copied())
+                .or_else(|| record.looks.get(k).and_then(|l| l.first()).map(|p| p.level));
+            let words = match level {
+                Some(l) if crate::stats::smallest_permutation_p(*n, *n) >= l => {
+                    format!(" (level {l:.4}: cannot decide at {n} seeds)")
+                }
+                Some(l) => format!(" (level {l:.4})"),
+                None => String::new(),
+            };
+            format!("n = {n}{words}")
         })
         .collect();
+    let rule = match record.impossible_looks.as_deref() {
+        Some("carry") => " A look whose seeds cannot reach its level spends nothing; its alpha goes to the next look.",
+        _ => {
+            " Every look spends its increment, whether its seeds can reach it or not (the rule of plans recorded before looks that cannot decide carried their alpha on)."
+        }
+    };
+    let margin = match &record.margin {
+        Some(m) => format!(
+            " At the last look a pair not told apart is level where two one-sided tests at {} put its difference inside the margin {m}.",
+            record.alpha
+        ),
+        None => " No equivalence margin was declared with the plan: a pair not told apart is only that.".to_string(),
+    };
     let mut md = format!(
         "\n## Sequential decisions (`mmrl run --until-decided`)\n\nOn {}: looks at {}; alpha {} spent by the {} \
          function (Lan-DeMets), each look's increment its level (`src/stats/sequential.rs`): a pair is decided at \
-         the first look whose Welch p is below it. {} look(s) taken.\n\n\
+         the first look whose Welch p is below it.{rule}{margin} {} look(s) taken.\n\n\
          | condition | X vs Y | decided at | n | Welch p | level | verdict |\n|---|---|---|---|---|---|---|\n",
         if record.measure.is_empty() { "the claims' measure" } else { &record.measure },
         levels.join(", "),
@@ -249,6 +345,14 @@ pub fn section(record: &SequentialRecord) -> String {
     rows.extend(record.open().into_iter().map(|p| (None, p)));
     for (k, p) in rows {
         let (at, verdict) = match k {
+            Some(k) if p.decided == "level" => (
+                format!("look {} of {}", k + 1, record.stages.len()),
+                format!(
+                    "level within +-{:.1} (equivalence p {:.4})",
+                    p.margin.unwrap_or(f64::NAN),
+                    p.equivalence_p.unwrap_or(f64::NAN)
+                ),
+            ),
             Some(k) => (format!("look {} of {}", k + 1, record.stages.len()), p.decided.clone()),
             None if record.all_looks_taken() => (
                 format!("not by the last look ({} of {})", last + 1, record.stages.len()),
@@ -271,12 +375,33 @@ mod tests {
 
     fn pair(p: f64, decided: &str) -> PairLook {
         let (condition, x, y) = ("ClearNoon".into(), "HAVE".into(), "GVE".into());
-        PairLook { condition, x, y, n: (3, 3), p, level: 0.02, decided: decided.into() }
+        PairLook {
+            condition,
+            x,
+            y,
+            n: (3, 3),
+            p,
+            level: 0.02,
+            decided: decided.into(),
+            margin: None,
+            equivalence_p: None,
+        }
     }
 
     fn record(looks: Vec<Vec<PairLook>>) -> SequentialRecord {
         let (measure, spending) = ("D (m) AUC".into(), "pocock".into());
-        SequentialRecord { measure, metric: None, focus: None, spending, alpha: 0.05, stages: vec![3, 5], looks }
+        SequentialRecord {
+            measure,
+            metric: None,
+            focus: None,
+            spending,
+            alpha: 0.05,
+            stages: vec![3, 5],
+            impossible_looks: None,
+            levels: None,
+            margin: None,
+            looks,
+        }
     }
 
     #[test]
