@@ -150,6 +150,7 @@ mod tests {
             config: None,
             curve: Vec::new(),
             distance_curve: Vec::new(),
+            final_episodes: Vec::new(),
             weights: BTreeMap::new(),
             weight_spread: BTreeMap::new(),
         }

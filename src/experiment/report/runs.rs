@@ -42,6 +42,9 @@ pub struct RunRecord {
     pub curve: Vec<(f64, f64)>,
     /// (step, mean eval distance) of every evaluation (empty where the env reports none).
     pub distance_curve: Vec<(f64, f64)>,
+    /// The final evaluation's per-episode values of the final measure: each episode's distance
+    /// where the env reports one, else its return (what `evaluation_noise` decomposes).
+    pub final_episodes: Vec<f64>,
     /// Modality name -> (step, batch-mean weight) over training.
     pub weights: BTreeMap<String, Vec<(f64, f64)>>,
     /// Modality name -> (step, batch std of the weight) over training (empty for runs trained
@@ -132,6 +135,7 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                         .and_then(|t| crate::experiment::reuse::config_digest(&t)),
                     curve,
                     distance_curve,
+                    final_episodes: if e.distances.is_empty() { e.returns.clone() } else { e.distances.clone() },
                     weights: read_named(&run.join("metrics.csv"), "fusion/weight_"),
                     weight_spread: read_named(&run.join("metrics.csv"), "fusion_spread/weight_"),
                 });
