@@ -233,6 +233,34 @@ pub enum Command {
         #[arg(long, hide = true, requires = "until_decided", conflicts_with = "new_plan")]
         look_job: bool,
     },
+    /// Plan a study's seeds before running it, from a pilot's runs: per compared pair, the seeds
+    /// and core-hours to tell apart an effect with 80 % power (fixed-sample and the sequential
+    /// plan's), the smallest effect a seed budget decides, and the same for equivalence at the
+    /// study's `[report] margin`.
+    Plan {
+        /// The study file (its variants, `[report]` focus, metric and margin).
+        file: PathBuf,
+        /// The pilot: a study directory with finished runs (default: the study's own).
+        #[arg(long, value_name = "DIR")]
+        pilot: Option<PathBuf>,
+        /// The effect to plan for, in the claim measure's units (default: each pair's observed
+        /// difference in the pilot).
+        #[arg(long, allow_negative_numbers = true)]
+        effect: Option<f64>,
+        /// The seed budget per arm the smallest decidable effect and margin are given for
+        /// (default: --max-seeds).
+        #[arg(long)]
+        seeds: Option<usize>,
+        /// The sequential plan's most seeds per arm (default 10).
+        #[arg(long, value_name = "N")]
+        max_seeds: Option<usize>,
+        /// The sequential plan's looks (`3,5,7,10`).
+        #[arg(long, value_name = "N,N,...")]
+        stages: Option<String>,
+        /// The sequential plan's spending (default `pocock`).
+        #[arg(long, value_parser = ["pocock", "obrien-fleming"])]
+        spending: Option<String>,
+    },
     /// Write PNGs of what an env's cameras see (and, with --sheet, one contact sheet).
     Render(RenderArgs),
 }

@@ -12,7 +12,7 @@
 //! the same plugins.
 //!
 //! Files: [`args`] (clap), `request` (a study command's overrides checked once, before any run),
-//! `train`, `run`, `eval` (+ `--gif`), `status`, `render`, `plugins`
+//! `train`, `run`, `eval` (+ `--gif`), `status`, `render`, `plan` (seeds planned from a pilot), `plugins`
 //! (list / example / check), `describe` (`validate`'s text), `sequential` (`run
 //! --until-decided`: seeds in stages, looks, report), `slurm` (the array script, and
 //! `--until-decided` as Slurm jobs), `study` (the checks every study command
@@ -23,6 +23,7 @@ pub mod args;
 mod describe;
 mod duration;
 mod eval;
+mod plan;
 mod plugins;
 mod render;
 mod request;
@@ -188,6 +189,15 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
         }
         Command::Render(args) => render::render_command(args),
+        Command::Plan { file, pilot, effect, seeds, max_seeds, stages, spending } => {
+            let until = sequential::UntilDecided {
+                max_seeds,
+                stages: stages.as_deref(),
+                spending: spending_of(spending.as_deref()),
+                new_plan: false,
+            };
+            plan::plan_command(&plan::PlanRequest { file: &file, pilot, effect, seeds, until })
+        }
         Command::Report { dir, metric, focus, study, allow_mixed } => {
             let mut settings = match study {
                 Some(file) => crate::config::load_study(&file)?.report,

@@ -12,7 +12,8 @@
 //! percentile intervals), [`welch`](mod@welch) + [`special`] (Welch's t-test; incomplete beta, Student's t),
 //! [`improvement`] (P(X > Y)), [`seeds_needed`](mod@seeds_needed) (seeds per arm for the observed effect),
 //! [`equivalence`] (two one-sided tests against a declared margin, and the seeds they need),
-//! [`holm`](mod@holm) (Holm's step-down correction across a study's pairs),
+//! [`holm`](mod@holm) (Holm's step-down correction across a study's pairs), [`power`] (planning:
+//! seeds for an effect, what a budget decides, the sequential plan's simulated power),
 //! [`comparison`] (one pair: all of the above and the verdict), [`sequential`] (alpha spent
 //! across looks: Pocock / O'Brien-Fleming-type, nothing spent where a look cannot decide).
 
@@ -21,6 +22,7 @@ pub mod comparison;
 pub mod equivalence;
 pub mod holm;
 pub mod improvement;
+pub mod power;
 pub mod seeds_needed;
 pub mod sequential;
 pub mod special;
