@@ -117,6 +117,9 @@ pub fn section(runs: &[RunRecord]) -> String {
             join(&isas)
         );
     }
+    for line in mixed_cpu_models(runs) {
+        let _ = writeln!(md, "{line}\n");
+    }
     let hours: f64 = runs.iter().map(|r| r.core_seconds / 3600.0).sum();
     let _ = writeln!(
         md,
@@ -125,6 +128,29 @@ pub fn section(runs: &[RunRecord]) -> String {
         runs.len()
     );
     md
+}
+
+/// One line per cell whose runs share an instruction-set level but not a CPU model (other caches
+/// can change gemm's blocking, so their numbers need not agree in the last bit).
+pub fn mixed_cpu_models(runs: &[RunRecord]) -> Vec<String> {
+    let mut by_cell: BTreeMap<(&str, &str, &str), BTreeSet<&str>> = BTreeMap::new();
+    for r in runs {
+        if let (Some(isa), Some(cpu)) = (&r.isa, &r.cpu) {
+            by_cell.entry((&r.variant, &r.condition, isa)).or_default().insert(cpu);
+        }
+    }
+    by_cell
+        .into_iter()
+        .filter(|(_, cpus)| cpus.len() > 1)
+        .map(|((v, c, _), cpus)| {
+            format!(
+                "Cell {v} / {c} mixes {} CPU models of one instruction-set level ({}): their caches may set gemm's \
+                 blocking differently.",
+                cpus.len(),
+                join(&cpus)
+            )
+        })
+        .collect()
 }
 
 fn join(set: &BTreeSet<&str>) -> String {
@@ -166,6 +192,10 @@ mod tests {
         assert!(err.contains("come from 2 CPU kinds"), "{err}");
         assert!(err.contains(&format!("{a}; gemm x86-64-v4")) && err.contains("x / default seeds [1]"), "{err}");
         assert!(err.contains("--constraint"), "{err}");
+        // The report notes a cell of one instruction set with two CPU models.
+        let notes = mixed_cpu_models(&[run("x", 0, Some(a)), run("x", 1, Some(b)), run("y", 0, Some(a))]);
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(notes[0].starts_with("Cell x / default mixes 2 CPU models"), "{notes:?}");
         // A run without provenance is a kind of its own: it cannot be shown to match.
         let err = check_one_cpu_kind(&[run("x", 0, Some(a)), run("y", 0, None)]).unwrap_err();
         assert!(err.contains("not recorded: 1 run(s): y / default seeds [0]"), "{err}");
