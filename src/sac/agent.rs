@@ -285,6 +285,26 @@ impl Agent {
         a.into_data().try_to_vec::<f32>().expect("f32")
     }
 
+    /// [`Agent::act`] for several envs at once: one batched forward over every stacker (row i
+    /// is stacker i's action). It draws the same number of noise values as one `act` per
+    /// stacker, so the agent's generator ends where those calls would leave it.
+    pub fn act_batch(&mut self, stackers: &[&FrameStacker], deterministic: bool) -> Vec<Vec<f32>> {
+        let b = stackers.len();
+        if b == 0 {
+            return Vec::new();
+        }
+        let raw: Vec<Vec<f32>> =
+            (0..self.specs.len()).map(|i| stackers.iter().flat_map(|s| s.stacked(i)).collect()).collect();
+        let obs = self.observations(raw, b);
+        let maps: Vec<Tensor<4>> = self.encoders.iter().zip(obs).map(|(e, o)| e.features(o)).collect();
+        let state = self.actor_state(&maps);
+        let noise = self.normal([b, self.action.dim()]);
+        let s = self.policy.module().sample(state, noise);
+        let a = if deterministic { s.mean_action } else { s.action };
+        let flat = a.into_data().try_to_vec::<f32>().expect("f32");
+        flat.chunks(self.action.dim()).map(<[f32]>::to_vec).collect()
+    }
+
     fn alpha(&self) -> Tensor<1> {
         self.log_alpha.module().value().exp().detach()
     }
