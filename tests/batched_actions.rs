@@ -57,3 +57,38 @@ fn batched_actions_equal_one_at_a_time_actions() {
         assert_eq!(one.act(&stackers[0], false), batched.act(&stackers[0], false), "{value}");
     }
 }
+
+/// `evaluate_batched`: one env is `evaluate` exactly; with several, a random policy (whose
+/// actions need no forward) gives `evaluate`'s episodes exactly, so the envs run the same
+/// episodes side by side; a learned policy gives the same episode count with finite values, and
+/// the agent's generator ends where `evaluate` leaves it (training after it goes on the same).
+#[test]
+fn a_batched_evaluation_runs_the_same_episodes() {
+    use mmrl::experiment::evaluate::{evaluate, evaluate_batched};
+    let build = |policy: &str| {
+        let text = tiny_pixels("kind = \"concat\"", "kind = \"gve\"", policy);
+        let study = parse_study(Path::new("t.toml"), &text).unwrap();
+        let v = &study.variants[0];
+        let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
+        let envs = (0..4).map(|_| v.config.env.build(&specs, "default").unwrap()).collect::<Vec<_>>();
+        (Agent::new(v, 3, &cpu()).unwrap(), Agent::new(v, 3, &cpu()).unwrap(), envs)
+    };
+    // One env: the one-at-a-time evaluation itself.
+    let (mut a, mut b, mut envs) = build("");
+    let alone = evaluate(&mut a, envs[0].as_mut(), 3, 7, 0);
+    assert_eq!(evaluate_batched(&mut b, &mut envs[..1], 3, 7, 0), alone);
+    // A random policy: four envs side by side run exactly evaluate's seven episodes.
+    let (mut a, mut b, mut envs) = build("policy = \"random\"");
+    let one = evaluate(&mut a, envs[0].as_mut(), 7, 7, 0);
+    assert_eq!(evaluate_batched(&mut b, &mut envs, 7, 7, 0), one);
+    // A learned policy: seven episodes in two waves, and the generators agree afterwards.
+    let (mut a, mut b, mut envs) = build("");
+    let one = evaluate(&mut a, envs[0].as_mut(), 7, 7, 0);
+    let batched = evaluate_batched(&mut b, &mut envs, 7, 7, 0);
+    assert_eq!(batched.returns.len(), 7);
+    assert!(batched.returns.iter().all(|r| r.is_finite()));
+    eprintln!("one at a time {:?}\nbatched       {:?}", one.returns, batched.returns);
+    let mut stacker = FrameStacker::new(&envs[0].spec().modalities);
+    stacker.reset(&envs[0].reset(1));
+    assert_eq!(a.act(&stacker, false), b.act(&stacker, false), "the noise generators went apart");
+}

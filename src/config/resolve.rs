@@ -242,12 +242,17 @@ fn check_settings(s: &StudySettings) -> Result<(), (String, String)> {
         ("eval_episodes", s.eval_episodes),
         ("final_eval_episodes", s.final_eval_episodes),
         ("checkpoint_every", s.checkpoint_every),
+        ("eval_batch", s.eval_batch),
     ] {
         if v == 0 {
             return Err((f.to_string(), "must be at least 1".into()));
         }
     }
-    for (f, v, max) in [("seeds", s.seeds, super::MAX_SEEDS), ("steps", s.steps, super::MAX_STEPS)] {
+    for (f, v, max) in [
+        ("seeds", s.seeds, super::MAX_SEEDS),
+        ("steps", s.steps, super::MAX_STEPS),
+        ("eval_batch", s.eval_batch, super::schema::MAX_EVAL_BATCH),
+    ] {
         if v > max {
             return Err((f.to_string(), format!("must be at most {max}, got {v}")));
         }

@@ -74,6 +74,121 @@ pub enum EvalEvent<'a> {
     },
 }
 
+/// The reset seed of evaluation episode `e` of a run seeded `seed`.
+fn episode_seed(seed: u64, e: usize) -> u64 {
+    EVAL_SEED_BASE + seed * 10_007 + e as u64
+}
+
+/// One episode's running totals.
+#[derive(Default)]
+struct Totals {
+    ret: f64,
+    dist: f64,
+    coll: f64,
+    late: f64,
+    ticks: usize,
+}
+
+impl Totals {
+    /// Add a step's outcome; returns (reports distance, reports collision).
+    fn add(&mut self, t: &Transition) -> (bool, bool) {
+        self.ticks += t.info.get("ticks").map_or(1, |&n| n as usize);
+        self.ret += f64::from(t.reward);
+        let mut reports = (false, false);
+        if let Some(d) = t.info.get("distance") {
+            self.dist += d;
+            reports.0 = true;
+        }
+        if let Some(&c) = t.info.get("collision") {
+            let hit = t.info.get("collision_ticks").copied().unwrap_or(f64::from(u8::from(c > 0.0)));
+            self.coll += hit;
+            if self.ticks > LATE_AFTER_TICKS {
+                self.late += hit;
+            }
+            reports.1 = true;
+        }
+        reports
+    }
+}
+
+/// The result of finished episodes' totals, in episode order.
+fn result(step: usize, totals: &[Totals], reports_distance: bool, reports_collision: bool) -> EvalResult {
+    let returns: Vec<f64> = totals.iter().map(|t| t.ret).collect();
+    let pick = |on: bool, f: fn(&Totals) -> f64| if on { totals.iter().map(f).collect() } else { Vec::new() };
+    let (mean_return, std_return) = mean_std(&returns);
+    EvalResult {
+        step,
+        returns,
+        mean_return,
+        std_return,
+        distances: pick(reports_distance, |t| t.dist),
+        collisions: pick(reports_collision, |t| t.coll),
+        late_collisions: pick(reports_collision, |t| t.late),
+    }
+}
+
+/// [`evaluate`] with `envs.len()` episodes at a time: each env runs one episode (the same reset
+/// seeds as [`evaluate`]), every tick one batched policy forward over the envs still running
+/// ([`Agent::act_batch`]), then the next wave. The agent draws as many noise values as
+/// [`evaluate`] would, so training after it goes on identically; the episodes themselves differ
+/// from [`evaluate`]'s by the batch's float rounding (`tests/batched_actions.rs`). One env gives
+/// [`evaluate`]'s result exactly.
+pub fn evaluate_batched(
+    agent: &mut Agent,
+    envs: &mut [Box<dyn Env>],
+    episodes: usize,
+    seed: u64,
+    step: usize,
+) -> EvalResult {
+    assert!(!envs.is_empty(), "a batched evaluation needs at least one env");
+    if envs.len() == 1 {
+        return evaluate(agent, envs[0].as_mut(), episodes, seed, step);
+    }
+    let specs = envs[0].spec().clone();
+    let mut totals: Vec<Totals> = Vec::with_capacity(episodes);
+    let (mut reports_distance, mut reports_collision) = (false, false);
+    for wave in (0..episodes).step_by(envs.len()) {
+        let count = envs.len().min(episodes - wave);
+        let mut stackers: Vec<FrameStacker> = (0..count).map(|_| FrameStacker::new(&specs.modalities)).collect();
+        let mut randoms: Vec<Option<ChaCha8Rng>> = Vec::with_capacity(count);
+        for (k, (env, stacker)) in envs.iter_mut().zip(&mut stackers).enumerate() {
+            let s = episode_seed(seed, wave + k);
+            stacker.reset(&env.reset(s));
+            randoms.push(agent.is_random().then(|| ChaCha8Rng::seed_from_u64(s ^ 0x6576_616c)));
+        }
+        let mut wave_totals: Vec<Totals> = (0..count).map(|_| Totals::default()).collect();
+        let mut running: Vec<usize> = (0..count).collect();
+        while !running.is_empty() {
+            let actions: Vec<Vec<f32>> = if agent.is_random() {
+                running
+                    .iter()
+                    .map(|&k| {
+                        let rng = randoms[k].as_mut().expect("a random agent's generator");
+                        (0..specs.action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect()
+                    })
+                    .collect()
+            } else {
+                let refs: Vec<&FrameStacker> = running.iter().map(|&k| &stackers[k]).collect();
+                agent.act_batch(&refs, true)
+            };
+            let mut still = Vec::with_capacity(running.len());
+            for (&k, unit) in running.iter().zip(&actions) {
+                let t = envs[k].step(&specs.action.scale(unit));
+                let (d, c) = wave_totals[k].add(&t);
+                reports_distance |= d;
+                reports_collision |= c;
+                stackers[k].push(&t.observation);
+                if !(t.terminated || t.truncated) {
+                    still.push(k);
+                }
+            }
+            running = still;
+        }
+        totals.extend(wave_totals);
+    }
+    result(step, &totals, reports_distance, reports_collision)
+}
+
 /// Run `episodes` deterministic episodes seeded from `seed`.
 pub fn evaluate(agent: &mut Agent, env: &mut dyn Env, episodes: usize, seed: u64, step: usize) -> EvalResult {
     evaluate_observed(agent, env, episodes, seed, step, &mut |_| {})
@@ -90,19 +205,15 @@ pub fn evaluate_observed(
     observe: &mut dyn FnMut(EvalEvent<'_>),
 ) -> EvalResult {
     let mut stacker = FrameStacker::new(&env.spec().modalities);
-    let mut returns = Vec::new();
-    let mut distances = Vec::new();
-    let mut collisions = Vec::new();
-    let mut late_collisions = Vec::new();
+    let mut totals: Vec<Totals> = Vec::with_capacity(episodes);
     let (mut reports_distance, mut reports_collision) = (false, false);
     for e in 0..episodes {
-        let episode_seed = EVAL_SEED_BASE + seed * 10_007 + e as u64;
+        let episode_seed = episode_seed(seed, e);
         let obs = env.reset(episode_seed);
         observe(EvalEvent::Reset { episode: e, observation: &obs });
         stacker.reset(&obs);
         let mut random = agent.is_random().then(|| ChaCha8Rng::seed_from_u64(episode_seed ^ 0x6576_616c));
-        let (mut ret, mut dist, mut coll, mut late) = (0.0, 0.0, 0.0, 0.0);
-        let mut ticks = 0usize;
+        let mut episode = Totals::default();
         loop {
             let unit = match random.as_mut() {
                 Some(rng) => (0..env.spec().action.dim()).map(|_| rng.gen_range(-1.0f32..1.0)).collect(),
@@ -110,38 +221,16 @@ pub fn evaluate_observed(
             };
             observe(EvalEvent::Act { episode: e, agent, stacks: &stacker, action: &unit });
             let t = env.step(&env.spec().action.scale(&unit));
-            ticks += t.info.get("ticks").map_or(1, |&n| n as usize);
-            ret += f64::from(t.reward);
-            if let Some(d) = t.info.get("distance") {
-                dist += d;
-                reports_distance = true;
-            }
-            if let Some(&c) = t.info.get("collision") {
-                let hit = t.info.get("collision_ticks").copied().unwrap_or(f64::from(u8::from(c > 0.0)));
-                coll += hit;
-                if ticks > LATE_AFTER_TICKS {
-                    late += hit;
-                }
-                reports_collision = true;
-            }
+            let (d, c) = episode.add(&t);
+            reports_distance |= d;
+            reports_collision |= c;
             observe(EvalEvent::Step { episode: e, transition: &t });
             stacker.push(&t.observation);
             if t.terminated || t.truncated {
                 break;
             }
         }
-        returns.push(ret);
-        distances.push(dist);
-        collisions.push(coll);
-        late_collisions.push(late);
+        totals.push(episode);
     }
-    if !reports_distance {
-        distances.clear();
-    }
-    if !reports_collision {
-        collisions.clear();
-        late_collisions.clear();
-    }
-    let (mean_return, std_return) = mean_std(&returns);
-    EvalResult { step, returns, mean_return, std_return, distances, collisions, late_collisions }
+    result(step, &totals, reports_distance, reports_collision)
 }

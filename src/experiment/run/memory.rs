@@ -155,6 +155,8 @@ pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
     let per_transition: f64 = mods.iter().map(frame_bytes).sum::<f64>() + 4.0 * action + 30.0;
     let batch = sac.batch_size as f64;
     let obs: f64 = mods.iter().map(|m| m.observation_shape().iter().product::<usize>() as f64).sum();
+    let study = &v.config.study;
+    let eval_envs = study.eval_batch.min(study.eval_episodes.max(study.final_eval_episodes)).max(1);
     let maps: f64 = v.encoded.iter().map(|e| e.map.iter().product::<usize>() as f64).sum();
     let fusion = v.config.fusion.activation_floats(&v.encoded) as f64;
     let activations = 3.0 * batch * (8.0 * obs + 16.0 * maps + fusion) * 4.0;
@@ -169,7 +171,10 @@ pub fn estimate(v: &ResolvedVariant) -> Vec<MemoryItem> {
             bytes: (2.0 * batch * obs * 4.0) as u64,
         },
         MemoryItem { name: format!("encoder activations (batch {})", sac.batch_size), bytes: activations as u64 },
-        MemoryItem { name: "render buffers (two envs: training and evaluation)".into(), bytes: 2 * render_bytes(mods) },
+        MemoryItem {
+            name: format!("render buffers ({} envs: training and evaluation)", 1 + eval_envs),
+            bytes: (1 + eval_envs as u64) * render_bytes(mods),
+        },
         MemoryItem { name: parameters_item_name(&counted), bytes: counted.bytes() },
         MemoryItem { name: "the process itself (code, allocator, threads)".into(), bytes: PROCESS_BYTES },
     ];

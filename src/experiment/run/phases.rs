@@ -7,7 +7,7 @@ use crate::config::{BudgetError, MAX_STEPS, ResolvedVariant, SacConfig, StudySet
 use crate::engine::CheckpointError;
 use crate::engine::checkpoint::write_atomically;
 use crate::experiment::checkpoint::{self, TrainState, config_hash};
-use crate::experiment::evaluate::{EvalResult, evaluate};
+use crate::experiment::evaluate::{EvalResult, evaluate_batched};
 use crate::experiment::metrics::MetricsLog;
 use crate::experiment::train::{
     RunSummary, TrainError, TrainOptions, format_eta, resolved_config, run_dir, write_progress,
@@ -46,7 +46,8 @@ pub struct Run<'a> {
     hash: String,
     lock: crate::experiment::run_lock::RunLock,
     env: Box<dyn Env>,
-    eval_env: Box<dyn Env>,
+    /// The evaluation's envs: `[study] eval_batch` of them (at most the episodes it runs).
+    eval_envs: Vec<Box<dyn Env>>,
     env_spec: EnvSpec,
     agent: Agent,
     replay: ReplayBuffer,
@@ -119,7 +120,11 @@ impl<'a> Run<'a> {
         let build = |e: crate::plugin::InvalidConfig| TrainError::Build(e.to_string());
         let specs = variant.config.modality.iter().map(|m| m.spec()).collect::<Vec<_>>();
         let env = variant.config.env.build(&specs, condition).map_err(build)?;
-        let eval_env = variant.config.env.build(&specs, condition).map_err(build)?;
+        let eval_count = settings.eval_batch.min(settings.eval_episodes.max(settings.final_eval_episodes)).max(1);
+        let eval_envs = (0..eval_count)
+            .map(|_| variant.config.env.build(&specs, condition))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(build)?;
         let agent = Agent::new(variant, seed, &opts.device).map_err(build)?;
         let env_spec = env.spec().clone();
         let mut run = Box::new(Run {
@@ -151,7 +156,7 @@ impl<'a> Run<'a> {
             hash,
             lock,
             env,
-            eval_env,
+            eval_envs,
             env_spec,
             agent,
         });
@@ -323,7 +328,7 @@ impl<'a> Run<'a> {
     pub fn evaluate(&mut self, step: usize) -> Result<(), TrainError> {
         let final_step = step == self.steps;
         let episodes = if final_step { self.settings.final_eval_episodes } else { self.settings.eval_episodes };
-        let r = evaluate(&mut self.agent, self.eval_env.as_mut(), episodes, self.seed, step);
+        let r = evaluate_batched(&mut self.agent, &mut self.eval_envs, episodes, self.seed, step);
         // Empty cells where the env reports no distance / collisions.
         let cell = |v: &[f64]| {
             let (m, _) = crate::experiment::metrics::mean_std(v);
