@@ -149,3 +149,14 @@ fn equivalence_margins_are_checked_where_declared() {
     refused(&with("margin_reason = \"why\""), &["report.margin_reason", "needs report.margin"]);
     refused(&with("margin = \"20 m\""), &["margin"]);
 }
+
+#[test]
+fn evaluation_batches_are_bounded() {
+    let with = |n: &str| BASE.replace("seeds = 1\n", &format!("seeds = 1\neval_batch = {n}\n"));
+    let (ok, out, err) = validate(&with("16"));
+    assert!(ok, "{out}{err}");
+    // 16 side by side (the default 20 final episodes are more): 16 evaluation envs and the training one.
+    assert!(out.contains("render buffers (17 envs"), "{out}");
+    refused(&with("0"), &["eval_batch", "must be at least 1"]);
+    refused(&with("100000"), &["eval_batch", "256"]);
+}
