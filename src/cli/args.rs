@@ -29,6 +29,31 @@ pub struct Placement {
     pub max_memory: Option<f64>,
 }
 
+/// `--until-decided` and the flags of its plan: shared by `run` and `slurm`.
+#[derive(clap::Args, Clone)]
+pub struct SequentialArgs {
+    /// Add seeds in stages until every compared pair (the study's `[report]` focus and metric) is
+    /// told apart or `--max-seeds` is reached, deciding each pair with a group-sequential rule
+    /// whose error rate survives the repeated looks (`stats::sequential`).
+    #[arg(long)]
+    pub until_decided: bool,
+    /// With `--until-decided`: the most seeds per arm (default 10, at most 10000).
+    #[arg(long, value_name = "N", requires = "until_decided")]
+    pub max_seeds: Option<usize>,
+    /// With `--until-decided`: seeds per arm at each look (`3,5,7,10`; default: the study's seeds,
+    /// then 2 more at a time, `--max-seeds` last).
+    #[arg(long, value_name = "N,N,...", requires = "until_decided")]
+    pub stages: Option<String>,
+    /// With `--until-decided`: how alpha (0.05) is spent across the looks (default `pocock`).
+    #[arg(long, value_parser = ["pocock", "obrien-fleming"], requires = "until_decided")]
+    pub spending: Option<String>,
+    /// With `--until-decided`: replace the plan recorded in the study's `sequential.json`
+    /// (refused otherwise); the old record is kept as `sequential.superseded-<k>.json` and named
+    /// in the report.
+    #[arg(long, requires = "until_decided")]
+    pub new_plan: bool,
+}
+
 /// The subcommands.
 #[derive(Subcommand)]
 pub enum Command {
@@ -91,26 +116,9 @@ pub enum Command {
         /// session or an allocation that must end with every started run finished).
         #[arg(long, value_name = "DURATION", value_parser = super::duration::parse_duration)]
         no_start_after: Option<std::time::Duration>,
-        /// Add seeds in stages until every compared pair (the study's `[report]` focus and
-        /// metric) is told apart or `--max-seeds` is reached, deciding each pair with a
-        /// group-sequential rule whose error rate survives the repeated looks (`stats::sequential`).
-        #[arg(long)]
-        until_decided: bool,
-        /// With `--until-decided`: the most seeds per arm (default 10, at most 10000).
-        #[arg(long, value_name = "N", requires = "until_decided")]
-        max_seeds: Option<usize>,
-        /// With `--until-decided`: seeds per arm at each look (`3,5,7,10`; default: the study's
-        /// seeds, then 2 more at a time, `--max-seeds` last).
-        #[arg(long, value_name = "N,N,...", requires = "until_decided")]
-        stages: Option<String>,
-        /// With `--until-decided`: how alpha (0.05) is spent across the looks (default `pocock`).
-        #[arg(long, value_parser = ["pocock", "obrien-fleming"], requires = "until_decided")]
-        spending: Option<String>,
-        /// With `--until-decided`: replace the plan recorded in the study's `sequential.json`
-        /// (refused otherwise); the old record is kept as `sequential.superseded-<k>.json` and
-        /// named in the report.
-        #[arg(long, requires = "until_decided")]
-        new_plan: bool,
+        /// `--until-decided` and its plan.
+        #[command(flatten)]
+        sequential: SequentialArgs,
         /// Where the runs go and how they run.
         #[command(flatten)]
         placement: Placement,
@@ -211,24 +219,12 @@ pub enum Command {
         /// Where to write the script (default: OUT/STUDY/slurm/array.sbatch).
         #[arg(long, conflicts_with = "until_decided")]
         script: Option<PathBuf>,
-        /// Decide the study's pairs with the group-sequential rule of `mmrl run --until-decided`
-        /// on the cluster: submit the first stage's runs as an array and a look job after it;
-        /// each look job submits the next stage for the pairs still open. Running the same
-        /// command again resubmits what was lost; `mmrl status` shows the looks and the jobs.
-        #[arg(long)]
-        until_decided: bool,
-        /// With `--until-decided`: the most seeds per arm (default 10, at most 10000).
-        #[arg(long, value_name = "N", requires = "until_decided")]
-        max_seeds: Option<usize>,
-        /// With `--until-decided`: seeds per arm at each look (`3,5,7,10`).
-        #[arg(long, value_name = "N,N,...", requires = "until_decided")]
-        stages: Option<String>,
-        /// With `--until-decided`: how alpha (0.05) is spent across the looks (default `pocock`).
-        #[arg(long, value_parser = ["pocock", "obrien-fleming"], requires = "until_decided")]
-        spending: Option<String>,
-        /// With `--until-decided`: replace the plan recorded in `sequential.json`.
-        #[arg(long, requires = "until_decided")]
-        new_plan: bool,
+        /// `--until-decided` and its plan (on the cluster: the first stage's array and a look job
+        /// after it are submitted; each look job submits the next stage for the pairs still open;
+        /// running the same command again resubmits what was lost; `mmrl status` shows the looks
+        /// and the jobs).
+        #[command(flatten)]
+        sequential: SequentialArgs,
         /// Set by the look jobs `--until-decided` submits (not for the command line).
         #[arg(long, hide = true, requires = "until_decided", conflicts_with = "new_plan")]
         look_job: bool,

@@ -95,6 +95,16 @@ fn exit_code(result: Result<()>) -> ExitCode {
     }
 }
 
+/// What `--until-decided` was asked for, from its flags.
+fn asked(seq: &args::SequentialArgs) -> sequential::UntilDecided<'_> {
+    sequential::UntilDecided {
+        max_seeds: seq.max_seeds,
+        stages: seq.stages.as_deref(),
+        spending: spending_of(seq.spending.as_deref()),
+        new_plan: seq.new_plan,
+    }
+}
+
 /// `--spending` as clap checked it (`pocock` when not given).
 fn spending_of(name: Option<&str>) -> crate::stats::Spending {
     match name {
@@ -117,31 +127,15 @@ fn dispatch(cli: Cli) -> Result<()> {
             study::check_memory(&study, max_memory)
         }
         Command::Train(args) => train::train_command(args),
-        Command::Run {
-            file,
-            jobs,
-            only,
-            index,
-            reuse,
-            no_start_after,
-            until_decided,
-            max_seeds,
-            stages,
-            spending,
-            new_plan,
-            placement,
-            no_report,
-        } => {
+        Command::Run { file, jobs, only, index, reuse, no_start_after, sequential: seq, placement, no_report } => {
             let selection = run::RunSelection { jobs, only: only.as_deref(), index, reuse: &reuse, no_start_after };
-            if until_decided {
+            if seq.until_decided {
                 if only.is_some() || index.is_some() || no_report {
                     anyhow::bail!(
                         "--until-decided runs the whole study and its report; drop --only, --index and --no-report"
                     );
                 }
-                let spending = spending_of(spending.as_deref());
-                let asked = sequential::UntilDecided { max_seeds, stages: stages.as_deref(), spending, new_plan };
-                sequential::run_until_decided(&file, &selection, &placement, &asked)
+                sequential::run_until_decided(&file, &selection, &placement, &asked(&seq))
             } else {
                 run::run_study(&file, &selection, &placement, !no_report)
             }
@@ -159,11 +153,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             max_memory,
             out,
             script,
-            until_decided,
-            max_seeds,
-            stages,
-            spending,
-            new_plan,
+            sequential: seq,
             look_job,
         } => {
             let opts = crate::experiment::slurm::SlurmOptions {
@@ -176,14 +166,8 @@ fn dispatch(cli: Cli) -> Result<()> {
                 steps,
             };
             let request = slurm::SlurmRequest { file: &file, out, script, opts, max_memory };
-            if until_decided {
-                let asked = sequential::UntilDecided {
-                    max_seeds,
-                    stages: stages.as_deref(),
-                    spending: spending_of(spending.as_deref()),
-                    new_plan,
-                };
-                slurm::decide_on_cluster(&request, &asked, look_job)
+            if seq.until_decided {
+                slurm::decide_on_cluster(&request, &asked(&seq), look_job)
             } else {
                 slurm::write_array_script(&request)
             }
