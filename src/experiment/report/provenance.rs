@@ -44,17 +44,31 @@ pub fn cpu_kind(run: &RunRecord) -> String {
     }
 }
 
-/// Refuse a study whose runs come from more than one CPU kind ([`cpu_kind`]): what a sequential
-/// study checks at each look, so that every arm it compares computed on one kind of CPU. The
-/// message names each kind with the cells and seeds computed on it, and how to keep a cluster
-/// study on one kind.
+/// Whether a run's CPU label records its family and model (`AMD EPYC (family 25 model 1 ...)`),
+/// not only the model name.
+fn records_family(label: &str) -> bool {
+    label.contains(" (family ")
+}
+
+/// Refuse a study whose runs provably come from more than one CPU kind: what a sequential study
+/// checks at each look, so that every arm it compares computed on one kind of CPU. Refused: two
+/// instruction-set keys; two CPUs that record family and model and differ; a run that records
+/// only a model name other than theirs. Runs without provenance, and runs that record only a
+/// model name matching the others', cannot be shown to differ and pass (as in the report's
+/// per-cell check). The message names each kind with the cells and seeds computed on it, and
+/// how to keep a cluster study on one kind.
 pub fn check_one_cpu_kind(runs: &[RunRecord]) -> Result<(), String> {
-    let mut by_kind: BTreeMap<String, BTreeMap<(&str, &str), Vec<u64>>> = BTreeMap::new();
-    for r in runs {
-        by_kind.entry(cpu_kind(r)).or_default().entry((&r.variant, &r.condition)).or_default().push(r.seed);
-    }
-    if by_kind.len() <= 1 {
+    let recorded: Vec<&RunRecord> = runs.iter().filter(|r| r.isa.is_some() && r.cpu.is_some()).collect();
+    let isas: BTreeSet<&str> = recorded.iter().filter_map(|r| r.isa.as_deref()).collect();
+    let labels: BTreeSet<&str> = recorded.iter().filter_map(|r| r.cpu.as_deref()).collect();
+    let full: BTreeSet<&str> = labels.iter().copied().filter(|l| records_family(l)).collect();
+    let names: BTreeSet<&str> = labels.iter().map(|l| l.split(" (family ").next().unwrap_or(l)).collect();
+    if isas.len() <= 1 && full.len() <= 1 && names.len() <= 1 {
         return Ok(());
+    }
+    let mut by_kind: BTreeMap<String, BTreeMap<(&str, &str), Vec<u64>>> = BTreeMap::new();
+    for r in &recorded {
+        by_kind.entry(cpu_kind(r)).or_default().entry((&r.variant, &r.condition)).or_default().push(r.seed);
     }
     let kinds: Vec<String> = by_kind
         .iter()
@@ -196,8 +210,16 @@ mod tests {
         let notes = mixed_cpu_models(&[run("x", 0, Some(a)), run("x", 1, Some(b)), run("y", 0, Some(a))]);
         assert_eq!(notes.len(), 1, "{notes:?}");
         assert!(notes[0].starts_with("Cell x / default mixes 2 CPU models"), "{notes:?}");
-        // A run without provenance is a kind of its own: it cannot be shown to match.
-        let err = check_one_cpu_kind(&[run("x", 0, Some(a)), run("y", 0, None)]).unwrap_err();
-        assert!(err.contains("not recorded: 1 run(s): y / default seeds [0]"), "{err}");
+        // Runs that cannot be shown to differ pass: one without provenance, one that records only
+        // the same model name (recorded before family and model were).
+        assert!(check_one_cpu_kind(&[run("x", 0, Some(a)), run("y", 0, None)]).is_ok());
+        assert!(check_one_cpu_kind(&[run("x", 0, Some(a)), run("y", 0, Some("AMD EPYC"))]).is_ok());
+        // A model name of its own does differ.
+        let err = check_one_cpu_kind(&[run("x", 0, Some(a)), run("y", 0, Some("Intel Xeon"))]).unwrap_err();
+        assert!(err.contains("Intel Xeon; gemm") && err.contains("y / default seeds [0]"), "{err}");
+        // Two instruction sets always differ.
+        let mut other = run("y", 1, Some(a));
+        other.isa = Some("gemm x86-64-v3, simd x86-64-v3, conv avx2+fma".into());
+        assert!(check_one_cpu_kind(&[run("x", 0, Some(a)), other]).is_err());
     }
 }
