@@ -119,6 +119,13 @@ fn train_and_eval_round_trip_through_the_run_directory() {
     assert!(rows[first_of_second].starts_with("1,1,") && first_of_second > 2, "{text}");
     let (ok, _, err) = mmrl(&["eval", run.to_str().unwrap(), "--condition", "Foggy"]);
     assert!(!ok && err.contains("`Foggy`"), "{err}");
+    // --batch: episodes side by side; not with --trace / --gif, and bounded.
+    let (ok, stdout, err) = mmrl(&["eval", run.to_str().unwrap(), "--episodes", "5", "--batch", "4"]);
+    assert!(ok && stdout.contains("over 5 episodes (4 side by side"), "{stdout}{err}");
+    let (ok, _, err) = mmrl(&["eval", run.to_str().unwrap(), "--batch", "2", "--trace", trace.to_str().unwrap()]);
+    assert!(!ok && err.contains("--batch runs episodes side by side"), "{err}");
+    let (ok, _, err) = mmrl(&["eval", run.to_str().unwrap(), "--batch", "0"]);
+    assert!(!ok && err.contains("--batch must be 1..=256"), "{err}");
 }
 
 #[test]

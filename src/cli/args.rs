@@ -170,6 +170,10 @@ pub enum Command {
         /// `critic_weight_<m>`).
         #[arg(long)]
         trace: Option<PathBuf>,
+        /// Run this many episodes side by side, one batched policy forward per tick (the
+        /// episodes differ from one-at-a-time ones by float rounding; not with --gif / --trace).
+        #[arg(long, default_value_t = 1)]
+        batch: usize,
     },
     /// One line per run of a study: done (final return), partial (step / budget, checkpoint
     /// age), missing, or from another config; totals and the core-hours left.

@@ -1,9 +1,11 @@
-//! `mmrl eval`: a finished (or partial) run's checkpoint, evaluated with the mean action, and
-//! optionally its first evaluation episode recorded as a GIF.
+//! `mmrl eval`: a finished (or partial) run's checkpoint, evaluated with the mean action (one
+//! episode after another, or `--batch N` side by side), and optionally its first evaluation
+//! episode recorded as a GIF.
 
 use crate::config::load_study;
 use crate::engine::DeviceChoice;
 use crate::engine::checkpoint::write_to_user_path;
+use crate::experiment::evaluate::evaluate_batched;
 use crate::experiment::evaluate_observed;
 use crate::experiment::recording::EpisodeRecorder;
 use crate::experiment::render::encode_gif;
@@ -19,19 +21,38 @@ const MAX_GIF_STEPS: usize = 1_000_000;
 /// GIF frame delay in hundredths of a second: 5 = 20 Hz, the driving env's step rate.
 const GIF_DELAY_CS: u16 = 5;
 
+/// What `mmrl eval` was asked.
+pub(super) struct EvalRequest<'a> {
+    /// The run directory.
+    pub run_dir: &'a Path,
+    /// Episodes to run.
+    pub episodes: usize,
+    /// The condition (default: the run's own).
+    pub condition: Option<&'a str>,
+    /// `--device`.
+    pub device: &'a str,
+    /// `--gif`: where episode 0's GIF goes.
+    pub gif: Option<&'a Path>,
+    /// `--gif-steps`.
+    pub gif_steps: usize,
+    /// `--trace`: where every step's CSV row goes.
+    pub trace: Option<&'a Path>,
+    /// `--batch`: episodes side by side.
+    pub batch: usize,
+}
+
 /// Run `mmrl eval`.
-pub(super) fn eval_command(
-    run_dir: &Path,
-    episodes: usize,
-    condition: Option<&str>,
-    device: &str,
-    gif: Option<&Path>,
-    gif_steps: usize,
-    trace: Option<&Path>,
-) -> Result<()> {
+pub(super) fn eval_command(request: &EvalRequest) -> Result<()> {
+    let &EvalRequest { run_dir, episodes, condition, device, gif, gif_steps, trace, batch } = request;
     let device = device.parse::<DeviceChoice>()?.autodiff_device()?;
     if episodes == 0 {
         bail!("--episodes must be at least 1");
+    }
+    if batch == 0 || batch > crate::config::schema::MAX_EVAL_BATCH {
+        bail!("--batch must be 1..={} episodes side by side, got {batch}", crate::config::schema::MAX_EVAL_BATCH);
+    }
+    if batch > 1 && (gif.is_some() || trace.is_some()) {
+        bail!("--batch runs episodes side by side; --gif and --trace follow one episode after another: drop --batch");
     }
     if gif.is_some() && gif_steps == 0 {
         bail!("--gif-steps must be at least 1");
@@ -39,7 +60,22 @@ pub(super) fn eval_command(
     if gif_steps > MAX_GIF_STEPS {
         bail!("--gif-steps must be at most {MAX_GIF_STEPS} (an episode's frames), got {gif_steps}");
     }
-    let LoadedRun { mut agent, mut env, seed } = load_run(run_dir, condition, &device)?;
+    let LoadedRun { mut agent, mut envs, seed } = load_run(run_dir, condition, &device, batch.min(episodes))?;
+    if batch > 1 {
+        let started = std::time::Instant::now();
+        let r = evaluate_batched(&mut agent, &mut envs, episodes, seed, 0);
+        println!(
+            "{}: eval return {:.2} +- {:.2} over {} episodes ({} side by side, {:.1} s)",
+            run_dir.display(),
+            r.mean_return,
+            r.std_return,
+            r.returns.len(),
+            envs.len(),
+            started.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
+    let mut env = envs.swap_remove(0);
     let mut recorder = EpisodeRecorder::new(&env.spec().modalities, 0, gif_steps + 1);
     if gif.is_some() && !recorder.has_images() {
         bail!("--gif: the run's modalities include no camera (rgb, events or depth) to record");
@@ -77,17 +113,18 @@ pub(super) fn eval_command(
     Ok(())
 }
 
-/// A run's trained agent and a fresh env of its condition.
+/// A run's trained agent and fresh envs of its condition.
 struct LoadedRun {
     agent: Agent,
-    env: Box<dyn Env>,
+    /// Fresh envs of its condition (one, or `--batch` of them).
+    envs: Vec<Box<dyn Env>>,
     /// The run's seed (evaluation seeds derive from it).
     seed: u64,
 }
 
 /// Load the run at `dir` (its config, verified checkpoint and seed) for `condition` (default:
-/// the run's own).
-fn load_run(dir: &Path, condition: Option<&str>, device: &burn::tensor::Device) -> Result<LoadedRun> {
+/// the run's own), with `envs` envs (at least one).
+fn load_run(dir: &Path, condition: Option<&str>, device: &burn::tensor::Device, envs: usize) -> Result<LoadedRun> {
     let config = dir.join("config.toml");
     let study = load_study(&config).context("the run directory's config.toml")?;
     let v = &study.variants[0];
@@ -138,6 +175,6 @@ fn load_run(dir: &Path, condition: Option<&str>, device: &burn::tensor::Device) 
     }
     agent.load_params(params)?;
     let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
-    let env = v.config.env.build(&specs, &condition)?;
-    Ok(LoadedRun { agent, env, seed })
+    let envs = (0..envs.max(1)).map(|_| v.config.env.build(&specs, &condition)).collect::<Result<Vec<_>, _>>()?;
+    Ok(LoadedRun { agent, envs, seed })
 }

@@ -202,14 +202,17 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Eval { run_dir, episodes, condition, device, gif, gif_steps, trace } => eval::eval_command(
-            &run_dir,
-            episodes,
-            condition.as_deref(),
-            &device,
-            gif.as_deref(),
-            gif_steps,
-            trace.as_deref(),
-        ),
+        Command::Eval { run_dir, episodes, condition, device, gif, gif_steps, trace, batch } => {
+            eval::eval_command(&eval::EvalRequest {
+                run_dir: &run_dir,
+                episodes,
+                condition: condition.as_deref(),
+                device: &device,
+                gif: gif.as_deref(),
+                gif_steps,
+                trace: trace.as_deref(),
+                batch,
+            })
+        }
     }
 }
