@@ -1,7 +1,7 @@
 //! Planning before running: from a pilot's spreads, the seeds per arm a design needs, or what a
 //! seed budget can decide. With n seeds per arm and sample stds s_x, s_y, Welch's statistic for a
 //! true difference e is about e / sqrt((s_x^2 + s_y^2) / n) on the Welch-Satterthwaite degrees of
-//! freedom, so (the normal-approximation rule with t quantiles, as in [`super::seeds_needed`]):
+//! freedom, so (the normal-approximation rule with t quantiles, as in [`super::seeds_needed`](mod@super::seeds_needed)):
 //! - to tell apart an effect e at two-sided alpha with power 1 - beta: e / se >= t_{1-alpha/2} + t_{1-beta};
 //! - to show "level within +-m" by TOST when the true difference is e (|e| < m):
 //!   (m - |e|) / se >= t_{1-alpha} + t_{1-beta}.
