@@ -125,10 +125,8 @@ pub(super) fn plan_command(request: &PlanRequest) -> Result<()> {
                 None => "> 10000".into(),
             };
             let (power, seeds) = sequential_power(&plan, effect, sx, sy, STUDIES);
-            let margin = study.report.margin.map(|f| match &study.report.margin_of {
-                None => f,
-                Some(of) => f * by_arm.get(&(c.to_string(), of.clone())).map_or(f64::NAN, |a| mean(&a.values).abs()),
-            });
+            let margin =
+                study.report.margin_given(|of| by_arm.get(&(c.to_string(), of.to_string())).map(|a| mean(&a.values)));
             let level = match margin {
                 Some(mg) => match equivalence_seeds(d, sx, sy, mg, ALPHA, POWER) {
                     Some(n) => format!("{n} (at +-{mg:.1})"),

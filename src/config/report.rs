@@ -77,6 +77,20 @@ impl ReportSettings {
         }
     }
 
+    /// The margin in one condition: the declared one, or that fraction of `|mean|` of
+    /// [`ReportSettings::margin_of`]'s values there (`reference_mean` is asked for it); `None`
+    /// without a margin, or where that mean is missing, zero or not finite.
+    pub fn margin_given(&self, reference_mean: impl FnOnce(&str) -> Option<f64>) -> Option<f64> {
+        let m = self.margin?;
+        match &self.margin_of {
+            None => Some(m),
+            Some(of) => {
+                let mean = reference_mean(of)?.abs();
+                (mean.is_finite() && mean > 0.0).then_some(m * mean)
+            }
+        }
+    }
+
     /// The margin in words: `+-20.0` or `+-10 % of blind's mean`, with the reason where given;
     /// `None` without a margin.
     pub fn margin_text(&self) -> Option<String> {

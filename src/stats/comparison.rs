@@ -94,20 +94,25 @@ pub struct Comparison {
 /// The fixed-sample verdict of `x` against `y` at level `alpha`, with equivalence at `margin`
 /// where given (see the module doc); what [`compare`] decides with, without the bootstrap.
 pub fn verdict(x: &[f64], y: &[f64], alpha: f64, margin: Option<f64>) -> Verdict {
-    if x.len() < 2 || y.len() < 2 {
+    let equivalence = margin.map(|m| (m, tost(x, y, m, alpha)));
+    decide(x.len(), y.len(), &welch(x, y), equivalence, alpha)
+}
+
+/// The verdict from the tests already taken: Welch's, and TOST at its margin where declared.
+fn decide(n_x: usize, n_y: usize, w: &Welch, equivalence: Option<(f64, Equivalence)>, alpha: f64) -> Verdict {
+    if n_x < 2 || n_y < 2 {
         // One seed has no spread: no test.
         return Verdict::NotToldApart;
     }
-    let w = welch(x, y);
     if w.p < alpha {
         let ahead = w.t > 0.0;
-        if smallest_permutation_p(x.len(), y.len()) >= alpha {
+        if smallest_permutation_p(n_x, n_y) >= alpha {
             return Verdict::Leaning { ahead };
         }
         return if ahead { Verdict::Ahead } else { Verdict::Behind };
     }
-    match margin {
-        Some(m) if tost(x, y, m, alpha).p < alpha => Verdict::Level { margin: m },
+    match equivalence {
+        Some((m, e)) if e.p < alpha => Verdict::Level { margin: m },
         _ => Verdict::NotToldApart,
     }
 }
@@ -128,18 +133,20 @@ pub fn compare(x: &[f64], y: &[f64], bootstrap: &Bootstrap, margin: Option<f64>)
     let improvement = bootstrap.ci_two(&[x], &[y], probability_of_improvement);
     let smallest_p = smallest_permutation_p(x.len(), y.len());
     let (s_x, s_y) = (sample_std(x), sample_std(y));
+    let welch = welch(x, y);
+    let equivalence = margin.map(|m| tost(x, y, m, alpha));
     Comparison {
         n_x: x.len(),
         n_y: y.len(),
         difference,
-        welch: welch(x, y),
+        verdict: decide(x.len(), y.len(), &welch, margin.zip(equivalence), alpha),
+        welch,
         improvement,
         smallest_p,
         seeds_needed: at_least_decidable(seeds_needed(difference.point, s_x, s_y, alpha, 0.8), alpha),
         margin,
-        equivalence: margin.map(|m| tost(x, y, m, alpha)),
+        equivalence,
         equivalence_seeds: margin.and_then(|m| equivalence_seeds(difference.point, s_x, s_y, m, alpha, 0.8)),
-        verdict: verdict(x, y, alpha, margin),
     }
 }
 

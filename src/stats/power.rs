@@ -47,10 +47,11 @@ pub fn sequential_power(plan: &SequentialPlan, effect: f64, s_x: f64, s_y: f64, 
     for _ in 0..studies {
         let x: Vec<f64> = (0..n).map(|_| nx.sample(&mut rng)).collect();
         let y: Vec<f64> = (0..n).map(|_| ny.sample(&mut rng)).collect();
-        let at = plan.stages.iter().enumerate().find(|&(k, &s)| plan.look(k, &x[..s], &y[..s]).decided.is_some());
+        let at =
+            plan.stages.iter().enumerate().find_map(|(k, &s)| plan.look(k, &x[..s], &y[..s]).decided.map(|d| (s, d)));
         match at {
-            Some((k, &s)) => {
-                decided += usize::from(plan.look(k, &x[..s], &y[..s]).decided == Some(true));
+            Some((s, ahead)) => {
+                decided += usize::from(ahead);
                 seeds += s;
             }
             None => seeds += n,

@@ -46,20 +46,6 @@ impl Pair {
     }
 }
 
-/// The equivalence margin of `condition` under `settings`: the declared one, or that fraction of
-/// `margin_of`'s mean there (`None` without a margin, or without that variant's runs there).
-pub fn margin_in(settings: &ReportSettings, cells: &BTreeMap<String, Cell>) -> Option<f64> {
-    let m = settings.margin?;
-    match &settings.margin_of {
-        None => Some(m),
-        Some(of) => {
-            let cell = cells.get(of).filter(|c| c.n() > 0)?;
-            let mean = crate::stats::mean(&cell.values).abs();
-            (mean > 0.0).then_some(m * mean)
-        }
-    }
-}
-
 /// Mean core-hours per run of `variant` in `condition` (NaN without runs).
 fn core_hours_per_run(runs: &[RunRecord], variant: &str, condition: &str) -> f64 {
     let hours: Vec<f64> = runs
@@ -106,7 +92,9 @@ pub fn compare_all(
     let mut out = Vec::new();
     for (condition, cells) in by_condition {
         let names: Vec<String> = cells.iter().filter(|(_, c)| c.n() > 0).map(|(v, _)| v.clone()).collect();
-        let m = margin.and_then(|s| margin_in(s, cells));
+        let m = margin.and_then(|s| {
+            s.margin_given(|of| cells.get(of).filter(|c| c.n() > 0).map(|c| crate::stats::mean(&c.values)))
+        });
         for (x, y) in pairs(&names, focus) {
             let (x, y) = (&x, &y);
             let comparison = compare(&cells[x].values, &cells[y].values, bootstrap, m);

@@ -240,17 +240,9 @@ pub fn take_looks(
     let mut record =
         SequentialRecord { measure: MEASURES[m].0.to_string(), ..SequentialRecord::planned(plan, settings) };
     let last_look = plan.stages.len() - 1;
-    // The margin at condition `c` with `n` seeds per arm: the declared one, or that fraction of
-    // `margin_of`'s mean over its first n seeds there.
+    // The margin at condition `c` with `n` seeds per arm (of `margin_of`'s first n seeds there).
     let margin_at = |c: &str, n: usize| -> Option<f64> {
-        let m = settings.margin?;
-        match &settings.margin_of {
-            None => Some(m),
-            Some(of) => {
-                let mean = crate::stats::mean(&values(of, c, n)).abs();
-                (mean > 0.0).then_some(m * mean)
-            }
-        }
+        settings.margin_given(|of| Some(values(of, c, n)).filter(|v| !v.is_empty()).map(|v| crate::stats::mean(&v)))
     };
     for (k, &n) in plan.stages.iter().enumerate() {
         if open.is_empty() {

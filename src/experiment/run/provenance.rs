@@ -112,6 +112,7 @@ fn one() -> usize {
 impl Provenance {
     /// This process, now, starting at `first_step`.
     pub fn now(first_step: usize) -> Provenance {
+        let cpu = CpuInfo::detect();
         Provenance {
             mmrl_version: env!("CARGO_PKG_VERSION").into(),
             git_commit: env!("MMRL_GIT_COMMIT").into(),
@@ -119,8 +120,8 @@ impl Provenance {
             binary_sha256: binary_sha256(),
             rustc: env!("MMRL_RUSTC").into(),
             cpu_model: cpu_model(),
-            cpu_id: cpu_id(),
-            cpu: Some(CpuInfo::detect()),
+            cpu_id: cpu.id_text(),
+            cpu: Some(cpu),
             isa: Isa::detect(),
             threads: rayon::current_num_threads(),
             host: host_name(),
@@ -217,17 +218,7 @@ fn cpu_model() -> String {
 /// instruction-set level but other caches need not agree in the last bit; `tests/update_pinned.rs`
 /// keys its digests by this.
 pub fn cpu_id() -> String {
-    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let field = |name: &str| {
-        cpuinfo
-            .lines()
-            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
-            .and_then(|l| l.split_once(':'))
-            .map_or("unknown".to_string(), |(_, v)| v.trim().to_string())
-    };
-    let caches = cpu0_caches();
-    let caches = if caches.is_empty() { "unknown".to_string() } else { caches.join(", ") };
-    format!("family {} model {}; caches {caches}", field("cpu family"), field("model"))
+    CpuInfo::detect().id_text()
 }
 
 /// The CPU as `/proc/cpuinfo` (its first processor) and cpu0's sysfs caches describe it; a field
@@ -251,6 +242,12 @@ impl CpuInfo {
     pub fn detect() -> CpuInfo {
         let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
         CpuInfo::parse(&cpuinfo, cpu0_caches())
+    }
+
+    /// [`cpu_id`]'s text: `family F model M; caches ...` (`unknown` without caches).
+    pub fn id_text(&self) -> String {
+        let caches = if self.caches.is_empty() { "unknown".to_string() } else { self.caches.join(", ") };
+        format!("family {} model {}; caches {caches}", self.family, self.model)
     }
 
     /// The fields of the first processor in `cpuinfo` (the text of `/proc/cpuinfo`).

@@ -97,21 +97,22 @@ impl SlurmOptions {
         if self.gpus_per_task.is_some() { "cuda" } else { "cpu" }
     }
 
-    /// The `#SBATCH` lines for placement (partition, time, constraint, nodelist), shared by every
-    /// job of a study so that its runs and looks land on the same kind of node.
-    fn placement_lines(&self) -> String {
-        let mut s = String::new();
-        for (flag, value) in [
+    /// The placement settings given (partition, time, constraint, nodelist), by sbatch flag name.
+    fn placement(&self) -> impl Iterator<Item = (&'static str, &String)> {
+        [
             ("partition", &self.partition),
             ("time", &self.time),
             ("constraint", &self.constraint),
             ("nodelist", &self.nodelist),
-        ] {
-            if let Some(v) = value {
-                s.push_str(&format!("#SBATCH --{flag}={v}\n"));
-            }
-        }
-        s
+        ]
+        .into_iter()
+        .filter_map(|(flag, value)| value.as_ref().map(|v| (flag, v)))
+    }
+
+    /// The `#SBATCH` lines for placement, shared by every job of a study so that its runs and
+    /// looks land on the same kind of node.
+    fn placement_lines(&self) -> String {
+        self.placement().map(|(flag, v)| format!("#SBATCH --{flag}={v}\n")).collect()
     }
 
     /// `mmrl run`'s flags for a run: `--no-report --device D [--steps N]`.
@@ -123,15 +124,8 @@ impl SlurmOptions {
     /// The flags that give a later `mmrl slurm` the same placement (what a look job passes on).
     pub fn command_flags(&self) -> Vec<String> {
         let mut flags = vec!["--cpus-per-task".to_string(), self.cpus_per_task.to_string()];
-        for (flag, value) in [
-            ("--partition", &self.partition),
-            ("--time", &self.time),
-            ("--constraint", &self.constraint),
-            ("--nodelist", &self.nodelist),
-        ] {
-            if let Some(v) = value {
-                flags.extend([flag.to_string(), v.clone()]);
-            }
+        for (flag, v) in self.placement() {
+            flags.extend([format!("--{flag}"), v.clone()]);
         }
         if let Some(g) = self.gpus_per_task {
             flags.extend(["--gpus-per-task".to_string(), g.to_string()]);
