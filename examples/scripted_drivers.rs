@@ -62,6 +62,8 @@ fn main() {
     let mut env = cfg.build_highway(&spec.modalities, "ClearNoon").unwrap_or_else(|e| panic!("{e}"));
     let (half, lane_width, lanes) = (env.road().half_width, env.road().lane_width, env.road().lanes);
     let drivers = [
+        ("blind: cruise 3 m/s", Driver::Cruise(3.0)),
+        ("blind: cruise 5 m/s", Driver::Cruise(5.0)),
         ("blind: cruise 8 m/s", Driver::Cruise(8.0)),
         ("blind: cruise 10 m/s", Driver::Cruise(10.0)),
         ("blind: cruise 12 m/s", Driver::Cruise(12.0)),

@@ -160,3 +160,27 @@ fn evaluation_batches_are_bounded() {
     refused(&with("0"), &["eval_batch", "must be at least 1"]);
     refused(&with("100000"), &["eval_batch", "256"]);
 }
+
+#[test]
+fn highway_presets_and_camera_tilts_are_checked() {
+    let highway = format!(
+        "{}\n[encoder]\nkind = \"sac-ae\"\n",
+        BASE.replace("kind = \"synthetic\"", "kind = \"highway\"").replace("64", "32")
+    );
+    let (ok, out, err) =
+        validate(&highway.replace("kind = \"highway\"", "kind = \"highway\"\npreset = \"perception\""));
+    assert!(ok, "{out}{err}");
+    refused(
+        &highway.replace("kind = \"highway\"", "kind = \"highway\"\npreset = \"sunny\""),
+        &["unknown highway preset \"sunny\"", "`perception`"],
+    );
+    // 60 deg down plus half the 60 deg field of view would turn the top rays backwards.
+    refused(
+        &highway.replace("kind = \"highway\"", "kind = \"highway\"\ncamera = { pitch = 60.0 }"),
+        &["env.camera.pitch", "half the vertical field of view", "|pitch| < 55.0"],
+    );
+    refused(
+        &highway.replace("kind = \"highway\"", "kind = \"highway\"\ncamera = { pitch = 70.0 }"),
+        &["camera.pitch", "70"],
+    );
+}

@@ -397,3 +397,28 @@ fn carlas_camera_defaults_have_no_sensor_noise_and_bloom_on() {
     };
     assert!(night("bloom_intensity = 0.675\n") > night("bloom_intensity = 0.0\n"));
 }
+
+#[test]
+fn a_mixed_condition_draws_one_weather_per_episode_and_keeps_the_fixed_conditions_traffic() {
+    let cfg = config("[mixed]\nDayNight = [\"ClearNoon\", \"ClearNight\"]\n");
+    assert!(cfg.conditions().contains(&"DayNight".to_string()));
+    let mut mixed = env(&cfg, "DayNight", 32);
+    let (mut noon, mut night) = (env(&cfg, "ClearNoon", 32), env(&cfg, "ClearNight", 32));
+    let mut seen = [0; 2];
+    for seed in 0..16 {
+        let frames = mixed.reset(seed).frames;
+        let altitude = mixed.weather().sun_altitude_angle;
+        // Every other draw of the episode is the fixed condition's: same frames as that weather.
+        let fixed = if altitude > 0.0 { &mut noon } else { &mut night };
+        assert_eq!(hash(&frames), hash(&fixed.reset(seed).frames), "seed {seed}");
+        seen[usize::from(altitude < 0.0)] += 1;
+        // The weather holds all episode.
+        mixed.step(&[0.0, 0.5]);
+        assert_eq!(mixed.weather().sun_altitude_angle, altitude);
+    }
+    assert!(seen[0] >= 3 && seen[1] >= 3, "noon / night episodes: {seen:?}");
+    // A member that is not a fixed weather is refused where it is.
+    let bad = config("[mixed]\nStorm = [\"ClearNoon\", \"Dynamic\"]\n");
+    let err = bad.validate(&cameras(32)).unwrap_err();
+    assert!(err.to_string().contains("mixed.Storm[1]"), "{err}");
+}

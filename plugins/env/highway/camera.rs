@@ -27,6 +27,11 @@ pub struct CameraConfig {
     pub mount_forward: f32,
     /// Mount height (m).
     pub mount_height: f32,
+    /// Tilt of the optical axis below the horizon (deg; 0, level, as CARLA's default
+    /// `Rotation` and the released code's camera; negative tilts up). Its magnitude plus half the
+    /// vertical field of view must stay under 85 deg, so that every ray still travels forward.
+    /// A pitched camera's depth is the distance along the level forward axis.
+    pub pitch: f32,
     /// Auto-exposure adaptation dark -> bright (f-stops per second).
     pub exposure_speed_up: f32,
     /// Auto-exposure adaptation bright -> dark (f-stops per second).
@@ -84,6 +89,7 @@ impl Default for CameraConfig {
             fov: 60.0,
             mount_forward: 1.0,
             mount_height: 1.5,
+            pitch: 0.0,
             exposure_speed_up: 3.0,
             exposure_speed_down: 1.0,
             exposure_min_bright: 12.0,
@@ -113,6 +119,7 @@ impl CameraConfig {
             ("fov", self.fov, 10.0, 170.0),
             ("mount_height", self.mount_height, 0.1, 10.0),
             ("mount_forward", self.mount_forward, -5.0, 5.0),
+            ("pitch", self.pitch, -60.0, 60.0),
             ("exposure_speed_up", self.exposure_speed_up, 0.0, 100.0),
             ("exposure_speed_down", self.exposure_speed_down, 0.0, 100.0),
             ("exposure_min_bright", self.exposure_min_bright, -10.0, 25.0),
@@ -143,6 +150,34 @@ impl CameraConfig {
             ));
         }
         Ok(())
+    }
+}
+
+/// The most a camera may tilt, plus half its vertical field of view (deg): every ray must still
+/// travel forward for the renderer's row-wise ground pass.
+pub const MAX_TILT_EDGE_DEG: f32 = 85.0;
+
+impl CameraConfig {
+    /// Half the vertical field of view (deg) of a `height x width` frame.
+    pub fn half_vertical_fov(&self, height: usize, width: usize) -> f32 {
+        ((self.fov.to_radians() * 0.5).tan() * height as f32 / width as f32).atan().to_degrees()
+    }
+
+    /// Whether `pitch` leaves every ray of a `height x width` frame travelling forward: its
+    /// magnitude plus half the vertical field of view under [`MAX_TILT_EDGE_DEG`].
+    pub fn check_pitch(&self, height: usize, width: usize) -> Result<(), String> {
+        let half = self.half_vertical_fov(height, width);
+        if self.pitch.abs() + half < MAX_TILT_EDGE_DEG {
+            Ok(())
+        } else {
+            Err(format!(
+                "{} deg plus half the vertical field of view ({half:.1} deg at fov {} and {width}x{height}) \
+                 must stay under {MAX_TILT_EDGE_DEG} deg; allowed: |pitch| < {:.1}",
+                self.pitch,
+                self.fov,
+                MAX_TILT_EDGE_DEG - half
+            ))
+        }
     }
 }
 

@@ -3,6 +3,7 @@
 
 use crate::camera::CameraConfig;
 use crate::dvs::DvsConfig;
+use crate::preset::TaskPreset;
 use crate::road::RoadConfig;
 use crate::state::{EGO_LANE_FEATURES, LANE_FEATURES, STATE_DIM, VEHICLE_FEATURES, state_dim, state_views};
 use crate::traffic_config::TrafficConfig;
@@ -36,9 +37,17 @@ impl Default for RewardConfig {
 }
 
 /// Config of the `highway` env.
+///
+/// Read through [`crate::preset::expand`]: a `preset` names a task whose values lie under the
+/// table's own (the field-wise derive below is serde's `remote = "Self"` form, wrapped by the
+/// `Deserialize` impl after the struct).
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(remote = "Self", deny_unknown_fields)]
 pub struct HighwayConfig {
+    /// The named task these values start from (`perception`; unset: the default highway). Keys
+    /// set beside it win over the preset's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<TaskPreset>,
     /// Traffic cars: the `released` preset spawns this many (20; the supplement's "increased
     /// vehicles" case uses 30); `persistent` keeps this many in its window (unset: from
     /// `traffic.density`).
@@ -97,6 +106,11 @@ pub struct HighwayConfig {
     /// Custom weather conditions by name (unset parameters take ClearNoon's values).
     #[serde(default)]
     pub weather: BTreeMap<String, WeatherParams>,
+    /// Conditions that draw one fixed weather per episode, uniformly from the episode's seed
+    /// (`[env.mixed] DayNight = ["ClearNoon", "ClearNight"]`; built-in presets other than
+    /// `Dynamic`, or custom weathers), for training across conditions.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub mixed: BTreeMap<String, Vec<String>>,
     /// How the `Dynamic` condition runs (speed factor, start phase).
     #[serde(default)]
     pub dynamic: DynamicConfig,
@@ -125,6 +139,20 @@ fn default_off_road() -> f32 {
 }
 fn default_true() -> bool {
     true
+}
+
+impl<'de> Deserialize<'de> for HighwayConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let table = crate::preset::expand(toml::Table::deserialize(deserializer)?).map_err(D::Error::custom)?;
+        HighwayConfig::deserialize(toml::Value::Table(table)).map_err(|e| D::Error::custom(e.to_string().trim()))
+    }
+}
+
+impl Serialize for HighwayConfig {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        HighwayConfig::serialize(self, serializer)
+    }
 }
 
 impl Default for HighwayConfig {
@@ -195,6 +223,9 @@ impl EnvConfig for HighwayConfig {
             }
             w.validate(&format!("weather.{name}"))?;
         }
+        for (name, list) in &self.mixed {
+            weather::mixed_members(name, list, &self.weather)?;
+        }
         if modalities.is_empty() {
             return Err(InvalidConfig::new("", "needs at least one modality (rgb, events, depth or state)"));
         }
@@ -253,11 +284,16 @@ impl EnvConfig for HighwayConfig {
                 }
             }
         }
+        if let Some((name, height, width)) = size {
+            self.camera
+                .check_pitch(height, width)
+                .map_err(|msg| InvalidConfig::new("camera.pitch", format!("{msg} (modality `{name}`)")))?;
+        }
         Ok(())
     }
 
     fn conditions(&self) -> Vec<String> {
-        weather::condition_names(&self.weather)
+        weather::condition_names(&self.weather, &self.mixed)
     }
 
     fn default_condition(&self) -> String {

@@ -52,6 +52,8 @@ pub struct Highway {
     cfg: HighwayConfig,
     road: Road,
     condition: Condition,
+    /// The member of a [`Condition::Drawn`] this episode runs under.
+    drawn: usize,
     dynamic: DynamicWeather,
     limits: Limits,
     ego: Ego,
@@ -84,6 +86,7 @@ impl Highway {
         match self.condition {
             Condition::Fixed(w) => w,
             Condition::Dynamic => self.dynamic.params(),
+            Condition::Drawn(ref members) => members[self.drawn],
         }
     }
 
@@ -531,6 +534,11 @@ impl Env for Highway {
                 self.traffic = Traffic::spawn_window(&self.road, cars, &ego, &window, &mut self.traffic_rng);
             }
         }
+        if let Condition::Drawn(members) = &self.condition {
+            // Its own stream, so that every other draw of the episode is the fixed condition's.
+            let mut draw = ChaCha8Rng::seed_from_u64(seed ^ 0x6d69_7865_6400_0000);
+            self.drawn = draw.gen_range(0..members.len());
+        }
         let phase = [self.rng.r#gen(), self.rng.r#gen(), self.rng.r#gen()];
         self.dynamic = DynamicWeather::start(&self.cfg.dynamic, phase);
         self.camera.reset();
@@ -616,7 +624,7 @@ impl HighwayConfig {
     /// The env itself (not boxed), for tools that look inside: `mmrl render`, tests, benches.
     pub fn build_highway(&self, modalities: &[ModalitySpec], condition: &str) -> Result<Highway, InvalidConfig> {
         self.validate(modalities)?;
-        let condition = weather::condition(condition, &self.weather)?;
+        let condition = weather::condition(condition, &self.weather, &self.mixed)?;
         let spec = self.spec(modalities);
         let needs = needs(&spec.modalities);
         let (h, w) = needs.image.unwrap_or((1, 1));
@@ -628,6 +636,7 @@ impl HighwayConfig {
             spec,
             cfg: self.clone(),
             condition,
+            drawn: 0,
             dynamic: DynamicWeather::new([0.0; 3]),
             limits: Limits::default(),
             ego,
@@ -637,7 +646,7 @@ impl HighwayConfig {
             road,
             rng: ChaCha8Rng::seed_from_u64(0),
             needs,
-            renderer: needs.image.map(|(h, w)| Renderer::new(w, h, self.camera.fov)),
+            renderer: needs.image.map(|(h, w)| Renderer::new(w, h, self.camera.fov, self.camera.pitch)),
             camera: RgbCamera::new(&self.camera),
             dvs: Dvs::new(&self.dvs, w, h),
             previous_camera: camera_pose,

@@ -29,7 +29,7 @@
 //! `state` modality's views), [`road`] (centreline from a curvature profile; (s, d) <-> world),
 //! [`vehicle`] (body types, paints, the ego's kinematic bicycle), [`traffic`] (IDM + MOBIL cars
 //! in road coordinates, the per-lane index) and [`traffic_config`] (`[env.traffic]` presets ->
-//! a plan), [`collision`] (oriented boxes, separating axes, impulses), [`weather`] (CARLA
+//! a plan), [`preset`] (`[env] preset`: named tasks laid under the study's `[env]`), [`collision`] (oriented boxes, separating axes, impulses), [`weather`] (CARLA
 //! presets, DazzlingSunlight, CARLA 0.9.13's dynamic weather), [`scene`] (what the renderer
 //! sees), [`atmosphere`] (sun / sky illuminance, sky radiance, fog and rain extinction),
 //! [`render`] (ray caster + deferred shading -> HDR radiance, planar depth, motion), [`camera`]
@@ -47,6 +47,7 @@ pub mod config;
 pub mod dvs;
 pub mod env;
 pub mod fast_math;
+pub mod preset;
 pub mod render;
 pub mod road;
 pub mod scene;

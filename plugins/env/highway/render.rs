@@ -84,6 +84,8 @@ pub struct Renderer {
     pub height: usize,
     inv_tan_x: f32,
     inv_tan_y: f32,
+    /// `(sin, cos)` of the camera's pitch below the horizon.
+    pitch: (f32, f32),
     /// Radians one pixel subtends horizontally.
     pub pixel_angle: f32,
     /// Per pixel, the camera-space ray `(left, up)` per metre forward, its length and 1 / length.
@@ -146,15 +148,27 @@ fn value_noise(x: f32, y: f32) -> f32 {
 }
 
 impl Renderer {
-    /// A `width x height` camera with horizontal field of view `fov_deg`.
-    pub fn new(width: usize, height: usize, fov_deg: f32) -> Self {
+    /// A `width x height` camera with horizontal field of view `fov_deg`, tilted `pitch_deg`
+    /// below the horizon (0: level; it must stay under 90 deg minus half the vertical field of
+    /// view, which [`crate::camera::CameraConfig::validate`] checks).
+    ///
+    /// Every ray is stored per metre of *level* forward travel, so that all rays of a row still
+    /// share one up component (the row-wise ground pass of `trace_world` holds), and a pixel's
+    /// depth is its distance along the level forward axis (at pitch 0: the planar depth along
+    /// the optical axis, as before).
+    pub fn new(width: usize, height: usize, fov_deg: f32, pitch_deg: f32) -> Self {
         let tan_x = (fov_deg.to_radians() * 0.5).tan();
         let n = width * height;
         let tan_y = tan_x * height as f32 / width as f32;
+        let (sin_p, cos_p) = pitch_deg.to_radians().sin_cos();
         let rays = (0..n)
             .map(|p| {
                 let left = -(2.0 * ((p % width) as f32 + 0.5) / width as f32 - 1.0) * tan_x;
                 let up = -(2.0 * ((p / width) as f32 + 0.5) / height as f32 - 1.0) * tan_y;
+                // The camera ray (1, left, up) tilted down by the pitch, per level metre forward
+                // (at pitch 0 exactly the camera ray: cos = 1, sin = 0).
+                let forward = cos_p + up * sin_p;
+                let (left, up) = (left / forward, (up * cos_p - sin_p) / forward);
                 let len = (1.0 + left * left + up * up).sqrt();
                 [left, up, len, 1.0 / len]
             })
@@ -164,6 +178,7 @@ impl Renderer {
             height,
             inv_tan_x: 1.0 / tan_x,
             inv_tan_y: 1.0 / tan_y,
+            pitch: (sin_p, cos_p),
             pixel_angle: fov_deg.to_radians() / width as f32,
             rays,
             gbuf: vec![EMPTY; n],
@@ -188,7 +203,7 @@ impl Renderer {
         [cos - sin * left, sin + cos * left, up]
     }
 
-    /// Project world point `p` into `cam`: (column, row, forward distance).
+    /// Project world point `p` into `cam`: (column, row, distance along the optical axis).
     #[inline]
     pub fn project(&self, cam: &CameraPose, p: [f32; 3]) -> (f32, f32, f32) {
         self.project_with(cam, cam.yaw.sin_cos(), p)
@@ -198,11 +213,15 @@ impl Renderer {
     #[inline]
     fn project_with(&self, cam: &CameraPose, (sin, cos): (f32, f32), p: [f32; 3]) -> (f32, f32, f32) {
         let (rx, ry, rz) = (p[0] - cam.x, p[1] - cam.y, p[2] - cam.z);
-        let fwd = rx * cos + ry * sin;
+        let level_fwd = rx * cos + ry * sin;
         let left = -rx * sin + ry * cos;
+        // Into the pitched camera's frame (the identity at pitch 0).
+        let (sin_p, cos_p) = self.pitch;
+        let fwd = level_fwd * cos_p - rz * sin_p;
+        let up = level_fwd * sin_p + rz * cos_p;
         let inv_f = 1.0 / fwd.max(1e-3);
         let col = (1.0 - left * inv_f * self.inv_tan_x) * 0.5 * self.width as f32;
-        let row = (1.0 - rz * inv_f * self.inv_tan_y) * 0.5 * self.height as f32;
+        let row = (1.0 - up * inv_f * self.inv_tan_y) * 0.5 * self.height as f32;
         (col, row, fwd)
     }
 
@@ -698,7 +717,7 @@ mod tests {
     #[test]
     fn depth_of_a_box_ahead_is_its_distance_and_ground_depth_is_analytic() {
         let road = Road::new(&RoadConfig::default());
-        let mut r = Renderer::new(64, 64, 60.0);
+        let mut r = Renderer::new(64, 64, 60.0, 0.0);
         let y = road.lane_centre(1);
         let car = SceneCar {
             id: 0,
@@ -721,5 +740,51 @@ mod tests {
         let v = (2.0 * (63.0 + 0.5) / 64.0 - 1.0) * (30f32.to_radians().tan());
         assert!((r.depth[63 * 64 + 5] - 1.5 / v).abs() < 1e-3);
         assert_eq!(r.depth[0], FAR, "top-left is sky");
+    }
+
+    #[test]
+    fn a_pitched_camera_sees_the_ground_nearer_and_projects_its_optical_axis_to_the_centre() {
+        let road = Road::new(&RoadConfig::default());
+        let pitch = 20f32;
+        let mut r = Renderer::new(64, 64, 60.0, pitch);
+        let sc = scene(&road, &[]);
+        let atm = Atmosphere::new(&sc.weather, r.pixel_angle);
+        r.render(&sc, &atm);
+        // Row 63's ray is `pitch` plus its angle below the axis under the horizon; its depth is
+        // the level distance to the ground it meets.
+        let below = ((2.0 * (63.0 + 0.5) / 64.0 - 1.0) * 30f32.to_radians().tan()).atan();
+        let want = 1.5 / (pitch.to_radians() + below).tan();
+        assert!((r.depth[63 * 64 + 5] - want).abs() < 1e-3, "{} vs {want}", r.depth[63 * 64 + 5]);
+        // The top row, 30 deg above the axis, is 10 deg above the horizon: sky.
+        assert_eq!(r.depth[5], FAR);
+        // A point 10 m along the optical axis lands in the middle of the frame.
+        let cam = sc.camera;
+        let (s, c) = pitch.to_radians().sin_cos();
+        let (col, row, fwd) = r.project(&cam, [cam.x + 10.0 * c, cam.y, cam.z - 10.0 * s]);
+        assert!(
+            (col - 32.0).abs() < 1e-3 && (row - 32.0).abs() < 1e-3 && (fwd - 10.0).abs() < 1e-3,
+            "{col} {row} {fwd}"
+        );
+        // Projection inverts the stored rays: the ground point of pixel (40, 20) projects back to it.
+        let p = 40 * 64 + 20;
+        let dir = r.ray((0.0, 1.0), 40, 20);
+        let t = r.depth[p];
+        let (col, row, _) = r.project(&cam, [cam.x + t * dir[0], cam.y + t * dir[1], cam.z + t * dir[2]]);
+        assert!((col - 20.5).abs() < 1e-2 && (row - 40.5).abs() < 1e-2, "{col} {row}");
+    }
+
+    #[test]
+    fn pitch_zero_is_the_level_camera_bit_for_bit() {
+        let level = Renderer::new(48, 32, 60.0, 0.0);
+        // The level camera's rays as they were computed before the pitch existed.
+        // (black_box: a constant-folded tan may round differently from the run-time one.)
+        let tan_x = (std::hint::black_box(60f32).to_radians() * 0.5).tan();
+        let tan_y = tan_x * 32.0 / 48.0;
+        for (p, &[left, up, len, inv]) in level.rays.iter().enumerate() {
+            let l = -(2.0 * ((p % 48) as f32 + 0.5) / 48.0 - 1.0) * tan_x;
+            let u = -(2.0 * ((p / 48) as f32 + 0.5) / 32.0 - 1.0) * tan_y;
+            let n = (1.0 + l * l + u * u).sqrt();
+            assert_eq!([left, up, len, inv].map(f32::to_bits), [l, u, n, 1.0 / n].map(f32::to_bits));
+        }
     }
 }

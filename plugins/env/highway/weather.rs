@@ -272,32 +272,77 @@ impl DynamicWeather {
     }
 }
 
-/// A condition: fixed parameters, or the dynamic cycle.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A condition: fixed parameters, the dynamic cycle, or a per-episode draw.
+#[derive(Clone, Debug, PartialEq)]
 pub enum Condition {
     /// The same weather all episode.
     Fixed(WeatherParams),
     /// CARLA's dynamic weather.
     Dynamic,
+    /// One of these fixed weathers per episode, drawn uniformly from the episode's seed
+    /// (`[env.mixed]`).
+    Drawn(Vec<WeatherParams>),
 }
 
-/// Every condition name: the built-ins, then custom ones in name order.
-pub fn condition_names(custom: &BTreeMap<String, WeatherParams>) -> Vec<String> {
-    BUILT_IN.iter().map(|s| s.to_string()).chain(custom.keys().cloned()).collect()
+/// Every condition name: the built-ins, then custom ones in name order, then the mixed ones in
+/// name order.
+pub fn condition_names(custom: &BTreeMap<String, WeatherParams>, mixed: &BTreeMap<String, Vec<String>>) -> Vec<String> {
+    BUILT_IN.iter().map(|s| s.to_string()).chain(custom.keys().cloned()).chain(mixed.keys().cloned()).collect()
 }
 
 /// Resolve a condition name; an unknown one is an error listing the valid names.
-pub fn condition(name: &str, custom: &BTreeMap<String, WeatherParams>) -> Result<Condition, InvalidConfig> {
+pub fn condition(
+    name: &str,
+    custom: &BTreeMap<String, WeatherParams>,
+    mixed: &BTreeMap<String, Vec<String>>,
+) -> Result<Condition, InvalidConfig> {
     if name == "Dynamic" {
         return Ok(Condition::Dynamic);
     }
     if let Some(p) = custom.get(name).copied().or_else(|| preset(name)) {
         return Ok(Condition::Fixed(p));
     }
+    if let Some(list) = mixed.get(name) {
+        let fixed = mixed_members(name, list, custom)?;
+        return Ok(Condition::Drawn(fixed));
+    }
     Err(InvalidConfig::new(
         "conditions",
-        format!("unknown weather `{name}`; expected one of: {}", condition_names(custom).join(", ")),
+        format!("unknown weather `{name}`; expected one of: {}", condition_names(custom, mixed).join(", ")),
     ))
+}
+
+/// The fixed weathers of the mixed condition `name` (`[env.mixed] name = [...]`): at least one,
+/// each a built-in preset other than `Dynamic` or a custom weather.
+pub fn mixed_members(
+    name: &str,
+    list: &[String],
+    custom: &BTreeMap<String, WeatherParams>,
+) -> Result<Vec<WeatherParams>, InvalidConfig> {
+    let place = format!("mixed.{name}");
+    if BUILT_IN.contains(&name) || custom.contains_key(name) {
+        return Err(InvalidConfig::new(place, "names a built-in or custom weather already; pick another name"));
+    }
+    if list.is_empty() {
+        return Err(InvalidConfig::new(place, "needs at least one weather to draw from"));
+    }
+    list.iter()
+        .enumerate()
+        .map(|(i, member)| {
+            custom.get(member).copied().or_else(|| preset(member)).ok_or_else(|| {
+                let fixed: Vec<String> = BUILT_IN
+                    .iter()
+                    .filter(|n| **n != "Dynamic")
+                    .map(|s| s.to_string())
+                    .chain(custom.keys().cloned())
+                    .collect();
+                InvalidConfig::new(
+                    format!("{place}[{i}]"),
+                    format!("`{member}` is not a fixed weather; expected one of: {}", fixed.join(", ")),
+                )
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -309,10 +354,10 @@ mod tests {
         let wn = preset("WetNight").unwrap();
         assert_eq!((wn.precipitation_deposits, wn.fog_density, wn.fog_distance, wn.wetness), (50.0, 60.0, 75.0, 60.0));
         assert_eq!(preset("HardRainNight").unwrap().wetness, 100.0);
-        let err = condition("Foggy", &BTreeMap::new()).unwrap_err();
+        let err = condition("Foggy", &BTreeMap::new(), &BTreeMap::new()).unwrap_err();
         assert!(err.message.contains("ClearNoon") && err.message.contains("Dynamic"), "{err}");
         for name in BUILT_IN {
-            assert!(condition(name, &BTreeMap::new()).is_ok(), "{name}");
+            assert!(condition(name, &BTreeMap::new(), &BTreeMap::new()).is_ok(), "{name}");
         }
     }
 
@@ -379,5 +424,22 @@ mod tests {
         let p = w.params();
         assert_eq!(p.cloudiness, (w.storm + 40.0).clamp(0.0, 90.0));
         assert!((p.sun_azimuth_angle - 2.5).abs() < 1e-4);
+    }
+
+    #[test]
+    fn mixed_conditions_resolve_to_their_fixed_members_and_refuse_the_rest() {
+        let mut mixed = BTreeMap::new();
+        mixed.insert("DayNight".to_string(), vec!["ClearNoon".to_string(), "ClearNight".to_string()]);
+        let got = condition("DayNight", &BTreeMap::new(), &mixed).unwrap();
+        assert_eq!(got, Condition::Drawn(vec![preset("ClearNoon").unwrap(), preset("ClearNight").unwrap()]));
+        assert!(condition_names(&BTreeMap::new(), &mixed).contains(&"DayNight".to_string()));
+        let err = mixed_members("Storm", &["Dynamic".to_string()], &BTreeMap::new()).unwrap_err();
+        assert!(
+            err.field == "mixed.Storm[0]" && err.message.contains("ClearNoon") && !err.message.contains("Dynamic,"),
+            "{err}"
+        );
+        let err = mixed_members("ClearNoon", &["ClearNight".to_string()], &BTreeMap::new()).unwrap_err();
+        assert!(err.message.contains("pick another name"), "{err}");
+        assert!(mixed_members("Empty", &[], &BTreeMap::new()).is_err());
     }
 }
