@@ -209,6 +209,34 @@ mod tests {
     }
 
     #[test]
+    fn pytorch_init_draws_weights_and_biases_uniformly_within_one_over_sqrt_fan_in() {
+        let device = cpu();
+        let (d_in, d_out) = (64, 48);
+        let layer = linear_with(LinearInit::Pytorch, d_in, d_out, &mut InitRng::new(3), &device);
+        let bound = 1.0 / (d_in as f32).sqrt();
+        let w = layer.weight.val().into_data().try_to_vec::<f32>().unwrap();
+        let b = layer.bias.unwrap().val().into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!((w.len(), b.len()), (d_in * d_out, d_out));
+        for values in [&w, &b] {
+            assert!(values.iter().all(|v| v.abs() <= bound), "a value outside +-{bound}");
+            // The range is used to its ends (not a narrower law inside it).
+            let widest = values.iter().fold(0f32, |m, v| m.max(v.abs()));
+            assert!(widest > 0.9 * bound, "widest {widest} of {bound}");
+        }
+        // Uniform on [-c, c]: mean 0, variance c^2 / 3 (3072 draws: within a few standard errors).
+        let n = w.len() as f32;
+        let mean = w.iter().sum::<f32>() / n;
+        let var = w.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
+        assert!(mean.abs() < 4.0 * bound / (3.0 * n).sqrt(), "mean {mean}");
+        assert!((var / (bound * bound / 3.0) - 1.0).abs() < 0.1, "variance {var} vs {}", bound * bound / 3.0);
+        // Another draw of the same layer differs; the same seed repeats it.
+        let again = linear_with(LinearInit::Pytorch, d_in, d_out, &mut InitRng::new(3), &device);
+        assert_eq!(again.weight.val().into_data().try_to_vec::<f32>().unwrap(), w);
+        let other = linear_with(LinearInit::Pytorch, d_in, d_out, &mut InitRng::new(4), &device);
+        assert_ne!(other.weight.val().into_data().try_to_vec::<f32>().unwrap(), w);
+    }
+
+    #[test]
     fn conv_output_sizes_match_the_paper_stack() {
         // 128 -> 62 -> 30 -> 14 -> 6 (5x5 s2, then three 3x3 s2).
         let s = conv_output_size(128, 5, 2).unwrap();
