@@ -76,7 +76,12 @@ fn training_keys(mut config: toml::Value) -> toml::Value {
 fn every_published_run_config_resolves_unchanged_from_its_study_file() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut examples = Vec::new();
-    for ext_dir in [root.join("examples"), root.join("examples/mini"), root.join("examples/paper")] {
+    for ext_dir in [
+        root.join("examples"),
+        root.join("examples/mini"),
+        root.join("examples/paper"),
+        root.join("examples/perception"),
+    ] {
         let mut entries: Vec<PathBuf> = std::fs::read_dir(&ext_dir).unwrap().flatten().map(|e| e.path()).collect();
         entries.sort();
         examples.extend(entries.into_iter().filter(|p| p.extension().is_some_and(|e| e == "toml")));
