@@ -76,7 +76,9 @@ pub fn resolve(request: &str, toml_text: Option<&str>) -> Result<Settings, Strin
         Some(toml::Value::String(k)) if k == "highway" => {}
         Some(other) => return Err(format!("env.kind: this package provides `highway`, got {other}")),
     }
-    let config: HighwayConfig = from_table(env, "env")?;
+    let config = HighwayConfig::from_table(env).map_err(|(path, message)| {
+        if path == "." { format!("env: {message}") } else { format!("env.{path}: {message}") }
+    })?;
 
     let tables: Vec<toml::Value> = match (&request.modalities, file.remove("modality")) {
         (Some(list), _) => {

@@ -144,8 +144,30 @@ fn default_true() -> bool {
 impl<'de> Deserialize<'de> for HighwayConfig {
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         use serde::de::Error;
-        let table = crate::preset::expand(toml::Table::deserialize(deserializer)?).map_err(D::Error::custom)?;
-        HighwayConfig::deserialize(toml::Value::Table(table)).map_err(|e| D::Error::custom(e.to_string().trim()))
+        let table = toml::Table::deserialize(deserializer)?;
+        HighwayConfig::from_table(table).map_err(|(path, message)| {
+            D::Error::custom(if path == "." { message } else { format!("{path}: {message}") })
+        })
+    }
+}
+
+impl HighwayConfig {
+    /// Read an `[env]` table of kind `highway` (without its `kind`), its `preset` laid under
+    /// it. An error is `(path, message)`: the failing key's path inside the table
+    /// (`traffic.preset`; `.` for the table itself) and the parser's message, which lists the
+    /// allowed names of an unknown field or variant.
+    pub fn from_table(table: toml::Table) -> Result<Self, (String, String)> {
+        let table = crate::preset::expand(table).map_err(|message| ("preset".to_string(), message))?;
+        let mut track = serde_path_to_error::Track::new();
+        // The field-wise derive (`remote = "Self"`), through a path tracker.
+        let read =
+            HighwayConfig::deserialize(serde_path_to_error::Deserializer::new(toml::Value::Table(table), &mut track));
+        read.map_err(|e| {
+            // toml appends "in `path`", which the path already says.
+            let message = e.to_string();
+            let message = message.lines().filter(|l| !l.starts_with("in `")).collect::<Vec<_>>().join(" ");
+            (track.path().to_string(), message.trim_end().to_string())
+        })
     }
 }
 

@@ -61,12 +61,12 @@ fn merge_over(mut base: toml::Table, over: toml::Table) -> toml::Table {
 }
 
 /// Lay the preset named in `env` (its `preset` key, if any) under `env`; an unknown name is an
-/// error that lists the presets.
+/// error (the message for the key `preset`) that lists the presets.
 pub fn expand(env: toml::Table) -> Result<toml::Table, String> {
     let Some(name) = env.get("preset") else { return Ok(env) };
     let preset = TaskPreset::ALL.into_iter().find(|p| name.as_str() == Some(p.as_str())).ok_or_else(|| {
         let names: Vec<String> = TaskPreset::ALL.iter().map(|p| format!("`{}`", p.as_str())).collect();
-        format!("preset: unknown highway preset {name}; presets are {}", names.join(", "))
+        format!("unknown highway preset {name}; presets are {}", names.join(", "))
     })?;
     Ok(preset.under(env))
 }
@@ -126,6 +126,22 @@ mod tests {
     fn an_unknown_preset_is_refused_with_the_names() {
         let err = toml::from_str::<HighwayConfig>("preset = \"sunny\"").unwrap_err().to_string();
         assert!(err.contains("preset") && err.contains("`perception`") && err.contains("sunny"), "{err}");
+    }
+
+    #[test]
+    fn errors_name_the_key_inside_the_table() {
+        let err = toml::from_str::<HighwayConfig>("[traffic]\npreset = \"rush\"").unwrap_err().to_string();
+        assert!(err.contains("traffic.preset: unknown variant `rush`"), "{err}");
+        let (path, message) = HighwayConfig::from_table(toml::from_str("episode_lenght = 3").unwrap()).unwrap_err();
+        assert_eq!(path, "episode_lenght");
+        assert!(
+            message.contains("unknown field `episode_lenght`") && message.contains("`episode_length`"),
+            "{message}"
+        );
+        let (path, _) =
+            HighwayConfig::from_table(toml::from_str("preset = \"perception\"\n[camera]\nfov = \"wide\"").unwrap())
+                .unwrap_err();
+        assert_eq!(path, "camera.fov");
     }
 
     #[test]
