@@ -290,6 +290,12 @@ pub fn condition_names(custom: &BTreeMap<String, WeatherParams>, mixed: &BTreeMa
     BUILT_IN.iter().map(|s| s.to_string()).chain(custom.keys().cloned()).chain(mixed.keys().cloned()).collect()
 }
 
+/// The fixed weather `name` names: a custom one, else a built-in preset (`None` for `Dynamic`,
+/// a mixed condition or an unknown name).
+fn fixed_weather(name: &str, custom: &BTreeMap<String, WeatherParams>) -> Option<WeatherParams> {
+    custom.get(name).copied().or_else(|| preset(name))
+}
+
 /// Resolve a condition name; an unknown one is an error listing the valid names.
 pub fn condition(
     name: &str,
@@ -299,7 +305,7 @@ pub fn condition(
     if name == "Dynamic" {
         return Ok(Condition::Dynamic);
     }
-    if let Some(p) = custom.get(name).copied().or_else(|| preset(name)) {
+    if let Some(p) = fixed_weather(name, custom) {
         return Ok(Condition::Fixed(p));
     }
     if let Some(list) = mixed.get(name) {
@@ -329,7 +335,7 @@ pub fn mixed_members(
     list.iter()
         .enumerate()
         .map(|(i, member)| {
-            custom.get(member).copied().or_else(|| preset(member)).ok_or_else(|| {
+            fixed_weather(member, custom).ok_or_else(|| {
                 let fixed: Vec<String> = BUILT_IN
                     .iter()
                     .filter(|n| **n != "Dynamic")
