@@ -38,7 +38,8 @@ fn study(schedule: &str, encoder: &str, side: usize) -> Study {
          [[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
          [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
          [encoder]\nkind = \"{encoder}\"\n[fusion]\nkind = \"fc-concat\"\n[value]\nkind = \"have\"\n\
-         [sac]\nbatch_size = 8\nreplay_capacity = 1000\nschedule = \"{schedule}\"\n"
+         [sac]\nbatch_size = 8\nreplay_capacity = 1000\nschedule = \"{schedule}\"\n\
+         aux = {{ init = \"orthogonal\" }}\n"
     );
     parse_study(Path::new("pinned.toml"), &text).unwrap_or_else(|e| panic!("{e}"))
 }

@@ -11,7 +11,7 @@ use crate::engine::Net;
 use crate::plugin::parameters;
 use crate::plugin::{
     BranchTargets, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
-    ValueModule, ValueOutput, ValueSpec, branch_target,
+    ValueModule, ValueOutput, ValueRole, ValueSpec, branch_target,
 };
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Tensor, activation::sigmoid};
@@ -73,6 +73,15 @@ impl ValueModule for DirectMean {
     fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
         let local = self.local.mix_local_targets(input, targets);
         self.refuse(branch_target(targets, "global"), local).0
+    }
+
+    /// `global.*`: GVE's heads; `local.*`: the local half; `logit`: the learned re-fusion weight.
+    fn role(path: &str) -> ValueRole {
+        match path.split_once('.') {
+            Some(("local", rest)) => LocalEstimator::role_of(rest),
+            _ if path == "logit" => ValueRole::Refusion,
+            _ => ValueRole::GlobalHead,
+        }
     }
 }
 

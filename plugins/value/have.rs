@@ -14,7 +14,7 @@ use crate::engine::Net;
 use crate::plugin::parameters;
 use crate::plugin::{
     BranchTargets, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
-    ValueModule, ValueOutput, ValueSpec, branch_target,
+    ValueModule, ValueOutput, ValueRole, ValueSpec, branch_target,
 };
 use burn::module::Module;
 use burn::tensor::Tensor;
@@ -76,6 +76,15 @@ impl ValueModule for Have {
     fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
         let local = self.local.mix_local_targets(input, targets);
         self.refuse(input.global.clone(), branch_target(targets, "global"), local)
+    }
+
+    /// `global.*`: GVE's heads; `local.*`: the local half; `hyper.*`: H.
+    fn role(path: &str) -> ValueRole {
+        match path.split_once('.') {
+            Some(("local", rest)) => LocalEstimator::role_of(rest),
+            Some(("hyper", _)) => ValueRole::Refusion,
+            _ => ValueRole::GlobalHead,
+        }
     }
 }
 

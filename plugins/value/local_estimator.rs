@@ -8,7 +8,9 @@
 use super::lve_mixer::{AttentionMixer, named_columns};
 use super::mixer_config::{MixerConfig, shared_latent_width};
 use super::twin_q::{LocalHeads, Twin, check_hidden};
-use crate::plugin::{BranchTargets, BranchValue, BuildContext, InvalidConfig, ValueInput, ValueSpec, branch_target};
+use crate::plugin::{
+    BranchTargets, BranchValue, BuildContext, InvalidConfig, ValueInput, ValueRole, ValueSpec, branch_target,
+};
 use burn::module::Module;
 use burn::tensor::Tensor;
 
@@ -72,6 +74,12 @@ impl LocalEstimator {
         let w = self.mixer.weights(input.global.clone(), &input.locals);
         let ys: Vec<Tensor<2>> = self.names.iter().map(|n| branch_target(targets, n)).collect();
         self.mixer.mix(input.global.clone(), &w, &ys)
+    }
+
+    /// The part of the local half the parameter at `path` (inside it) belongs to: `heads.*` are
+    /// the per-modality Q heads, the rest the attention mixer.
+    pub fn role_of(path: &str) -> ValueRole {
+        if path.starts_with("heads.") { ValueRole::LocalHead } else { ValueRole::Mixer }
     }
 
     /// The mixer, for tests of its invariants.

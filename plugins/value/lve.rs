@@ -11,7 +11,7 @@ use super::twin_q::default_hidden;
 use crate::engine::Net;
 use crate::plugin::{
     BranchTargets, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator, ValueInput,
-    ValueModule, ValueOutput, ValueSpec,
+    ValueModule, ValueOutput, ValueRole, ValueSpec,
 };
 use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};
@@ -41,6 +41,11 @@ impl ValueModule for LocalEstimator {
 
     fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
         self.mix_local_targets(input, targets)
+    }
+
+    /// `heads.*`: local heads; `mixer.*`: the mixer.
+    fn role(path: &str) -> ValueRole {
+        LocalEstimator::role_of(path)
     }
 }
 

@@ -16,7 +16,7 @@ use crate::engine::{Mlp, MlpConfig, Net, linear_with, stable_softmax};
 use crate::plugin::parameters;
 use crate::plugin::{
     BranchTargets, BranchValue, BuildContext, InvalidConfig, PluginInfo, PluginKind, ValueConfig, ValueEstimator,
-    ValueInput, ValueModule, ValueOutput, ValueSpec, branch_target,
+    ValueInput, ValueModule, ValueOutput, ValueRole, ValueSpec, branch_target,
 };
 use burn::module::Module;
 use burn::nn::Linear;
@@ -91,6 +91,15 @@ impl ValueModule for UniLevel {
         let mut ys = vec![branch_target(targets, "global")];
         ys.extend(self.names.iter().map(|n| branch_target(targets, n)));
         self.mix(input.global.clone(), &w, &ys)
+    }
+
+    /// `global.*`: the global heads; `heads.*`: the local heads; the rest is the attention.
+    fn role(path: &str) -> ValueRole {
+        match path.split_once('.') {
+            Some(("global", _)) => ValueRole::GlobalHead,
+            Some(("heads", _)) => ValueRole::LocalHead,
+            _ => ValueRole::Mixer,
+        }
     }
 }
 

@@ -58,6 +58,9 @@ pub(super) fn describe(study: &Study) -> String {
             crate::config::UpdateSchedule::Fused => "fused (one encoder pass and one backward for critic + aux losses)",
         };
         let _ = writeln!(out, "  update schedule {schedule}");
+        if let Some(preset) = sac.preset {
+            let _ = writeln!(out, "{}", preset_lines(preset, &v.config.sac, v.config.fusion.typetag_name()));
+        }
         let mut aux = Vec::new();
         if sac.aux.transition_global {
             aux.push("global transition".to_string());
@@ -92,4 +95,39 @@ pub(super) fn describe(study: &Study) -> String {
         let _ = writeln!(out, "  #{:<3} {} / {} / {}", r.index, r.variant, r.condition, r.seed);
     }
     out
+}
+
+/// What `[sac] preset` set, each key with the value it resolved to (a key the study set beside
+/// the preset says so), then what the preset means outside `[sac]` and whether this variant
+/// follows it.
+fn preset_lines(preset: crate::config::SacPreset, sac: &crate::config::SacConfig, fusion: &str) -> String {
+    // Serialised configs leave out keys at the values that keep old runs' text: a key absent from
+    // both the resolved config and the preset's own resolution has the preset's value.
+    let resolved = toml::Table::try_from(sac).unwrap_or_default();
+    let own: crate::config::SacConfig = preset.table().try_into().unwrap_or_default();
+    let own = toml::Table::try_from(own).unwrap_or_default();
+    let mut lines = vec![format!("  [sac] preset {} sets:", preset.as_str())];
+    fn walk(path: &str, preset: &toml::Table, resolved: &toml::Table, own: &toml::Table, lines: &mut Vec<String>) {
+        for (key, value) in preset {
+            let here = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+            match (value, resolved.get(key), own.get(key)) {
+                (toml::Value::Table(p), Some(toml::Value::Table(r)), o) => {
+                    let o = o.and_then(toml::Value::as_table).cloned().unwrap_or_default();
+                    walk(&here, p, r, &o, lines);
+                }
+                (_, now, own) => {
+                    let same = now == own;
+                    let shown = now.map_or_else(|| "its default".to_string(), ToString::to_string);
+                    let note =
+                        if same { String::new() } else { format!(" (set by the study; the preset's is {value})") };
+                    lines.push(format!("    {here} = {}{note}", if same { value.to_string() } else { shown }));
+                }
+            }
+        }
+    }
+    walk("", &preset.table(), &resolved, &own, &mut lines);
+    let follows =
+        if fusion == "concat" { "as this variant's".to_string() } else { format!("this variant's is `{fusion}`") };
+    lines.push(format!("    {}; {follows}", preset.outside_sac()));
+    lines.join("\n")
 }

@@ -22,13 +22,17 @@ pub mod names;
 pub mod report;
 pub mod resolve;
 pub mod sac;
+pub mod sac_preset;
 pub mod schema;
 pub mod variant;
 
 pub use error::ConfigError;
 pub use report::{ClaimMetric, ReportSettings};
 pub use resolve::{ResolvedVariant, RunSpec, Study, load_study, parse_study};
-pub use sac::{AuxConfig, BudgetError, CriticTarget, MAX_STEPS, Policy, SacConfig, UpdateSchedule};
+pub use sac::{
+    AuxConfig, BudgetError, CriticTarget, MAX_STEPS, PeriodsIn, Policy, SacConfig, SacPreset, UpdateSchedule,
+    ValueMixerTau,
+};
 pub use schema::{StudyFile, StudySettings};
 
 /// The most seeds per (variant, condition) a study may have (`[study] seeds`, and the seeds per

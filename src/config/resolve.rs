@@ -150,7 +150,13 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
         |message: String| ConfigError::Parse { path: path.to_path_buf(), message: message.trim_end().to_string() };
     let invalid = |place: String, message: String| ConfigError::Invalid { path: path.to_path_buf(), place, message };
     let raw: toml::Table = text.parse().map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
-    let file: StudyFile = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
+    let mut expanded = raw.clone();
+    let file: StudyFile = if super::sac_preset::expand_in_study(&mut expanded).map_err(|(p, m)| invalid(p, m))? {
+        // A `[sac] preset` lies under the file's own [sac] (errors then name the key, not the line).
+        toml::Value::Table(expanded).try_into().map_err(|e: toml::de::Error| parse_err(e.to_string()))?
+    } else {
+        toml::from_str(text).map_err(|e| parse_err(e.to_string()))?
+    };
     check_settings(&file.study).map_err(|(p, m)| invalid(format!("study.{p}"), m))?;
     let mut overrides = check_variants(&file.variant).map_err(|(p, m)| invalid(p, m))?;
     if let Some(grid) = &file.grid {
@@ -230,7 +236,9 @@ pub fn parse_study(path: &Path, text: &str) -> Result<Study, ConfigError> {
 }
 
 fn merged_file(raw: &toml::Table, over: &VariantOverride) -> Result<StudyFile, String> {
-    toml::Value::Table(apply(raw, over)).try_into::<StudyFile>().map_err(|e| e.to_string().trim().to_string())
+    let mut merged = apply(raw, over);
+    super::sac_preset::expand_in_study(&mut merged).map_err(|(place, message)| format!("{place}: {message}"))?;
+    toml::Value::Table(merged).try_into::<StudyFile>().map_err(|e| e.to_string().trim().to_string())
 }
 
 fn check_settings(s: &StudySettings) -> Result<(), (String, String)> {

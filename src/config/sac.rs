@@ -1,6 +1,7 @@
 //! The `[sac]` section: the shared Soft Actor-Critic loop's settings. Defaults are the paper's
 //! (supplement Table A4; `../shared/reference/have-method.md`).
 
+pub use super::sac_preset::SacPreset;
 use crate::engine::AdamSettings;
 use crate::engine::layers::LinearInit;
 use crate::replay::AugmentConfig;
@@ -32,6 +33,32 @@ pub enum UpdateSchedule {
     Fused,
 }
 
+/// What `actor_update_every` and `target_update_every` count.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PeriodsIn {
+    /// Env steps, as the released code's `step % freq` with the env step it passes to every
+    /// update: every update of one env step (a start burst's `init_steps` of them included) does
+    /// the same. With one update per step and no burst this is the update count shifted by
+    /// `init_steps`, so it trains the same numbers whenever both periods divide `init_steps`.
+    #[default]
+    EnvSteps,
+    /// Updates done (mmrl's earlier count; with `start_burst` the burst then steps the actor and
+    /// targets by the periods, not at every update).
+    Updates,
+}
+
+/// Which rate moves the target copies of the value estimator's mixers (LVE's attention, H).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ValueMixerTau {
+    /// `critic_tau`, with the Q heads.
+    #[default]
+    Critic,
+    /// `encoder_tau` (the released code's `update`).
+    Encoder,
+}
+
 /// What acts in the env.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -56,9 +83,11 @@ pub struct AuxConfig {
     pub reward: bool,
     /// Hidden width of each aux model (512).
     pub hidden: usize,
-    /// How the aux models' linear layers are initialised: `orthogonal` (mmrl's default, as every
-    /// other layer) or `pytorch` (`nn.Linear`'s default, as the released code leaves them;
-    /// docs/guides/fidelity.md). Written into a run's config only when not the default.
+    /// How the aux models' linear layers are initialised: `pytorch` (`nn.Linear`'s default, as
+    /// the released code leaves them; the default) or `orthogonal` (as every other layer here;
+    /// mmrl's default before, which published studies pin; docs/guides/fidelity.md). Written
+    /// into a run's config only when not `orthogonal`, so the configs of runs from before keep
+    /// their text.
     #[serde(skip_serializing_if = "is_orthogonal")]
     pub init: LinearInit,
 }
@@ -67,15 +96,21 @@ fn is_orthogonal(init: &LinearInit) -> bool {
     *init == LinearInit::Orthogonal
 }
 
+fn is_env_steps(p: &PeriodsIn) -> bool {
+    *p == PeriodsIn::EnvSteps
+}
+
+fn is_critic_tau(t: &ValueMixerTau) -> bool {
+    *t == ValueMixerTau::Critic
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
 impl Default for AuxConfig {
     fn default() -> Self {
-        Self {
-            transition_global: true,
-            transition_local: true,
-            reward: true,
-            hidden: 512,
-            init: LinearInit::Orthogonal,
-        }
+        Self { transition_global: true, transition_local: true, reward: true, hidden: 512, init: LinearInit::Pytorch }
     }
 }
 
@@ -83,6 +118,11 @@ impl Default for AuxConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SacConfig {
+    /// The named bundle these values start from (`released`: the authors' released update;
+    /// unset: mmrl's defaults). Laid under the table when a study is read (`config::sac_preset`);
+    /// keys set beside it win.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preset: Option<SacPreset>,
     /// Transitions per update batch (128).
     pub batch_size: usize,
     /// Discount gamma (0.99).
@@ -93,11 +133,17 @@ pub struct SacConfig {
     pub replay_capacity: usize,
     /// Gradient updates per env step after `init_steps` (1).
     pub updates_per_step: usize,
-    /// The released code's start burst (SAC-AE's habit): the first learning step runs
-    /// `init_steps` updates at once instead of `updates_per_step` (default off: one update per
-    /// step from the start; docs/guides/fidelity.md). Written into a run's config only when on.
+    /// The released code's start burst (SAC-AE's habit; the default): the first learning step
+    /// runs `init_steps` updates at once instead of `updates_per_step` (`false`: one update per
+    /// step from the start, mmrl's default before, which published studies pin;
+    /// docs/guides/fidelity.md). Written into a run's config only when on, so the configs of
+    /// runs from before keep their text.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub start_burst: bool,
+    /// What the actor and target periods count: `env-steps` (the released code's; the default)
+    /// or `updates`. Written into a run's config only when `updates`.
+    #[serde(skip_serializing_if = "is_env_steps")]
+    pub periods_in: PeriodsIn,
     /// Critic learning rate (1e-3).
     pub critic_lr: f64,
     /// Actor learning rate (1e-3).
@@ -110,17 +156,33 @@ pub struct SacConfig {
     pub aux_lr: f64,
     /// Adam moments and epsilon (PyTorch's defaults).
     pub adam: AdamSettings,
-    /// Actor (and temperature) update period in updates (1 in Table A4; the code used 2).
+    /// Actor (and temperature) update period, in `periods_in` (1 in Table A4; the code used 2).
     pub actor_update_every: usize,
-    /// Target-network update period in updates (2).
+    /// Target-network update period, in `periods_in` (2).
     pub target_update_every: usize,
     /// Soft-update rate of the target Q heads (0.005).
     pub critic_tau: f64,
     /// Soft-update rate of the target encoder (0.005).
     pub encoder_tau: f64,
-    /// Soft-update rate of the target fusion module (0.005); the value estimator's mixers and heads
-    /// follow `critic_tau`.
+    /// Soft-update rate of the target fusion module (0.005); the value estimator's heads follow
+    /// `critic_tau`, its mixers `value_mixer_tau`.
     pub mixer_tau: f64,
+    /// Which rate moves the value estimator's target mixers (LVE's attention, H): `critic`
+    /// (`critic_tau`; the default) or `encoder` (`encoder_tau`, the released code's). Written
+    /// into a run's config only when `encoder`.
+    #[serde(skip_serializing_if = "is_critic_tau")]
+    pub value_mixer_tau: ValueMixerTau,
+    /// Whether the re-fusion (HAVE's hypernetwork H, direct-mean's learned weight) is trained
+    /// (the default: the fix of the released code's bug 1, where H is in no optimiser; `false`
+    /// leaves it, and so its target, at its initial weights). Written into a run's config only
+    /// when off.
+    #[serde(skip_serializing_if = "is_true")]
+    pub train_refusion: bool,
+    /// Whether the target copies of the per-modality Q heads follow their online heads (the
+    /// default: the fix of the released code's bug 2, where they never move). Written into a
+    /// run's config only when off.
+    #[serde(skip_serializing_if = "is_true")]
+    pub update_local_targets: bool,
     /// Initial temperature alpha (0.01).
     pub init_temperature: f64,
     /// Actor log-std range lower end (-10).
@@ -145,12 +207,14 @@ pub struct SacConfig {
 impl Default for SacConfig {
     fn default() -> Self {
         Self {
+            preset: None,
             batch_size: 128,
             discount: 0.99,
             init_steps: 1000,
             replay_capacity: 100_000,
             updates_per_step: 1,
-            start_burst: false,
+            start_burst: true,
+            periods_in: PeriodsIn::EnvSteps,
             critic_lr: 1e-3,
             actor_lr: 1e-3,
             encoder_lr: 1e-3,
@@ -162,6 +226,9 @@ impl Default for SacConfig {
             critic_tau: 0.005,
             encoder_tau: 0.005,
             mixer_tau: 0.005,
+            value_mixer_tau: ValueMixerTau::Critic,
+            train_refusion: true,
+            update_local_targets: true,
             init_temperature: 0.01,
             log_std_min: -10.0,
             log_std_max: 2.0,
@@ -226,6 +293,17 @@ impl SacConfig {
             self.init_steps
         } else {
             self.updates_per_step
+        }
+    }
+
+    /// Whether the update numbered `update` (0-based, counting every update of the run), done at
+    /// env step `step` (1-based), is one of every `period` (`actor_update_every`,
+    /// `target_update_every`) in `periods_in`: in env steps the released code's
+    /// `(step - 1) % period == 0` (it passes its 0-based step), else `update % period == 0`.
+    pub fn on_period(&self, period: usize, update: u64, step: Option<usize>) -> bool {
+        match (self.periods_in, step) {
+            (PeriodsIn::EnvSteps, Some(step)) => (step as u64).saturating_sub(1).is_multiple_of(period as u64),
+            _ => update.is_multiple_of(period as u64),
         }
     }
 

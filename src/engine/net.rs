@@ -83,9 +83,21 @@ pub trait Trainable: Send {
         self.step_in(OptimizerSlot::Main, grads, lr);
     }
 
+    /// [`Trainable::step_in`] on only the parameters whose path inside the network
+    /// (`q1.layers.0.weight`) `train` accepts; the others keep their values and get no optimiser
+    /// state, as parameters that are in no optimiser.
+    fn step_only(&mut self, slot: OptimizerSlot, grads: &mut Gradients, lr: f64, train: &dyn Fn(&str) -> bool);
+
     /// Move every parameter `tau` of the way toward the same parameter of `online`:
     /// `p <- (1 - tau) p + tau p_online`. Panics if `online` is a different network type.
-    fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64);
+    fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64) {
+        self.soft_update_each(online, &|_| Some(tau));
+    }
+
+    /// [`Trainable::soft_update_toward`] with a rate per parameter path inside the network
+    /// (`q1.layers.0.weight`): `None` leaves that parameter where it is. Panics if `online` is a
+    /// different network type.
+    fn soft_update_each(&mut self, online: &dyn Trainable, tau: &dyn Fn(&str) -> Option<f64>);
 
     /// Number of scalar parameters.
     fn num_params(&self) -> usize;
@@ -228,17 +240,33 @@ impl<M: Module + 'static> Trainable for Net<M> {
         self.steps[slot as usize] += 1;
     }
 
+    fn step_only(&mut self, slot: OptimizerSlot, grads: &mut Gradients, lr: f64, train: &dyn Fn(&str) -> bool) {
+        let mut ids = AcceptedIds { path: Vec::new(), accept: train, out: Vec::new() };
+        self.module().visit(&mut ids);
+        let state = match slot {
+            OptimizerSlot::Main => &mut self.optimizer,
+            OptimizerSlot::Encoder => &mut self.encoder_optimizer,
+        };
+        let Some(OptimState(optim)) = state.as_mut() else {
+            panic!("step() on a target network, which has no optimiser");
+        };
+        let module = self.module.take().expect("module present");
+        let params = GradientsParams::from_params(grads, &module, &ids.out);
+        self.module = Some(optim.step(lr, module, params));
+        self.steps[slot as usize] += 1;
+    }
+
     fn optimizer_steps(&self, slot: OptimizerSlot) -> u64 {
         self.steps[slot as usize]
     }
 
-    fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64) {
+    fn soft_update_each(&mut self, online: &dyn Trainable, tau: &dyn Fn(&str) -> Option<f64>) {
         let online =
             online.as_any().downcast_ref::<Net<M>>().expect("soft update toward a network of a different type");
         let mut collect = CollectFlat(Vec::new());
         online.module().visit(&mut collect);
         let module = self.module.take().expect("module present");
-        let mut mapper = SoftUpdate { online: collect.0.into_iter(), tau };
+        let mut mapper = SoftUpdate { online: collect.0.into_iter(), tau, path: Vec::new() };
         self.module = Some(module.map(&mut mapper));
     }
 
@@ -392,6 +420,27 @@ impl ModuleMapper for FreshUntracked {
     }
 }
 
+/// The ids of the parameters whose path `accept` takes.
+struct AcceptedIds<'a> {
+    path: Vec<String>,
+    accept: &'a dyn Fn(&str) -> bool,
+    out: Vec<ParamId>,
+}
+
+impl ModuleVisitor for AcceptedIds<'_> {
+    fn enter_module(&mut self, name: &str, _container: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _name: &str, _container: &str) {
+        self.path.pop();
+    }
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if (self.accept)(&join("", &self.path)) {
+            self.out.push(param.id);
+        }
+    }
+}
+
 struct CollectFlat(Vec<Tensor<1>>);
 
 impl ModuleVisitor for CollectFlat {
@@ -400,15 +449,22 @@ impl ModuleVisitor for CollectFlat {
     }
 }
 
-struct SoftUpdate<I: Iterator<Item = Tensor<1>>> {
+struct SoftUpdate<'a, I: Iterator<Item = Tensor<1>>> {
     online: I,
-    tau: f64,
+    tau: &'a dyn Fn(&str) -> Option<f64>,
+    path: Vec<String>,
 }
 
-impl<I: Iterator<Item = Tensor<1>>> ModuleMapper for SoftUpdate<I> {
+impl<I: Iterator<Item = Tensor<1>>> ModuleMapper for SoftUpdate<'_, I> {
+    fn enter_module(&mut self, name: &str, _container: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _name: &str, _container: &str) {
+        self.path.pop();
+    }
     fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
         let online = self.online.next().expect("online and target have the same parameters");
-        let tau = self.tau;
+        let Some(tau) = (self.tau)(&join("", &self.path)) else { return param };
         param.map(|t| {
             let tracked = t.is_require_grad();
             // On the inner backend, so the result is a fresh leaf outside any autodiff graph.
@@ -494,6 +550,46 @@ mod tests {
         net.step(&mut grads, 1e-2);
         for (b, a) in before.iter().zip(net.named_params("")) {
             assert_ne!(b.values, a.values, "{} did not move", b.name);
+        }
+    }
+
+    #[test]
+    fn a_filtered_step_moves_only_the_accepted_parameters_as_a_plain_step_would() {
+        let device = cpu();
+        let x = Tensor::<2>::ones([4, 3], &device);
+        let loss = |net: &Net<Mlp>| net.module().forward(x.clone()).powi_scalar(2).mean();
+        let mut plain = mlp(4);
+        let mut filtered = mlp(4);
+        let before = filtered.named_params("");
+        net_step(&mut plain, &loss, None);
+        net_step(&mut filtered, &loss, Some(&|path: &str| path.starts_with("layers.1.")));
+        for ((b, p), f) in before.iter().zip(plain.named_params("")).zip(filtered.named_params("")) {
+            if b.name.starts_with("layers.1.") {
+                assert_eq!(p.values, f.values, "{}: the accepted parameter steps as in a plain step", b.name);
+            } else {
+                assert_eq!(b.values, f.values, "{}: a parameter the filter refuses keeps its value", b.name);
+            }
+        }
+    }
+
+    fn net_step(net: &mut Net<Mlp>, loss: &dyn Fn(&Net<Mlp>) -> Tensor<1>, train: Option<&dyn Fn(&str) -> bool>) {
+        let mut grads = loss(net).backward();
+        match train {
+            None => net.step(&mut grads, 1e-2),
+            Some(train) => net.step_only(OptimizerSlot::Main, &mut grads, 1e-2, train),
+        }
+    }
+
+    #[test]
+    fn a_soft_update_per_path_uses_each_rate_and_leaves_the_rest() {
+        let online = mlp(5);
+        let mut target = mlp(6);
+        let before = target.named_params("");
+        let goal = online.named_params("");
+        target.soft_update_each(&online, &|path| if path.ends_with("weight") { Some(1.0) } else { None });
+        for ((b, g), a) in before.iter().zip(&goal).zip(target.named_params("")) {
+            let expect = if b.name.ends_with("weight") { &g.values } else { &b.values };
+            assert_eq!(&a.values, expect, "{}", b.name);
         }
     }
 

@@ -38,5 +38,6 @@ pub use modality::{Modality, ModalityConfig};
 pub use registry::{PluginInfo, PluginKind, plugins, plugins_of};
 pub use spec::{ActionSpec, EncodedSpec, EnvSpec, FrameShape, FrameStorage, ModalitySpec, ValueSpec};
 pub use value::{
-    BranchTargets, BranchValue, ValueConfig, ValueEstimator, ValueInput, ValueModule, ValueOutput, branch_target,
+    BranchTargets, BranchValue, ValueConfig, ValueEstimator, ValueInput, ValueModule, ValueOutput, ValueRole,
+    branch_target,
 };

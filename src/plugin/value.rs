@@ -67,10 +67,28 @@ pub struct ValueOutput {
 /// Per-branch TD targets `[B, 1]` by branch name (`global`, each modality's name).
 pub type BranchTargets = BTreeMap<String, Tensor<2>>;
 
+/// What a value estimator's parameter is part of, for the update rules that treat the parts
+/// apart (the released code's: `[sac] train_refusion`, `update_local_targets`,
+/// `value_mixer_tau`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ValueRole {
+    /// A Q head on f^g (GVE's twin critic; every parameter of an estimator that names no roles).
+    GlobalHead,
+    /// A Q head on one modality's latent.
+    LocalHead,
+    /// A mixer of values: LVE's attention weights and state bias, uni-level's attention.
+    Mixer,
+    /// The re-fusion of the global and local values: HAVE's hypernetwork H, direct-mean's weight.
+    Refusion,
+}
+
 /// A value estimator at run time.
 pub trait ValueEstimator: Trainable {
     /// Evaluate; see [`ValueInput`] and [`ValueOutput`] for shapes.
     fn estimate(&self, input: &ValueInput) -> ValueOutput;
+    /// The part of the estimator the parameter at `path` (inside it: `hyper.w1.layers.0.weight`)
+    /// belongs to.
+    fn role(&self, path: &str) -> ValueRole;
     /// The released code's "mixed targets": combine per-branch TD targets with this estimator's
     /// own mixers, conditioned on `input` (the next state, on the target network) -> `[B, 1]`.
     fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2>;
@@ -84,6 +102,14 @@ pub trait ValueModule: Module + 'static {
     fn estimate(&self, input: &ValueInput) -> ValueOutput;
     /// See [`ValueEstimator::mix_targets`].
     fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2>;
+    /// See [`ValueEstimator::role`]; by default every parameter is a [`ValueRole::GlobalHead`]
+    /// (a plain critic: trained, its target following `critic_tau`).
+    fn role(_path: &str) -> ValueRole
+    where
+        Self: Sized,
+    {
+        ValueRole::GlobalHead
+    }
 }
 
 /// The target of branch `name`; panics (a programming error) when the agent did not supply it.
@@ -97,6 +123,9 @@ impl<M: ValueModule> ValueEstimator for Net<M> {
     }
     fn mix_targets(&self, input: &ValueInput, targets: &BranchTargets) -> Tensor<2> {
         self.module().mix_targets(input, targets)
+    }
+    fn role(&self, path: &str) -> ValueRole {
+        M::role(path)
     }
     fn boxed_target(&self) -> Box<dyn ValueEstimator> {
         Box::new(self.target_copy())

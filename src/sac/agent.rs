@@ -7,10 +7,11 @@ mod update;
 
 use super::actor::{LogAlpha, PolicyHead};
 use super::aux::AuxModel;
-use crate::config::{ResolvedVariant, SacConfig, UpdateSchedule};
+use crate::config::{ResolvedVariant, SacConfig, UpdateSchedule, ValueMixerTau};
 use crate::engine::{CheckpointError, InitRng, NamedTensor, Net, OptimizerSlot, Trainable};
 use crate::plugin::{
     ActionSpec, BuildContext, Encoder, Fusion, InvalidConfig, Modality, ModalitySpec, Projection, ValueEstimator,
+    ValueRole,
 };
 use crate::replay::FrameStacker;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -85,6 +86,8 @@ pub struct Agent {
     target_fusion: Box<dyn Fusion>,
     value: Box<dyn ValueEstimator>,
     target_value: Box<dyn ValueEstimator>,
+    /// The role of each value-estimator parameter, by its path inside the estimator.
+    value_roles: HashMap<String, ValueRole>,
     actor_heads: Vec<Box<dyn Projection>>,
     actor_fusion: Box<dyn Fusion>,
     policy: Net<PolicyHead>,
@@ -148,7 +151,9 @@ impl Agent {
         };
         let aux_global = cfg.aux.transition_global.then(|| aux("aux.global", g + a, g));
         let aux_reward = cfg.aux.reward.then(|| aux("aux.reward", g + a, 1));
+        let value_roles = value.named_params("").into_iter().map(|p| (p.name.clone(), value.role(&p.name))).collect();
         let mut agent = Self {
+            value_roles,
             target_encoders: encoders.iter().map(|e| e.boxed_target()).collect(),
             target_fusion: fusion.boxed_target(),
             target_value: value.boxed_target(),
@@ -309,14 +314,35 @@ impl Agent {
         self.log_alpha.module().value().exp().detach()
     }
 
-    /// Move every target network toward its online twin (encoders by `encoder_tau`, fusion by
-    /// `mixer_tau`, the value estimator — heads and mixers — by `critic_tau`).
+    /// Move every target network toward its online twin: encoders by `encoder_tau`, fusion by
+    /// `mixer_tau`, the value estimator's heads by `critic_tau` (its per-modality heads only with
+    /// `update_local_targets`) and its mixers and re-fusion by `critic_tau` or, with
+    /// `value_mixer_tau = "encoder"`, `encoder_tau`.
     pub fn soft_update_targets(&mut self) {
         for (t, o) in self.target_encoders.iter_mut().zip(&self.encoders) {
             t.soft_update_toward(o.as_ref(), self.cfg.encoder_tau);
         }
         self.target_fusion.soft_update_toward(self.fusion.as_ref(), self.cfg.mixer_tau);
-        self.target_value.soft_update_toward(self.value.as_ref(), self.cfg.critic_tau);
+        let cfg = &self.cfg;
+        let mixers = match cfg.value_mixer_tau {
+            ValueMixerTau::Critic => cfg.critic_tau,
+            ValueMixerTau::Encoder => cfg.encoder_tau,
+        };
+        let roles = &self.value_roles;
+        self.target_value.soft_update_each(self.value.as_ref(), &|path| match roles[path] {
+            ValueRole::GlobalHead => Some(cfg.critic_tau),
+            ValueRole::LocalHead => cfg.update_local_targets.then_some(cfg.critic_tau),
+            ValueRole::Mixer | ValueRole::Refusion => Some(mixers),
+        });
+    }
+
+    /// The role of each value-estimator parameter, by its full name (`critic.value.` + its path),
+    /// for tests and `mmrl validate`.
+    pub fn value_roles(&self) -> Vec<(String, ValueRole)> {
+        let mut out: Vec<(String, ValueRole)> =
+            self.value_roles.iter().map(|(p, r)| (format!("critic.value.{p}"), *r)).collect();
+        out.sort();
+        out
     }
 
     /// Every network with its checkpoint prefix.

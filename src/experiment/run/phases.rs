@@ -294,7 +294,7 @@ impl<'a> Run<'a> {
             for _ in 0..self.sac.updates_at(step) {
                 let batch = self.replay.sample(self.sac.batch_size, &mut self.rng);
                 let t0 = Instant::now();
-                let m = self.agent.update(batch);
+                let m = self.agent.update_at_step(batch, step);
                 let dt = t0.elapsed().as_secs_f64();
                 self.update_seconds += dt;
                 for (name, &v) in &m {

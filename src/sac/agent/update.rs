@@ -5,7 +5,7 @@
 use super::{Agent, TdTerms, UpdateMetrics, scalar};
 use crate::config::{CriticTarget, UpdateSchedule};
 use crate::engine::{OptimizerSlot, Trainable};
-use crate::plugin::{BranchTargets, ValueInput};
+use crate::plugin::{BranchTargets, ValueInput, ValueRole};
 use crate::replay::Batch;
 use burn::tensor::{Gradients, Tensor, TensorData};
 
@@ -67,21 +67,28 @@ impl Agent {
     /// - `fused`: critic + auxiliary losses in one backward, one encoder step (`encoder_lr`); the
     ///   actor reads the maps computed before that step.
     ///
-    /// Every `target_update_every` updates the soft target updates follow.
+    /// Every `target_update_every` the soft target updates follow. Both periods count updates
+    /// here (no env step is known); the training loop calls [`Agent::update_at_step`].
     /// The batch is consumed: its observation stacks move into tensors without a copy. Runs on
     /// a thread of rayon's pool (`engine::pool::on_pool`; in place when called there).
     pub fn update(&mut self, batch: Batch) -> UpdateMetrics {
-        crate::engine::pool::on_pool(|| self.update_here(batch))
+        crate::engine::pool::on_pool(|| self.update_here(batch, None))
+    }
+
+    /// [`Agent::update`] done at env step `step` (1-based): with `periods_in = "env-steps"` the
+    /// actor and target periods count env steps, as the released code's.
+    pub fn update_at_step(&mut self, batch: Batch, step: usize) -> UpdateMetrics {
+        crate::engine::pool::on_pool(|| self.update_here(batch, Some(step)))
     }
 
     /// [`Agent::update`] on the calling thread.
-    fn update_here(&mut self, mut batch: Batch) -> UpdateMetrics {
+    fn update_here(&mut self, mut batch: Batch, env_step: Option<usize>) -> UpdateMetrics {
         crate::replay::augment::augment(&mut batch, &self.specs, &self.cfg.augment, &mut self.noise);
         let mut metrics = UpdateMetrics::new();
         let step = self.step_inputs(batch);
         let TdTarget { y, next_maps, .. } = self.td_target(&step);
         let alpha = self.alpha();
-        let actor_due = self.updates.is_multiple_of(self.cfg.actor_update_every as u64);
+        let actor_due = self.cfg.on_period(self.cfg.actor_update_every, self.updates, env_step);
         match self.cfg.schedule {
             UpdateSchedule::Fused => {
                 let critic = self.encode(&step.obs);
@@ -126,7 +133,7 @@ impl Agent {
         }
         metrics.insert("losses/alpha".into(), scalar(self.alpha()));
 
-        if self.updates.is_multiple_of(self.cfg.target_update_every as u64) {
+        if self.cfg.on_period(self.cfg.target_update_every, self.updates, env_step) {
             self.soft_update_targets();
         }
         self.updates += 1;
@@ -315,13 +322,19 @@ impl Agent {
     }
 
     /// The critic's optimiser step: encoders (main Adam) at `encoder_lr`, fusion and value
-    /// estimator at `critic_lr`.
+    /// estimator at `critic_lr` (without its re-fusion unless `train_refusion`).
     fn step_critic(&mut self, grads: &mut Gradients, encoder_lr: f64) {
         for e in &mut self.encoders {
             e.step(grads, encoder_lr);
         }
         self.fusion.step(grads, self.cfg.critic_lr);
-        self.value.step(grads, self.cfg.critic_lr);
+        if self.cfg.train_refusion {
+            self.value.step(grads, self.cfg.critic_lr);
+        } else {
+            let roles = &self.value_roles;
+            let trained = |path: &str| roles[path] != ValueRole::Refusion;
+            self.value.step_only(OptimizerSlot::Main, grads, self.cfg.critic_lr, &trained);
+        }
     }
 
     fn step_aux_models(&mut self, grads: &mut Gradients) {
