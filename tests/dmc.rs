@@ -229,7 +229,11 @@ mod with_mujoco {
         let opts = TrainOptions::quiet(dir.path());
         for task in ["cheetah-run", "walker-walk"] {
             let summary = train(&study, &study.variants[0], task, 0, &opts).unwrap_or_else(|e| panic!("{task}: {e}"));
-            assert_eq!(summary.updates, 30, "{task}");
+            assert_eq!(
+                summary.updates,
+                study.variants[0].config.sac.updates_by(60),
+                "{task}: the burst, then one per step"
+            );
             let r = summary.final_eval.mean_return;
             assert!(r.is_finite() && r >= 0.0, "{task}: rewards are in [0, 1] per control step, got {r}");
             assert!(summary.dir.join("checkpoint/params.safetensors").is_file());

@@ -14,6 +14,9 @@ use std::path::Path;
 mod common;
 use common::filled_buffer;
 
+/// The aux models keep the orthogonal init the tolerances below were set with: at PyTorch's init
+/// (the default since) the two paths' losses drift further apart through the same rounding (7e-4
+/// of their size at the fourth update, measured once), which says nothing about the kernels.
 const STUDY: &str = r#"
 [study]
 name = "fallback"
@@ -51,7 +54,7 @@ init_steps = 40
 replay_capacity = 500
 actor_hidden = [16, 16]
 actor_update_every = 1
-aux = { hidden = 16 }
+aux = { hidden = 16, init = "orthogonal" }
 "#;
 
 /// Train `updates` updates from seed 5 on a fixed replay buffer; returns the losses of every

@@ -15,7 +15,7 @@ fn study(side: usize, encoder: &str, fusion: &str, value: &str) -> String {
          [[modality]]\nkind = \"rgb\"\nheight = {side}\nwidth = {side}\n\
          [[modality]]\nkind = \"events\"\nheight = {side}\nwidth = {side}\n\
          [encoder]\nkind = \"{encoder}\"\n[fusion]\nkind = \"{fusion}\"\n[value]\nkind = \"{value}\"\n\
-         [sac]\nbatch_size = 64\ninit_steps = 100\nreplay_capacity = 1000\n"
+         [sac]\nbatch_size = 64\ninit_steps = 100\nreplay_capacity = 1000\nstart_burst = false\n"
     )
 }
 

@@ -8,9 +8,13 @@
 //!
 //! Keys added after a run was published are absent from its config and are not checked: what
 //! the run had there was the default of its day, which these files do not record (the study
-//! file's header says it where it matters, e.g. calibration-swipe's density).
+//! file's header says it where it matters, e.g. calibration-swipe's density). The exception is
+//! the `[sac]` keys whose defaults later changed to the released code's (`start_burst`,
+//! `aux.init`, `periods_in`, `value_mixer_tau`): an absent one had its old default, which
+//! today's resolution must keep or match in effect.
 
-use mmrl::config::{Study, load_study};
+use mmrl::config::{PeriodsIn, SacConfig, Study, ValueMixerTau, load_study};
+use mmrl::engine::LinearInit;
 use mmrl::experiment::resolved_config;
 use mmrl::experiment::study::reuse::MATRIX_ONLY_STUDY_KEYS;
 use std::collections::BTreeMap;
@@ -50,6 +54,8 @@ fn named_keys_agree(path: &str, published: &toml::Value, today: &toml::Value, ou
                     Some(tv) => named_keys_agree(&here, pv, tv, out),
                     None => out.push(format!("{here}: published {pv}, today absent")),
                 }
+                // (An absent key may be one today's config leaves out at its default:
+                // `absent_at_default` takes those back out.)
             }
         }
         (Value::Array(p), Value::Array(t)) if p.len() == t.len() && p.iter().all(Value::is_table) => {
@@ -60,6 +66,79 @@ fn named_keys_agree(path: &str, published: &toml::Value, today: &toml::Value, ou
         (p, t) if p == t => {}
         (p, t) => out.push(format!("{path}: published {p}, today {t}")),
     }
+}
+
+/// The `[sac]` keys whose default changed after runs were published: a published config that
+/// lacks one trained with the old default (these keys are written only when they differ from
+/// it), so today's resolution must keep that value, or one that trains the same numbers.
+fn found_changed_defaults(published: &toml::Table, today: &SacConfig, out: &mut Vec<String>, rel: &str) {
+    let sac = published.get("sac").and_then(toml::Value::as_table);
+    let named = |key: &str| sac.is_some_and(|t| t.contains_key(key));
+    let aux_init_named =
+        sac.and_then(|t| t.get("aux")).and_then(toml::Value::as_table).is_some_and(|a| a.contains_key("init"));
+    if !named("start_burst") && today.start_burst {
+        out.push(format!("{rel}: trained without the start burst; its study file must pin `start_burst = false`"));
+    }
+    if !aux_init_named && today.aux.init != LinearInit::Orthogonal {
+        out.push(format!(
+            "{rel}: trained with orthogonal aux models; its study file must pin `aux.init = \"orthogonal\"`"
+        ));
+    }
+    // Periods counted in env steps fall on the same updates as periods counted in updates when
+    // there is one update per step, no burst, and each period divides init_steps.
+    let same_periods = today.updates_per_step == 1
+        && !today.start_burst
+        && today.init_steps.is_multiple_of(today.actor_update_every)
+        && today.init_steps.is_multiple_of(today.target_update_every);
+    // No published run had a start burst before periods were counted in env steps (the commit
+    // that made them so also added the `released` preset, the first published burst), so a
+    // published burst without `periods_in` was trained in env steps.
+    let published_burst = sac.and_then(|t| t.get("start_burst")).and_then(toml::Value::as_bool) == Some(true);
+    if !named("periods_in") && today.periods_in != PeriodsIn::Updates && !same_periods && !published_burst {
+        out.push(format!("{rel}: trained with periods counted in updates; pin `periods_in = \"updates\"`"));
+    }
+    if !named("value_mixer_tau")
+        && today.value_mixer_tau != ValueMixerTau::Critic
+        && today.critic_tau != today.encoder_tau
+    {
+        out.push(format!("{rel}: its mixers' targets followed critic_tau; pin `value_mixer_tau = \"critic\"`"));
+    }
+}
+
+/// Whether difference `d` (from [`named_keys_agree`]) is a key today's resolved config leaves
+/// out because the published value is today's default (a key written only when not at its
+/// default): writing the published value into today's config resolves to today's config again.
+fn absent_at_default(
+    d: &str,
+    published: &toml::Table,
+    today: &toml::Value,
+    condition: &str,
+    seed: u64,
+    steps: usize,
+) -> bool {
+    let Some((path, _)) = d.split_once(": published ") else { return false };
+    if !d.ends_with(", today absent") || path.contains('[') {
+        return false;
+    }
+    let keys: Vec<&str> = path.split('.').collect();
+    let mut value = toml::Value::Table(published.clone());
+    for k in &keys {
+        let Some(v) = value.get(k) else { return false };
+        value = v.clone();
+    }
+    let mut with = today.clone();
+    let mut table = with.as_table_mut().expect("a table");
+    for k in &keys[..keys.len() - 1] {
+        let Some(next) = table.get_mut(*k).and_then(toml::Value::as_table_mut) else { return false };
+        table = next;
+    }
+    table.insert(keys[keys.len() - 1].to_string(), value);
+    let header = format!("# run: variant base / condition {condition} / seed {seed} / {steps} steps\n");
+    let text = header + &toml::to_string(&with).expect("serialises");
+    let Ok(study) = mmrl::config::parse_study(Path::new("today.toml"), &text) else { return false };
+    let again = resolved_config(&study.variants[0], condition, seed, steps);
+    let again: toml::Value = again.split_once('\n').unwrap().1.parse().unwrap();
+    training_keys(again) == training_keys(today.clone())
 }
 
 /// `config` without the `[study]` keys that do not reach training.
@@ -111,10 +190,17 @@ fn every_published_run_config_resolves_unchanged_from_its_study_file() {
             differing.push(format!("{rel}: {} has no variant `{variant}`", study.path.display()));
             continue;
         };
+        found_changed_defaults(&body, &v.config.sac, &mut differing, &rel);
         let today = resolved_config(v, &condition, seed, steps);
         let today: toml::Value = today.split_once('\n').unwrap().1.parse().unwrap();
         let mut found = Vec::new();
-        named_keys_agree("", &training_keys(toml::Value::Table(body.clone())), &training_keys(today), &mut found);
+        named_keys_agree(
+            "",
+            &training_keys(toml::Value::Table(body.clone())),
+            &training_keys(today.clone()),
+            &mut found,
+        );
+        found.retain(|d| !absent_at_default(d, &body, &today, &condition, seed, steps));
         if !found.is_empty() {
             differing.push(format!("{rel}: differs from {} today: {}", study.path.display(), found.join("; ")));
         }

@@ -194,11 +194,12 @@ fn the_start_burst_runs_init_steps_updates_at_the_first_learning_step() {
 }
 
 #[test]
-fn aux_models_can_start_at_pytorch_s_default_init() {
+fn aux_models_start_at_pytorch_s_default_init_or_orthogonal() {
     let text = |extra: &str| tiny_pixels("kind = \"concat\"", "kind = \"gve\"\nhidden = [16, 16]", extra);
-    let pytorch = text("").replace("aux = { hidden = 16 }", "aux = { hidden = 16, init = \"pytorch\" }");
-    let (orthogonal, pytorch) = (study(&text("")), study(&pytorch));
-    assert_eq!(pytorch.variants[0].config.sac.aux.init, mmrl::engine::LinearInit::Pytorch);
+    let orthogonal = text("").replace("aux = { hidden = 16 }", "aux = { hidden = 16, init = \"orthogonal\" }");
+    let (orthogonal, pytorch) = (study(&orthogonal), study(&text("")));
+    assert_eq!(pytorch.variants[0].config.sac.aux.init, mmrl::engine::LinearInit::Pytorch, "the default");
+    assert_eq!(orthogonal.variants[0].config.sac.aux.init, mmrl::engine::LinearInit::Orthogonal);
     // The first update's aux losses differ (other initial aux models), the critic's does not.
     let batch = |s: &Study| filled_buffer(s, 50, 3).sample(8, &mut ChaCha8Rng::seed_from_u64(4));
     let first = |s: &Study| Agent::new(&s.variants[0], 9, &cpu()).unwrap().update(batch(s));

@@ -11,7 +11,8 @@
 //!
 //! Errors name the file and the TOML path (`variant[1] "LVE": value.hidden[0]: ...`).
 //!
-//! Beside them: [`sac`] (`[sac]`, Table A4's defaults and range checks), [`report`] (`[report]`),
+//! Beside them: [`sac`] (`[sac]`, Table A4's defaults and range checks), [`sac_preset`] (`[sac]
+//! preset = "released"`, laid under the study's `[sac]` when it is read), [`report`] (`[report]`),
 //! [`defaults`] (the plugins a study may leave out, by registered name), [`names`] (safe
 //! directory names), [`error`] (errors with the file and TOML path).
 

@@ -53,9 +53,9 @@ pub enum PeriodsIn {
 #[serde(rename_all = "kebab-case")]
 pub enum ValueMixerTau {
     /// `critic_tau`, with the Q heads.
-    #[default]
     Critic,
     /// `encoder_tau` (the released code's `update`).
+    #[default]
     Encoder,
 }
 
@@ -100,8 +100,8 @@ fn is_env_steps(p: &PeriodsIn) -> bool {
     *p == PeriodsIn::EnvSteps
 }
 
-fn is_critic_tau(t: &ValueMixerTau) -> bool {
-    *t == ValueMixerTau::Critic
+fn is_encoder_tau(t: &ValueMixerTau) -> bool {
+    *t == ValueMixerTau::Encoder
 }
 
 fn is_true(b: &bool) -> bool {
@@ -167,10 +167,11 @@ pub struct SacConfig {
     /// Soft-update rate of the target fusion module (0.005); the value estimator's heads follow
     /// `critic_tau`, its mixers `value_mixer_tau`.
     pub mixer_tau: f64,
-    /// Which rate moves the value estimator's target mixers (LVE's attention, H): `critic`
-    /// (`critic_tau`; the default) or `encoder` (`encoder_tau`, the released code's). Written
-    /// into a run's config only when `encoder`.
-    #[serde(skip_serializing_if = "is_critic_tau")]
+    /// Which rate moves the value estimator's target mixers (LVE's attention, H): `encoder`
+    /// (`encoder_tau`, the released code's; the default) or `critic` (`critic_tau`, with the
+    /// heads: mmrl's earlier choice, the same numbers while the two rates are equal). Written
+    /// into a run's config only when `critic`.
+    #[serde(skip_serializing_if = "is_encoder_tau")]
     pub value_mixer_tau: ValueMixerTau,
     /// Whether the re-fusion (HAVE's hypernetwork H, direct-mean's learned weight) is trained
     /// (the default: the fix of the released code's bug 1, where H is in no optimiser; `false`
@@ -226,7 +227,7 @@ impl Default for SacConfig {
             critic_tau: 0.005,
             encoder_tau: 0.005,
             mixer_tau: 0.005,
-            value_mixer_tau: ValueMixerTau::Critic,
+            value_mixer_tau: ValueMixerTau::Encoder,
             train_refusion: true,
             update_local_targets: true,
             init_temperature: 0.01,

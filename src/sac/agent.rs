@@ -97,6 +97,8 @@ pub struct Agent {
     aux_reward: Option<Net<AuxModel>>,
     noise: ChaCha8Rng,
     updates: u64,
+    /// Soft target updates done since this agent was built in this process (not saved).
+    target_updates: u64,
     /// The actor's last input maps, kept only while tracing (tests).
     actor_trace: Option<Vec<Vec<f32>>>,
     trace_actor: bool,
@@ -174,6 +176,7 @@ impl Agent {
             aux_global,
             aux_reward,
             updates: 0,
+            target_updates: 0,
             actor_trace: None,
             trace_actor: false,
         };
@@ -244,6 +247,18 @@ impl Agent {
     /// Updates done so far.
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// Soft target updates done since this agent was built in this process (not saved in
+    /// checkpoints; for tests and diagnostics).
+    pub fn target_updates(&self) -> u64 {
+        self.target_updates
+    }
+
+    /// Actor (and temperature) steps done since this agent was built in this process (not saved
+    /// in checkpoints; for tests and diagnostics).
+    pub fn actor_steps(&self) -> u64 {
+        self.policy.optimizer_steps(crate::engine::OptimizerSlot::Main)
     }
 
     fn normal(&mut self, dims: [usize; 2]) -> Tensor<2> {
@@ -334,6 +349,7 @@ impl Agent {
             ValueRole::LocalHead => cfg.update_local_targets.then_some(cfg.critic_tau),
             ValueRole::Mixer | ValueRole::Refusion => Some(mixers),
         });
+        self.target_updates += 1;
     }
 
     /// The role of each value-estimator parameter, by its full name (`critic.value.` + its path),

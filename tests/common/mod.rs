@@ -8,8 +8,12 @@ use mmrl::replay::ReplayBuffer;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Two 16x16 image modalities, tiny networks, the given fusion and value tables.
+/// Two 16x16 image modalities, tiny networks, the given fusion and value tables. One update per
+/// step from the first learning step (`start_burst = false`) unless `extra_sac` names the burst
+/// or a preset, so the tests' update counts and times stay small.
 pub fn tiny_pixels(fusion: &str, value: &str, extra_sac: &str) -> String {
+    let burst =
+        if extra_sac.contains("start_burst") || extra_sac.contains("preset") { "" } else { "start_burst = false" };
     format!(
         r#"
 [study]
@@ -54,6 +58,7 @@ init_steps = 40
 replay_capacity = 500
 actor_hidden = [16, 16]
 aux = {{ hidden = 16 }}
+{burst}
 {extra_sac}
 "#
     )
