@@ -51,29 +51,16 @@ impl SacPreset {
     }
 }
 
-fn merge_over(mut base: toml::Table, over: toml::Table) -> toml::Table {
-    for (key, value) in over {
-        let merged = match (base.remove(&key), value) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => toml::Value::Table(merge_over(b, o)),
-            (_, v) => v,
-        };
-        base.insert(key, merged);
-    }
-    base
-}
-
 /// Lay the preset that a study's `[sac]` table names (its `preset` key) under that table, in
 /// place; `Ok(false)` when it names none. An unknown name is an error `(place, message)` that
 /// lists the presets.
 pub fn expand_in_study(study: &mut toml::Table) -> Result<bool, (String, String)> {
     let Some(toml::Value::Table(sac)) = study.get("sac") else { return Ok(false) };
     let Some(name) = sac.get("preset") else { return Ok(false) };
-    let preset = SacPreset::ALL.into_iter().find(|p| name.as_str() == Some(p.as_str())).ok_or_else(|| {
-        let names: Vec<String> = SacPreset::ALL.iter().map(|p| format!("`{}`", p.as_str())).collect();
-        ("sac.preset".to_string(), format!("unknown [sac] preset {name}; presets are {}", names.join(", ")))
-    })?;
+    let preset = mmrl_env::presets::find(&SacPreset::ALL, name, SacPreset::as_str, "[sac]")
+        .map_err(|message| ("sac.preset".to_string(), message))?;
     let Some(toml::Value::Table(sac)) = study.remove("sac") else { unreachable!("checked above") };
-    study.insert("sac".into(), toml::Value::Table(merge_over(preset.table(), sac)));
+    study.insert("sac".into(), toml::Value::Table(mmrl_env::presets::lay_under(preset.table(), sac)));
     Ok(true)
 }
 

@@ -19,6 +19,7 @@
 //!   these types, the Python package reads the same tables.
 //! - [`memory`]: the cameras' render buffers and the machine's memory, for the size checks every
 //!   front end makes before building an env.
+//! - [`presets`]: named presets laid under a study's table (`lay_under`, `find`).
 //! - [`picture`]: frames as pictures (RGB, events red / blue, depth grey), side by side, GIF;
 //!   `rgb_byte`, the exact U8 rounding.
 
@@ -28,6 +29,7 @@ pub mod env;
 pub mod error;
 pub mod memory;
 pub mod picture;
+pub mod presets;
 pub mod registry;
 pub mod sensor_config;
 pub mod sensors;

@@ -45,29 +45,15 @@ impl TaskPreset {
     /// `env` (a study's `[env]` table) laid over this preset: tables merge key by key, every
     /// other value set in `env` replaces the preset's.
     pub fn under(self, env: toml::Table) -> toml::Table {
-        merge_over(self.table(), env)
+        mmrl_env::presets::lay_under(self.table(), env)
     }
-}
-
-fn merge_over(mut base: toml::Table, over: toml::Table) -> toml::Table {
-    for (key, value) in over {
-        let merged = match (base.remove(&key), value) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => toml::Value::Table(merge_over(b, o)),
-            (_, v) => v,
-        };
-        base.insert(key, merged);
-    }
-    base
 }
 
 /// Lay the preset named in `env` (its `preset` key, if any) under `env`; an unknown name is an
 /// error (the message for the key `preset`) that lists the presets.
 pub fn expand(env: toml::Table) -> Result<toml::Table, String> {
     let Some(name) = env.get("preset") else { return Ok(env) };
-    let preset = TaskPreset::ALL.into_iter().find(|p| name.as_str() == Some(p.as_str())).ok_or_else(|| {
-        let names: Vec<String> = TaskPreset::ALL.iter().map(|p| format!("`{}`", p.as_str())).collect();
-        format!("unknown highway preset {name}; presets are {}", names.join(", "))
-    })?;
+    let preset = mmrl_env::presets::find(&TaskPreset::ALL, name, TaskPreset::as_str, "highway")?;
     Ok(preset.under(env))
 }
 
