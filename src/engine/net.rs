@@ -90,9 +90,7 @@ pub trait Trainable: Send {
 
     /// Move every parameter `tau` of the way toward the same parameter of `online`:
     /// `p <- (1 - tau) p + tau p_online`. Panics if `online` is a different network type.
-    fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64) {
-        self.soft_update_each(online, &|_| Some(tau));
-    }
+    fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64);
 
     /// [`Trainable::soft_update_toward`] with a rate per parameter path inside the network
     /// (`q1.layers.0.weight`): `None` leaves that parameter where it is. Panics if `online` is a
@@ -192,6 +190,19 @@ impl<M: Module> Net<M> {
     }
 }
 
+impl<M: Module + 'static> Net<M> {
+    /// Move every parameter toward `online`'s at `rate`.
+    fn soft_update_at(&mut self, online: &dyn Trainable, rate: Rate<'_>) {
+        let online =
+            online.as_any().downcast_ref::<Net<M>>().expect("soft update toward a network of a different type");
+        let mut collect = CollectFlat(Vec::new());
+        online.module().visit(&mut collect);
+        let module = self.module.take().expect("module present");
+        let mut mapper = SoftUpdate { online: collect.0.into_iter(), rate, path: Vec::new() };
+        self.module = Some(module.map(&mut mapper));
+    }
+}
+
 impl<M: Module + 'static> Trainable for Net<M> {
     fn as_any(&self) -> &dyn Any {
         self
@@ -260,14 +271,12 @@ impl<M: Module + 'static> Trainable for Net<M> {
         self.steps[slot as usize]
     }
 
+    fn soft_update_toward(&mut self, online: &dyn Trainable, tau: f64) {
+        self.soft_update_at(online, Rate::Uniform(tau));
+    }
+
     fn soft_update_each(&mut self, online: &dyn Trainable, tau: &dyn Fn(&str) -> Option<f64>) {
-        let online =
-            online.as_any().downcast_ref::<Net<M>>().expect("soft update toward a network of a different type");
-        let mut collect = CollectFlat(Vec::new());
-        online.module().visit(&mut collect);
-        let module = self.module.take().expect("module present");
-        let mut mapper = SoftUpdate { online: collect.0.into_iter(), tau, path: Vec::new() };
-        self.module = Some(module.map(&mut mapper));
+        self.soft_update_at(online, Rate::ByPath(tau));
     }
 
     fn num_params(&self) -> usize {
@@ -449,22 +458,37 @@ impl ModuleVisitor for CollectFlat {
     }
 }
 
+/// A soft update's rate: one for every parameter, or one per parameter path (`None`: left).
+enum Rate<'a> {
+    Uniform(f64),
+    ByPath(&'a dyn Fn(&str) -> Option<f64>),
+}
+
 struct SoftUpdate<'a, I: Iterator<Item = Tensor<1>>> {
     online: I,
-    tau: &'a dyn Fn(&str) -> Option<f64>,
+    rate: Rate<'a>,
+    /// The module path, tracked only for [`Rate::ByPath`].
     path: Vec<String>,
 }
 
 impl<I: Iterator<Item = Tensor<1>>> ModuleMapper for SoftUpdate<'_, I> {
     fn enter_module(&mut self, name: &str, _container: &str) {
-        self.path.push(name.to_string());
+        if matches!(self.rate, Rate::ByPath(_)) {
+            self.path.push(name.to_string());
+        }
     }
     fn exit_module(&mut self, _name: &str, _container: &str) {
         self.path.pop();
     }
     fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
         let online = self.online.next().expect("online and target have the same parameters");
-        let Some(tau) = (self.tau)(&join("", &self.path)) else { return param };
+        let tau = match self.rate {
+            Rate::Uniform(tau) => tau,
+            Rate::ByPath(rate) => match rate(&join("", &self.path)) {
+                Some(tau) => tau,
+                None => return param,
+            },
+        };
         param.map(|t| {
             let tracked = t.is_require_grad();
             // On the inner backend, so the result is a fresh leaf outside any autodiff graph.

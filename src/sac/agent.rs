@@ -352,15 +352,6 @@ impl Agent {
         self.target_updates += 1;
     }
 
-    /// The role of each value-estimator parameter, by its full name (`critic.value.` + its path),
-    /// for tests and `mmrl validate`.
-    pub fn value_roles(&self) -> Vec<(String, ValueRole)> {
-        let mut out: Vec<(String, ValueRole)> =
-            self.value_roles.iter().map(|(p, r)| (format!("critic.value.{p}"), *r)).collect();
-        out.sort();
-        out
-    }
-
     /// Every network with its checkpoint prefix.
     pub fn networks(&self) -> Vec<(String, &dyn Trainable)> {
         let mut out: Vec<(String, &dyn Trainable)> = Vec::new();
