@@ -1,9 +1,10 @@
-//! `Agent::act_batch`: one batched forward over several envs' stacks gives each env the action
-//! that `Agent::act` gives it alone up to float rounding, and leaves the agent's noise generator
-//! where the one-at-a-time calls leave it. Not bit for bit: the matmuls' blocking depends on the
-//! batch's rows (measured: some rows identical, others a few 1e-4 apart after the encoder,
-//! fusion and policy), so a batched evaluation would not reproduce a one-at-a-time evaluation's
-//! episodes exactly; this test records how far apart they are.
+//! `Agent::act_batch`: one batched forward over several envs' stacks gives each env exactly the
+//! action that `Agent::act` gives it alone, bit for bit, and leaves the agent's noise generator
+//! where the one-at-a-time calls leave it; so a batched evaluation runs the one-at-a-time
+//! evaluation's episodes. Checked on the conv layer's two routes: the tiny agents' 1 x 1 maps
+//! take im2col + gemm (whose rounding depends on its column count: the batch runs item by item
+//! there), the 32 px SAC-AE agent's maps the direct kernels; and with an MLP-encoded state beside
+//! the cameras (its trunk runs one row at a time).
 
 use mmrl::config::parse_study;
 use mmrl::engine::device::cpu;
@@ -16,16 +17,24 @@ use common::tiny_pixels;
 
 #[test]
 fn batched_actions_equal_one_at_a_time_actions() {
-    for value in ["kind = \"gve\"", "kind = \"have\"\nhidden = [16, 16]"] {
-        let text = tiny_pixels("kind = \"concat\"", value, "");
-        let study = parse_study(Path::new("t.toml"), &text).unwrap();
+    let studies = [
+        ("tiny gve", tiny_pixels("kind = \"concat\"", "kind = \"gve\"", "")),
+        ("tiny have", tiny_pixels("kind = \"concat\"", "kind = \"have\"\nhidden = [16, 16]", "")),
+        ("32 px rgb + events + state", dashboard_study()),
+    ];
+    for (value, text) in &studies {
+        let study = parse_study(Path::new("t.toml"), text).unwrap();
         let v = &study.variants[0];
         let specs: Vec<_> = v.config.modality.iter().map(|m| m.spec()).collect();
         let (mut one, mut batched) = (Agent::new(v, 3, &cpu()).unwrap(), Agent::new(v, 3, &cpu()).unwrap());
         // Eight envs in different states: each reset with its own seed and stepped a while.
         let mut stackers = Vec::new();
         for k in 0..8u64 {
-            let mut env = v.config.env.build(&specs, "default").unwrap();
+            let mut env = v
+                .config
+                .env
+                .build(&specs, study.settings.conditions.first().map_or("default", String::as_str))
+                .unwrap();
             let obs = env.reset(100 + k);
             let mut stacker = FrameStacker::new(&specs);
             stacker.reset(&obs);
@@ -40,14 +49,7 @@ fn batched_actions_equal_one_at_a_time_actions() {
             let alone: Vec<Vec<f32>> = stackers.iter().map(|s| one.act(s, deterministic)).collect();
             let together = batched.act_batch(&refs, deterministic);
             if deterministic {
-                let worst = alone
-                    .iter()
-                    .flatten()
-                    .zip(together.iter().flatten())
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0f32, f32::max);
-                eprintln!("{value}: largest difference of a batched mean action: {worst:e}");
-                assert!(worst < 1e-3, "{value}: batched mean actions differ by {worst}");
+                assert_eq!(alone, together, "{value}: batched mean actions differ");
             } else {
                 // Sampled actions use the noise in another order; only their count must agree.
                 assert_eq!(alone.len(), together.len());
@@ -58,10 +60,9 @@ fn batched_actions_equal_one_at_a_time_actions() {
     }
 }
 
-/// `evaluate_batched`: one env is `evaluate` exactly; with several, a random policy (whose
-/// actions need no forward) gives `evaluate`'s episodes exactly, so the envs run the same
-/// episodes side by side; a learned policy gives the same episode count with finite values, and
-/// the agent's generator ends where `evaluate` leaves it (training after it goes on the same).
+/// `evaluate_batched`: one env is `evaluate` exactly; with several, a random policy and a learned
+/// one give `evaluate`'s episodes exactly, and the agent's generator ends where `evaluate` leaves
+/// it (training after it goes on the same).
 #[test]
 fn a_batched_evaluation_runs_the_same_episodes() {
     use mmrl::experiment::evaluate::{evaluate, evaluate_batched};
@@ -81,14 +82,61 @@ fn a_batched_evaluation_runs_the_same_episodes() {
     let (mut a, mut b, mut envs) = build("policy = \"random\"");
     let one = evaluate(&mut a, envs[0].as_mut(), 7, 7, 0);
     assert_eq!(evaluate_batched(&mut b, &mut envs, 7, 7, 0), one);
-    // A learned policy: seven episodes in two waves, and the generators agree afterwards.
+    // A learned policy: seven episodes in two waves are evaluate's seven episodes, and the
+    // generators agree afterwards.
     let (mut a, mut b, mut envs) = build("");
     let one = evaluate(&mut a, envs[0].as_mut(), 7, 7, 0);
     let batched = evaluate_batched(&mut b, &mut envs, 7, 7, 0);
-    assert_eq!(batched.returns.len(), 7);
-    assert!(batched.returns.iter().all(|r| r.is_finite()));
-    eprintln!("one at a time {:?}\nbatched       {:?}", one.returns, batched.returns);
+    assert_eq!(batched, one);
     let mut stacker = FrameStacker::new(&envs[0].spec().modalities);
     stacker.reset(&envs[0].reset(1));
     assert_eq!(a.act(&stacker, false), b.act(&stacker, false), "the noise generators went apart");
+}
+
+/// The perception task's dashboard agent at 32 px: RGB + events through SAC-AE's 32 filters (the
+/// direct conv kernels) and the blind state through an MLP, f^g by `concat`.
+fn dashboard_study() -> String {
+    r#"
+[study]
+name = "dashboard"
+seeds = 1
+steps = 100
+conditions = ["ClearNoon"]
+
+[env]
+kind = "highway"
+preset = "perception"
+
+[[modality]]
+kind = "rgb"
+height = 32
+width = 32
+
+[[modality]]
+kind = "events"
+height = 32
+width = 32
+
+[[modality]]
+kind = "state"
+
+[encoder]
+kind = "sac-ae"
+
+[encoders]
+state = { kind = "mlp", hidden = [64], latent = 16 }
+
+[fusion]
+kind = "concat"
+
+[value]
+kind = "gve"
+
+[sac]
+start_burst = false
+batch_size = 8
+init_steps = 40
+replay_capacity = 500
+"#
+    .to_string()
 }

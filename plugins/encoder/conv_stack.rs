@@ -104,4 +104,8 @@ impl EncoderModule for ConvEncoder {
     fn project(&self, map: Tensor<4>) -> Tensor<2> {
         self.head.forward(map)
     }
+    /// Conv layers with ReLU only.
+    fn features_itemwise(&self) -> bool {
+        true
+    }
 }

@@ -49,11 +49,12 @@ pub struct StudySettings {
     /// uninterrupted one exactly).
     #[serde(default = "default_true")]
     pub checkpoint_replay: bool,
-    /// Episodes an evaluation runs at once, as envs side by side with one batched policy forward
-    /// per tick (`experiment::evaluate::evaluate_batched`). 1 (the default, what every published
-    /// run used): one episode after another. A batch changes the actions by float rounding
-    /// (about 3e-5, `tests/batched_actions.rs`), so its episodes are not those of 1.
-    #[serde(default = "default_eval_batch", skip_serializing_if = "is_one")]
+    /// Episodes an evaluation runs at once, as envs side by side with one batched forward of the
+    /// conv trunks per tick (`experiment::evaluate::evaluate_batched`). 1 (the default): one
+    /// episode after another. Its episodes are those of 1 bit for bit (`tests/batched_actions.rs`),
+    /// so it changes the cost, not the numbers (measured on the perception task it costs more
+    /// than 1: docs/guides/statistics.md).
+    #[serde(default = "default_eval_batch", skip_serializing_if = "is_default_eval_batch")]
     pub eval_batch: usize,
 }
 
@@ -63,8 +64,8 @@ pub const MAX_EVAL_BATCH: usize = 256;
 fn default_eval_batch() -> usize {
     1
 }
-fn is_one(n: &usize) -> bool {
-    *n == 1
+fn is_default_eval_batch(n: &usize) -> bool {
+    *n == default_eval_batch()
 }
 
 fn default_checkpoint_every() -> usize {

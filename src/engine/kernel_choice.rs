@@ -11,6 +11,7 @@ thread_local! {
     static BURN_OPS: Cell<bool> = const { Cell::new(false) };
     static IM2COL: Cell<bool> = const { Cell::new(false) };
     static NARROW: Cell<bool> = const { Cell::new(false) };
+    static ITEMWISE: Cell<bool> = const { Cell::new(false) };
 }
 
 /// Runs `f` with `flag` set on this thread, restoring it afterwards (also after a panic).
@@ -58,6 +59,20 @@ pub fn narrow_tiles_forced() -> bool {
     NARROW.with(Cell::get)
 }
 
+/// Run `f` with the conv layer's im2col + gemm route computing each batch item as its own gemm,
+/// as a batch of one computes it, on this thread: a batched forward under it gives every item
+/// the bits a forward of that item alone gives (gemm's rounding depends on its column count).
+/// The direct kernels compute each item alone anyway. For batched inference whose rows must
+/// equal one-at-a-time rows ([`crate::sac::Agent::act_batch`]).
+pub fn with_itemwise_convs<T>(f: impl FnOnce() -> T) -> T {
+    with_flag(&ITEMWISE, f)
+}
+
+/// Whether [`with_itemwise_convs`] is in force on this thread.
+pub fn itemwise_convs_forced() -> bool {
+    ITEMWISE.with(Cell::get)
+}
+
 /// The kernel choices in force on one thread, to carry onto another
 /// (`engine::pool::on_pool` moves work onto rayon's threads).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -65,16 +80,23 @@ pub struct KernelChoice {
     burn_ops: bool,
     im2col: bool,
     narrow: bool,
+    itemwise: bool,
 }
 
 impl KernelChoice {
     /// The choices in force on this thread.
     pub fn here() -> Self {
-        Self { burn_ops: burn_ops_forced(), im2col: im2col_forced(), narrow: narrow_tiles_forced() }
+        Self {
+            burn_ops: burn_ops_forced(),
+            im2col: im2col_forced(),
+            narrow: narrow_tiles_forced(),
+            itemwise: itemwise_convs_forced(),
+        }
     }
 
     /// Runs `f` with these choices in force on this thread (those forced here stay forced).
     pub fn install<T>(self, f: impl FnOnce() -> T) -> T {
+        let f = || if self.itemwise { with_itemwise_convs(f) } else { f() };
         let f = || if self.narrow { with_narrow_tiles(f) } else { f() };
         let f = || if self.im2col { with_im2col_convs(f) } else { f() };
         if self.burn_ops { with_burn_ops(f) } else { f() }
@@ -103,6 +125,11 @@ mod tests {
             std::thread::spawn(move || choice.install(|| (burn_ops_forced(), im2col_forced(), narrow_tiles_forced())));
         assert_eq!(seen.join().unwrap(), (false, true, true));
         assert_eq!(with_burn_ops(KernelChoice::here).install(|| (burn_ops_forced(), im2col_forced())), (true, false));
-        assert_eq!(KernelChoice::here(), KernelChoice { burn_ops: false, im2col: false, narrow: false });
+        let itemwise = with_itemwise_convs(KernelChoice::here);
+        assert!(std::thread::spawn(move || itemwise.install(itemwise_convs_forced)).join().unwrap());
+        assert_eq!(
+            KernelChoice::here(),
+            KernelChoice { burn_ops: false, im2col: false, narrow: false, itemwise: false }
+        );
     }
 }

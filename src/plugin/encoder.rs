@@ -43,6 +43,13 @@ pub trait Encoder: Trainable {
     fn features(&self, obs: Tensor<4>) -> Tensor<4>;
     /// Head: feature map `[B, C', h, w]` -> latent `[B, latent]`.
     fn project(&self, map: Tensor<4>) -> Tensor<2>;
+    /// Whether, under [`crate::engine::kernel_choice::with_itemwise_convs`], `features` of a batch
+    /// gives each item exactly the bits `features` of that item alone gives (true for a trunk of
+    /// the conv layer and element-wise ops). `false`, the default (a matmul's rounding depends on
+    /// its row count), makes a batched evaluation run the trunk one item at a time.
+    fn features_itemwise(&self) -> bool {
+        false
+    }
     /// A target copy (same values, no gradients, no optimiser).
     fn boxed_target(&self) -> Box<dyn Encoder>;
 }
@@ -55,6 +62,10 @@ pub trait EncoderModule: Module + 'static {
     fn features(&self, obs: Tensor<4>) -> Tensor<4>;
     /// See [`Encoder::project`].
     fn project(&self, map: Tensor<4>) -> Tensor<2>;
+    /// See [`Encoder::features_itemwise`].
+    fn features_itemwise(&self) -> bool {
+        false
+    }
 }
 
 impl<M: EncoderModule> Encoder for Net<M> {
@@ -66,6 +77,9 @@ impl<M: EncoderModule> Encoder for Net<M> {
     }
     fn project(&self, map: Tensor<4>) -> Tensor<2> {
         self.module().project(map)
+    }
+    fn features_itemwise(&self) -> bool {
+        self.module().features_itemwise()
     }
     fn boxed_target(&self) -> Box<dyn Encoder> {
         Box::new(self.target_copy())

@@ -8,6 +8,8 @@ mod update;
 use super::actor::{LogAlpha, PolicyHead};
 use super::aux::AuxModel;
 use crate::config::{ResolvedVariant, SacConfig, UpdateSchedule, ValueMixerTau};
+use crate::engine::device::cpu;
+use crate::engine::kernel_choice::{burn_ops_forced, with_itemwise_convs};
 use crate::engine::{CheckpointError, InitRng, NamedTensor, Net, OptimizerSlot, Trainable};
 use crate::plugin::{
     ActionSpec, BuildContext, Encoder, Fusion, InvalidConfig, Modality, ModalitySpec, Projection, ValueEstimator,
@@ -305,24 +307,52 @@ impl Agent {
         a.into_data().try_to_vec::<f32>().expect("f32")
     }
 
-    /// [`Agent::act`] for several envs at once: one batched forward over every stacker (row i
-    /// is stacker i's action). It draws the same number of noise values as one `act` per
-    /// stacker, so the agent's generator ends where those calls would leave it.
+    /// [`Agent::act`] for several envs at once, giving each env exactly the action `act` gives
+    /// it alone. Each env's observations are preprocessed alone, as `act` preprocesses them (the
+    /// events' standardisation takes its statistics over the whole batch). On the CPU, encoders whose trunk is item by item ([`Encoder::features_itemwise`])
+    /// run once over every stacker, under [`with_itemwise_convs`]; every other trunk, the heads, the
+    /// fusion and the policy run one row at a time (a matmul's rounding depends on its row count,
+    /// so they run at one row, as `act` runs them). Row i is stacker i's action; the noise is
+    /// drawn row by row, as one `act` per stacker draws it.
     pub fn act_batch(&mut self, stackers: &[&FrameStacker], deterministic: bool) -> Vec<Vec<f32>> {
         let b = stackers.len();
         if b == 0 {
             return Vec::new();
         }
-        let raw: Vec<Vec<f32>> =
-            (0..self.specs.len()).map(|i| stackers.iter().flat_map(|s| s.stacked(i)).collect()).collect();
-        let obs = self.observations(raw, b);
-        let maps: Vec<Tensor<4>> = self.encoders.iter().zip(obs).map(|(e, o)| e.features(o)).collect();
-        let state = self.actor_state(&maps);
-        let noise = self.normal([b, self.action.dim()]);
-        let s = self.policy.module().sample(state, noise);
-        let a = if deterministic { s.mean_action } else { s.action };
-        let flat = a.into_data().try_to_vec::<f32>().expect("f32");
-        flat.chunks(self.action.dim()).map(<[f32]>::to_vec).collect()
+        // Each stacker's observations preprocessed alone (the events' standardisation reads the
+        // statistics of its whole batch), then stacked into one batch per modality.
+        let per_row: Vec<Vec<Tensor<4>>> = stackers
+            .iter()
+            .map(|s| self.observations((0..self.specs.len()).map(|i| s.stacked(i)).collect(), 1))
+            .collect();
+        let obs: Vec<Tensor<4>> =
+            (0..self.specs.len()).map(|i| Tensor::cat(per_row.iter().map(|r| r[i].clone()).collect(), 0)).collect();
+        // Per encoder, its maps row by row. The item-by-item conv route is mmrl's CPU kernels';
+        // on any other backend every trunk runs one row at a time.
+        let own_kernels = !burn_ops_forced() && self.device == cpu();
+        let maps: Vec<Vec<Tensor<4>>> = self
+            .encoders
+            .iter()
+            .zip(obs)
+            .map(|(e, o)| {
+                if own_kernels && e.features_itemwise() {
+                    let all = with_itemwise_convs(|| e.features(o));
+                    (0..b).map(|row| all.clone().narrow(0, row, 1)).collect()
+                } else {
+                    (0..b).map(|row| e.features(o.clone().narrow(0, row, 1))).collect()
+                }
+            })
+            .collect();
+        (0..b)
+            .map(|row| {
+                let row_maps: Vec<Tensor<4>> = maps.iter().map(|m| m[row].clone()).collect();
+                let state = self.actor_state(&row_maps);
+                let noise = self.normal([1, self.action.dim()]);
+                let s = self.policy.module().sample(state, noise);
+                let a = if deterministic { s.mean_action } else { s.action };
+                a.into_data().try_to_vec::<f32>().expect("f32")
+            })
+            .collect()
     }
 
     fn alpha(&self) -> Tensor<1> {

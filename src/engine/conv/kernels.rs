@@ -100,8 +100,11 @@ impl ConvShape {
         2.0 * (self.batch * self.output_len() * self.patch_len()) as f64
     }
 
-    /// Batch items per gemm.
+    /// Batch items per gemm (one under [`crate::engine::kernel_choice::with_itemwise_convs`]).
     fn group(&self) -> usize {
+        if crate::engine::kernel_choice::itemwise_convs_forced() {
+            return 1;
+        }
         GEMM_COLUMNS.div_ceil(self.positions()).clamp(1, self.batch.max(1))
     }
 }

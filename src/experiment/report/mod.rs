@@ -16,13 +16,15 @@
 //! eval.csv checked against each other and its directory before it counts), [`cells`] (mean +- std, bootstrap CI,
 //! IQM of the final and area-under-curve measures), [`comparisons`] (each pair: difference CI,
 //! Welch p, P(X > Y), verdict, seeds and core-hours still needed), [`evaluation_noise`] (each
-//! cell's variance split into the evaluation's share and the seeds'), [`provenance`] (commits, ISAs,
+//! cell's variance split into the evaluation's share and the seeds'), [`levelled`] (whether each run's
+//! last two evaluations agree within their error), [`provenance`] (commits, ISAs,
 //! CPUs; the mixed-ISA refusal), [`sequential`] (the looks of `--until-decided` retaken from the
 //! run directories), [`per_run_tables`] (D at each evaluation, final modality weights).
 
 pub mod cells;
 pub mod comparisons;
 pub mod evaluation_noise;
+pub mod levelled;
 pub mod per_run_tables;
 pub mod provenance;
 pub mod run_check;
@@ -189,6 +191,7 @@ fn build_report(
     }
     let final_measure = if runs.iter().any(|r| !r.values[FINAL_D].is_nan()) { "D (m)" } else { "ER" };
     md.push_str(&evaluation_noise::section(runs, final_measure));
+    md.push_str(&levelled::section(runs));
     md.push_str(&provenance::section(runs));
     let plots = staging.join("plots");
     std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;

@@ -190,6 +190,7 @@ mod tests {
             config: None,
             curve: Vec::new(),
             distance_curve: Vec::new(),
+            return_points: Vec::new(),
             final_episodes: Vec::new(),
             weights: BTreeMap::new(),
             weight_spread: BTreeMap::new(),

@@ -42,6 +42,8 @@ pub struct RunRecord {
     pub curve: Vec<(f64, f64)>,
     /// (step, mean eval distance) of every evaluation (empty where the env reports none).
     pub distance_curve: Vec<(f64, f64)>,
+    /// Every evaluation's mean return with its standard error (what `levelled` reads).
+    pub return_points: Vec<super::levelled::EvalPoint>,
     /// The final evaluation's per-episode values of the final measure: each episode's distance
     /// where the env reports one, else its return (what `evaluation_noise` decomposes).
     pub final_episodes: Vec<f64>,
@@ -135,6 +137,7 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                         .and_then(|t| crate::experiment::reuse::config_digest(&t)),
                     curve,
                     distance_curve,
+                    return_points: read_return_points(&run.join("eval.csv")),
                     final_episodes: if e.distances.is_empty() { e.returns.clone() } else { e.distances.clone() },
                     weights: read_named(&run.join("metrics.csv"), "fusion/weight_"),
                     weight_spread: read_named(&run.join("metrics.csv"), "fusion_spread/weight_"),
@@ -234,6 +237,19 @@ fn read_curve(path: &Path, column: usize) -> Vec<(f64, f64)> {
         .filter_map(|l| {
             let cells: Vec<&str> = l.split(',').collect();
             Some((cells.first()?.parse().ok()?, cells.get(column)?.parse().ok()?))
+        })
+        .collect()
+}
+
+/// Every row of eval.csv with its step, mean return, std and episode count.
+fn read_return_points(path: &Path) -> Vec<super::levelled::EvalPoint> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let cells: Vec<f64> = l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
+            let &[step, mean, std, _, _, episodes] = cells.as_slice() else { return None };
+            Some(super::levelled::EvalPoint::new(step, mean, std, episodes))
         })
         .collect()
 }
