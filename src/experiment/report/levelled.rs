@@ -43,16 +43,24 @@ pub fn has_levelled((change, se): (f64, f64)) -> bool {
     change.abs() < se
 }
 
+/// One run's row entry: its seed, its last change with that change's error, and the steps of
+/// the two evaluations.
+struct RunChange {
+    seed: u64,
+    change: (f64, f64),
+    steps: (f64, f64),
+}
+
 /// The report's section: per cell, how many runs have levelled, and each run's last change in
 /// units of its combined standard error; then the share over every run. Empty where no run has
 /// two evaluations with their errors.
 pub fn section(runs: &[RunRecord]) -> String {
-    let mut cells: BTreeMap<(&str, &str), Vec<(u64, (f64, f64), (f64, f64))>> = BTreeMap::new();
+    let mut cells: BTreeMap<(&str, &str), Vec<RunChange>> = BTreeMap::new();
     for r in runs {
         let Some(change) = last_change(&r.return_points) else { continue };
         let n = r.return_points.len();
         let steps = (r.return_points[n - 2].step, r.return_points[n - 1].step);
-        cells.entry((&r.condition, &r.variant)).or_default().push((r.seed, change, steps));
+        cells.entry((&r.condition, &r.variant)).or_default().push(RunChange { seed: r.seed, change, steps });
     }
     if cells.is_empty() {
         return String::new();
@@ -66,13 +74,13 @@ pub fn section(runs: &[RunRecord]) -> String {
     );
     let (mut levelled, mut all) = (0, 0);
     for ((condition, variant), rows) in &cells {
-        let here = rows.iter().filter(|(_, c, _)| has_levelled(*c)).count();
+        let here = rows.iter().filter(|r| has_levelled(r.change)).count();
         levelled += here;
         all += rows.len();
-        let mut steps: Vec<String> = rows.iter().map(|(_, _, (a, b))| format!("{a:.0}, {b:.0}")).collect();
+        let mut steps: Vec<String> = rows.iter().map(|r| format!("{:.0}, {:.0}", r.steps.0, r.steps.1)).collect();
         steps.dedup();
         let per_run: Vec<String> =
-            rows.iter().map(|(seed, (change, se), _)| format!("{seed}: {:+.1}", change / se)).collect();
+            rows.iter().map(|r| format!("{}: {:+.1}", r.seed, r.change.0 / r.change.1)).collect();
         let _ = writeln!(
             md,
             "| {condition} | {variant} | {here} of {} | {} | {} |",
