@@ -97,6 +97,12 @@ fn a_batched_evaluation_runs_the_same_episodes() {
 /// direct conv kernels) and the blind state through an MLP, f^g by `concat`.
 fn dashboard_study() -> String {
     r#"
+modality = [
+    { kind = "rgb", height = 32, width = 32 },
+    { kind = "events", height = 32, width = 32 },
+    { kind = "state" },
+]
+
 [study]
 name = "dashboard"
 seeds = 1
@@ -106,19 +112,6 @@ conditions = ["ClearNoon"]
 [env]
 kind = "highway"
 preset = "perception"
-
-[[modality]]
-kind = "rgb"
-height = 32
-width = 32
-
-[[modality]]
-kind = "events"
-height = 32
-width = 32
-
-[[modality]]
-kind = "state"
 
 [encoder]
 kind = "sac-ae"
