@@ -38,9 +38,21 @@ pub fn last_change(points: &[EvalPoint]) -> Option<(f64, f64)> {
     se.is_finite().then_some((b.mean - a.mean, se))
 }
 
-/// Whether a run whose last change is `(change, se)` has levelled: |change| < se.
+/// Whether a run whose last change is `(change, se)` has levelled: |change| < se, or two
+/// evaluations alike to the bit (a policy stuck where it is, e.g. one that never moves).
 pub fn has_levelled((change, se): (f64, f64)) -> bool {
-    change.abs() < se
+    change.abs() < se || change == 0.0
+}
+
+/// `change` in units of `se` for the table (`0` for no change, `inf` for a change without error).
+fn in_errors((change, se): (f64, f64)) -> String {
+    if change == 0.0 {
+        "0".into()
+    } else if se > 0.0 {
+        format!("{:+.1}", change / se)
+    } else {
+        format!("{}inf", if change > 0.0 { "+" } else { "-" })
+    }
 }
 
 /// One run's row entry: its seed, its last change with that change's error, and the steps of
@@ -79,8 +91,7 @@ pub fn section(runs: &[RunRecord]) -> String {
         all += rows.len();
         let mut steps: Vec<String> = rows.iter().map(|r| format!("{:.0}, {:.0}", r.steps.0, r.steps.1)).collect();
         steps.dedup();
-        let per_run: Vec<String> =
-            rows.iter().map(|r| format!("{}: {:+.1}", r.seed, r.change.0 / r.change.1)).collect();
+        let per_run: Vec<String> = rows.iter().map(|r| format!("{}: {}", r.seed, in_errors(r.change))).collect();
         let _ = writeln!(
             md,
             "| {condition} | {variant} | {here} of {} | {} | {} |",
@@ -114,6 +125,12 @@ mod tests {
         let (change, se) = last_change(&[point(2.0, 10.0, 3.0), point(3.0, 4.9, 4.0)]).unwrap();
         assert!((change + 5.1).abs() < 1e-12 && (se - 5.0).abs() < 1e-12);
         assert!(!has_levelled((change, se)));
+        // No change at all (a policy that never moves: both evaluations 0 with no spread).
+        assert!(has_levelled((0.0, 0.0)) && !has_levelled((1.0, 0.0)));
+        assert_eq!(
+            (in_errors((0.0, 0.0)), in_errors((-2.0, 0.0)), in_errors((3.0, 2.0))),
+            ("0".into(), "-inf".into(), "+1.5".into())
+        );
         // One evaluation, or an unknown error: nothing to say.
         assert_eq!(last_change(&[point(1.0, 3.0, 1.0)]), None);
         assert_eq!(last_change(&[point(1.0, 3.0, f64::NAN), point(2.0, 3.0, 1.0)]), None);
