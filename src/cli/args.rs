@@ -171,7 +171,7 @@ pub enum Command {
         #[arg(long)]
         trace: Option<PathBuf>,
         /// Run this many episodes side by side, one batched policy forward per tick (the same
-        /// episodes as one after another, bit for bit, at less cost; not with --gif / --trace).
+        /// episodes as one after another, bit for bit; not with --gif / --trace).
         #[arg(long, default_value_t = 1)]
         batch: usize,
     },
