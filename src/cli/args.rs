@@ -170,8 +170,8 @@ pub enum Command {
         /// `critic_weight_<m>`).
         #[arg(long)]
         trace: Option<PathBuf>,
-        /// Run this many episodes side by side, one batched policy forward per tick (the same
-        /// episodes as one after another, bit for bit; not with --gif / --trace).
+        /// Run this many episodes side by side, one batched forward of the conv trunks per tick
+        /// (the same episodes as one after another, bit for bit; not with --gif / --trace).
         #[arg(long, default_value_t = 1)]
         batch: usize,
     },
