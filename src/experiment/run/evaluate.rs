@@ -128,7 +128,7 @@ fn result(step: usize, totals: &[Totals], reports_distance: bool, reports_collis
 }
 
 /// [`evaluate`] with `envs.len()` episodes at a time: each env runs one episode (the same reset
-/// seeds as [`evaluate`]), every tick one batched policy forward over the envs still running
+/// seeds as [`evaluate`]), every tick one forward over the envs still running
 /// ([`Agent::act_batch`]), then the next wave. The agent draws as many noise values as
 /// [`evaluate`] would, so training after it goes on identically, and each env's actions are the
 /// ones [`evaluate`]'s forward of one gives, bit for bit, so the episodes are [`evaluate`]'s
