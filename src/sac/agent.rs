@@ -300,7 +300,13 @@ impl Agent {
         let raw: Vec<Vec<f32>> = (0..self.specs.len()).map(|i| stacker.stacked(i)).collect();
         let obs = self.observations(raw, 1);
         let maps: Vec<Tensor<4>> = self.encoders.iter().zip(obs).map(|(e, o)| e.features(o)).collect();
-        let state = self.actor_state(&maps);
+        self.act_on_maps(&maps, deterministic)
+    }
+
+    /// One env's action from its encoders' maps (each `[1, C', h, w]`): the actor's f^g, one
+    /// noise draw, the policy.
+    fn act_on_maps(&mut self, maps: &[Tensor<4>], deterministic: bool) -> Vec<f32> {
+        let state = self.actor_state(maps);
         let noise = self.normal([1, self.action.dim()]);
         let s = self.policy.module().sample(state, noise);
         let a = if deterministic { s.mean_action } else { s.action };
@@ -309,48 +315,42 @@ impl Agent {
 
     /// [`Agent::act`] for several envs at once, giving each env exactly the action `act` gives
     /// it alone. Each env's observations are preprocessed alone, as `act` preprocesses them (the
-    /// events' standardisation takes its statistics over the whole batch). On the CPU, encoders whose trunk is item by item ([`Encoder::features_itemwise`])
-    /// run once over every stacker, under [`with_itemwise_convs`]; every other trunk, the heads, the
-    /// fusion and the policy run one row at a time (a matmul's rounding depends on its row count,
-    /// so they run at one row, as `act` runs them). Row i is stacker i's action; the noise is
-    /// drawn row by row, as one `act` per stacker draws it.
+    /// events' standardisation takes its statistics over the whole batch). On the CPU, encoders
+    /// whose trunk is item by item ([`Encoder::features_itemwise`]) run once over every stacker,
+    /// under [`with_itemwise_convs`]; every other trunk, the heads, the fusion and the policy run
+    /// one row at a time (a matmul's rounding depends on its row count, so they run at one row,
+    /// as `act` runs them). Row i is stacker i's action; the noise is drawn row by row, as one
+    /// `act` per stacker draws it.
     pub fn act_batch(&mut self, stackers: &[&FrameStacker], deterministic: bool) -> Vec<Vec<f32>> {
-        let b = stackers.len();
-        if b == 0 {
+        if stackers.is_empty() {
             return Vec::new();
         }
-        // Each stacker's observations preprocessed alone (the events' standardisation reads the
-        // statistics of its whole batch), then stacked into one batch per modality.
+        // Per stacker, its observations preprocessed alone: `[1, C, H, W]` per modality.
         let per_row: Vec<Vec<Tensor<4>>> = stackers
             .iter()
             .map(|s| self.observations((0..self.specs.len()).map(|i| s.stacked(i)).collect(), 1))
             .collect();
-        let obs: Vec<Tensor<4>> =
-            (0..self.specs.len()).map(|i| Tensor::cat(per_row.iter().map(|r| r[i].clone()).collect(), 0)).collect();
         // Per encoder, its maps row by row. The item-by-item conv route is mmrl's CPU kernels';
         // on any other backend every trunk runs one row at a time.
         let own_kernels = !burn_ops_forced() && self.device == cpu();
         let maps: Vec<Vec<Tensor<4>>> = self
             .encoders
             .iter()
-            .zip(obs)
-            .map(|(e, o)| {
+            .enumerate()
+            .map(|(i, e)| {
+                let rows = per_row.iter().map(|r| r[i].clone());
                 if own_kernels && e.features_itemwise() {
-                    let all = with_itemwise_convs(|| e.features(o));
-                    (0..b).map(|row| all.clone().narrow(0, row, 1)).collect()
+                    let all = with_itemwise_convs(|| e.features(Tensor::cat(rows.collect(), 0)));
+                    (0..stackers.len()).map(|row| all.clone().narrow(0, row, 1)).collect()
                 } else {
-                    (0..b).map(|row| e.features(o.clone().narrow(0, row, 1))).collect()
+                    rows.map(|o| e.features(o)).collect()
                 }
             })
             .collect();
-        (0..b)
+        (0..stackers.len())
             .map(|row| {
                 let row_maps: Vec<Tensor<4>> = maps.iter().map(|m| m[row].clone()).collect();
-                let state = self.actor_state(&row_maps);
-                let noise = self.normal([1, self.action.dim()]);
-                let s = self.policy.module().sample(state, noise);
-                let a = if deterministic { s.mean_action } else { s.action };
-                a.into_data().try_to_vec::<f32>().expect("f32")
+                self.act_on_maps(&row_maps, deterministic)
             })
             .collect()
     }

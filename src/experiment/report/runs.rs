@@ -102,8 +102,9 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                 }
                 let steps = s.steps;
                 let e = &s.final_eval;
-                let curve = read_curve(&run.join("eval.csv"), 1);
-                let distance_curve = read_curve(&run.join("eval.csv"), 3);
+                let eval_csv = std::fs::read_to_string(run.join("eval.csv")).unwrap_or_default();
+                let curve = read_curve(&eval_csv, 1);
+                let distance_curve = read_curve(&eval_csv, 3);
                 let area = |c: &[(f64, f64)]| crate::stats::mean(&c.iter().map(|(_, y)| *y).collect::<Vec<_>>());
                 let values = [
                     e.mean_return,
@@ -137,7 +138,7 @@ pub fn collect(study_dir: &Path) -> std::io::Result<(Vec<RunRecord>, Vec<LeftOut
                         .and_then(|t| crate::experiment::reuse::config_digest(&t)),
                     curve,
                     distance_curve,
-                    return_points: read_return_points(&run.join("eval.csv")),
+                    return_points: read_return_points(&eval_csv),
                     final_episodes: if e.distances.is_empty() { e.returns.clone() } else { e.distances.clone() },
                     weights: read_named(&run.join("metrics.csv"), "fusion/weight_"),
                     weight_spread: read_named(&run.join("metrics.csv"), "fusion_spread/weight_"),
@@ -229,9 +230,8 @@ fn sorted_dirs(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(v)
 }
 
-/// (step, column `column`) of every row of eval.csv that has a number there.
-fn read_curve(path: &Path, column: usize) -> Vec<(f64, f64)> {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
+/// (step, column `column`) of every row of eval.csv (its text) that has a number there.
+fn read_curve(text: &str, column: usize) -> Vec<(f64, f64)> {
     text.lines()
         .skip(1)
         .filter_map(|l| {
@@ -241,9 +241,8 @@ fn read_curve(path: &Path, column: usize) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// Every row of eval.csv with its step, mean return, std and episode count.
-fn read_return_points(path: &Path) -> Vec<super::levelled::EvalPoint> {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
+/// Every row of eval.csv (its text) with its step, mean return, std and episode count.
+fn read_return_points(text: &str) -> Vec<super::levelled::EvalPoint> {
     text.lines()
         .skip(1)
         .filter_map(|l| {
